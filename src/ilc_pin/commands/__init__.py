@@ -1,0 +1,1 @@
+"""Sub-commands of ``ilc-pin``: each module has ``HELP``, ``add_arguments`` and ``run``."""

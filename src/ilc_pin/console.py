@@ -1,0 +1,51 @@
+"""Console output that follows the learning loop: the per-trial table (like the paper's Table 1)."""
+
+from __future__ import annotations
+
+import sys
+from typing import TextIO
+
+import numpy as np
+
+from .ilc import TrialRecord
+
+__all__ = ["TrialTable", "format_status_counts"]
+
+_SHORT = {"converged": "ok", "unreachable": "unr", "iteration_cap": "cap"}
+
+
+def format_status_counts(counts: dict[str, int]) -> str:
+    """``{'converged': 60, 'unreachable': 1}`` -> ``'ok 60, unr 1'``."""
+    return ", ".join(f"{_SHORT.get(k, k)} {v}" for k, v in sorted(counts.items())) or "-"
+
+
+class TrialTable:
+    """An observer printing one row per completed trial.
+
+    Columns: trial, gamma, Eq. 15 norm, Table 1 norm (mean L1), max error, active bounds
+    (sample-joint pairs at a limit), IK statuses, limit violations.
+    """
+
+    header = (
+        f"{'trial':>5} {'gamma':>7} {'eq15':>10} {'mean L1':>10} {'max err':>10} "
+        f"{'active':>6} {'viol':>4}  IK status"
+    )
+
+    def __init__(self, stream: TextIO | None = None):
+        self.stream = stream or sys.stdout
+        self._printed_header = False
+
+    def __call__(self, trial: TrialRecord) -> None:
+        if not self._printed_header:
+            print(self.header, file=self.stream)
+            self._printed_header = True
+        g = trial.gamma
+        gamma = "-" if np.all(np.isnan(g)) else f"{float(np.mean(g)):.3g}"
+        n = trial.norms
+        print(
+            f"{trial.index:>5} {gamma:>7} {n['eq15']:>10.3e} {n['table1']:>10.3e} "
+            f"{n['max']:>10.3e} {trial.active_bounds:>6} {trial.violations:>4}  "
+            f"{format_status_counts(trial.ik_status)}",
+            file=self.stream,
+            flush=True,
+        )

@@ -1,0 +1,300 @@
+"""The paper's constrained inverse kinematics (Eqs. 8-13) as a sequence of ProxSuite QPs.
+
+Problem, for one desired task sample ``y_des``::
+
+    minimise    g(theta) = sum_i w_i (theta_i - theta_rest_i)^2              (Eq. 9)
+    subject to  F_hat(theta) = y_des                                         (Eqs. 10-11)
+                theta_min <= theta <= theta_max                              (Eqs. 12-13)
+
+Method: a sequential quadratic programme (SQP). At the iterate ``theta`` with residual
+``r = F_hat(theta) (-) y_des`` and Jacobian ``J = dr/dtheta`` one QP in the step ``d``::
+
+    minimise    1/2 d^T (B + mu I) d + grad_g^T d
+    subject to  J d = -r,   max(theta_min - theta, -Delta) <= d <= min(theta_max - theta, Delta)
+
+where ``B`` is a Powell-damped BFGS estimate of the Hessian of the Lagrangian (initialised with
+``2 W``), ``mu`` a small damping and ``Delta`` a trust box. When that QP is infeasible (the
+linearised target cannot be met inside the bounds and the trust box) or the residual is still
+large, a damped least-squares (Levenberg-Marquardt) step inside the same box is taken instead::
+
+    minimise    1/2 d^T (J^T J + lambda I) d + (J^T r)^T d,  same box.
+
+If the least-squares steps stall with a residual above tolerance, the target is unreachable under
+the bounds and the solver returns the nearest feasible configuration in the least-squares sense
+(status ``"unreachable"``). One ``proxqp.dense.QP`` per shape is built once and reused with
+``update()`` before every ``solve()`` (see NOTES.md: proxsuite 0.8's re-solve-without-update bug).
+The returned joints are always projected onto the bounds and verified.
+
+This is the only module that imports ProxSuite.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from proxsuite import proxqp
+
+from .robot import Robot
+from .task import Task
+
+__all__ = ["CONVERGED", "ITERATION_CAP", "UNREACHABLE", "IKResult", "IKSolver"]
+
+CONVERGED = "converged"
+UNREACHABLE = "unreachable"
+ITERATION_CAP = "iteration_cap"
+_BOUND = 1e9  # stands in for an infinite joint bound inside the QP box
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Outcome of one constrained IK solve.
+
+    Attributes:
+        theta: joint values, shape (nq,), always within the robot's bounds [rad or m].
+        status: ``"converged"``, ``"unreachable"`` (nearest feasible pose returned) or
+            ``"iteration_cap"``.
+        residual: ``||F_hat(theta) (-) y_des||_2`` [task units].
+        iterations: outer (SQP / least-squares) iterations.
+        active: indices of joints at a bound (within ``active_tol``).
+        objective: ``g(theta) = sum w (theta - theta_rest)^2`` [rad^2].
+    """
+
+    theta: np.ndarray
+    status: str
+    residual: float
+    iterations: int
+    active: tuple[int, ...]
+    objective: float
+
+    @property
+    def converged(self) -> bool:
+        return self.status == CONVERGED
+
+
+class IKSolver:
+    """Constrained IK for one robot and task; reuse one instance for many samples.
+
+    Args:
+        robot: the (nominal) model and its bounds.
+        task: the task space whose residual is driven to zero.
+        theta_rest: rest posture of Eq. 9, scalar or (nq,) [rad]; the paper uses 1e-3.
+        weights: per-joint weights ``w_i >= 0`` of Eq. 9 (default all 1).
+        tol: task residual tolerance (2-norm) for convergence [task units].
+        step_tol: step size (inf-norm) below which the iteration has converged [rad].
+        max_iter: cap on outer iterations.
+        trust: half-width ``Delta`` of the trust box on each step [rad or m].
+        damping: ``mu``, regularisation added to the QP Hessian.
+        sqp_switch: the SQP (cost-minimising) step is tried once ``||r|| <= sqp_switch``;
+            above it the least-squares step drives the residual down first.
+        active_tol: distance to a bound under which a joint counts as active.
+    """
+
+    def __init__(
+        self,
+        robot: Robot,
+        task: Task,
+        *,
+        theta_rest: float | np.ndarray = 1e-3,
+        weights: np.ndarray | None = None,
+        tol: float = 1e-10,
+        step_tol: float = 1e-9,
+        max_iter: int = 200,
+        trust: float = 0.5,
+        damping: float = 1e-9,
+        sqp_switch: float = 0.1,
+        active_tol: float = 1e-7,
+    ):
+        n = robot.nq
+        self.robot = robot
+        self.task = task
+        self.theta_rest = np.broadcast_to(np.asarray(theta_rest, float), (n,)).copy()
+        self.weights = np.ones(n) if weights is None else np.asarray(weights, float).reshape(n)
+        if np.any(self.weights < 0) or not np.all(np.isfinite(self.weights)):
+            raise ValueError("IK weights must be finite and >= 0")
+        self.tol = tol
+        self.step_tol = step_tol
+        self.max_iter = max_iter
+        self.trust = trust
+        self.damping = damping
+        self.sqp_switch = sqp_switch
+        self.active_tol = active_tol
+        self._lower = np.maximum(robot.lower, -_BOUND)
+        self._upper = np.minimum(robot.upper, _BOUND)
+        self._qp_eq = self._make_qp(n, task.dim)
+        self._qp_ls = self._make_qp(n, 0)
+        self._eq_ready = False
+        self._ls_ready = False
+        self.qp_solves = 0
+
+    @staticmethod
+    def _make_qp(n: int, n_eq: int) -> proxqp.dense.QP:
+        qp = proxqp.dense.QP(n, n_eq, 0, True)
+        qp.settings.eps_abs = 1e-12
+        qp.settings.eps_rel = 0.0
+        qp.settings.max_iter = 300
+        qp.settings.verbose = False
+        return qp
+
+    # ------------------------------------------------------------------ helpers
+    def objective(self, theta: np.ndarray) -> float:
+        """Eq. 9: ``sum w (theta - theta_rest)^2``."""
+        d = np.asarray(theta) - self.theta_rest
+        return float(np.dot(self.weights * d, d))
+
+    def _box(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.maximum(self._lower - theta, -self.trust)
+        hi = np.minimum(self._upper - theta, self.trust)
+        return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+
+    def _solve_eq(self, hess, grad, jac, r, lo, hi):
+        qp = self._qp_eq
+        args = (hess, grad, jac, -r, None, None, None, lo, hi)
+        if self._eq_ready:
+            qp.update(*args)
+        else:
+            qp.init(*args)
+            self._eq_ready = True
+        qp.solve()
+        self.qp_solves += 1
+        if qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            return None, None
+        step = np.clip(qp.results.x, lo, hi)
+        # the equality must really hold: a QP that "solved" an inconsistent system is rejected
+        if np.linalg.norm(jac @ step + r) > 1e-6 * max(1.0, np.linalg.norm(r)):
+            return None, None
+        return step, np.array(qp.results.y)
+
+    def _solve_ls(self, jac, r, lam, lo, hi):
+        qp = self._qp_ls
+        n = jac.shape[1]
+        hess = jac.T @ jac + (lam + self.damping) * np.eye(n)
+        args = (hess, jac.T @ r, None, None, None, None, None, lo, hi)
+        if self._ls_ready:
+            qp.update(*args)
+        else:
+            qp.init(*args)
+            self._ls_ready = True
+        qp.solve()
+        self.qp_solves += 1
+        return np.clip(qp.results.x, lo, hi)
+
+    def _escape_saddle(self, theta: np.ndarray, res: float, y_des: np.ndarray) -> np.ndarray | None:
+        """A configuration with a smaller residual along a negative-curvature direction.
+
+        At a point where the least-squares steps stall, the Hessian of ``1/2 ||r||^2``,
+        ``J^T J + sum_i r_i Hess(r_i)``, is formed by central differences of ``J^T r`` over the
+        joints not at a bound. A negative eigenvalue means a saddle (first-order methods such as
+        Gauss-Newton cannot leave it, e.g. the paper's Fig. 1 start); the solver then steps along
+        that eigenvector. Returns ``None`` when no such direction lowers the residual: the point
+        is a genuine least-squares minimum under the bounds.
+        """
+        robot, task = self.robot, self.task
+        free = np.flatnonzero(
+            (theta - robot.lower > self.active_tol) | (robot.upper - theta > self.active_tol)
+        )
+        if free.size == 0:
+            return None
+        h = 1e-5
+        cols = []
+        for k in range(robot.nq):
+            e = np.zeros(robot.nq)
+            e[k] = h
+            rp, jp = task.residual(robot, theta + e, y_des)
+            rm, jm = task.residual(robot, theta - e, y_des)
+            cols.append((jp.T @ rp - jm.T @ rm) / (2 * h))
+        hess = np.array(cols).T
+        hess = 0.5 * (hess + hess.T)
+        vals, vecs = np.linalg.eigh(hess)
+        for value, vec in zip(vals, vecs.T, strict=True):
+            if value >= -1e-9:
+                break
+            for alpha in (1.0, 0.5, 0.25, 0.1, 0.03):
+                for sign in (1.0, -1.0):
+                    cand = robot.clip(theta + sign * alpha * self.trust * vec)
+                    if np.linalg.norm(task.residual(robot, cand, y_des)[0]) < res * (1 - 1e-9):
+                        return cand
+        return None
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, y_des: np.ndarray, theta0: np.ndarray | None = None) -> IKResult:
+        """Solve the IK problem for one desired sample, warm-started from ``theta0``.
+
+        ``theta0`` is projected onto the bounds first; default: the rest posture, projected.
+        """
+        robot, task = self.robot, self.task
+        n = robot.nq
+        theta = robot.clip(self.theta_rest if theta0 is None else np.asarray(theta0, float))
+        two_w = 2.0 * np.diag(self.weights)
+        hess = two_w + 1e-6 * np.eye(n)
+        lam = 1e-4
+        r, jac = task.residual(robot, theta, y_des)
+        res = float(np.linalg.norm(r))
+        status = ITERATION_CAP
+        stalls = 0
+        it = 0
+        for it in range(1, self.max_iter + 1):  # noqa: B007 - `it` is reported
+            lo, hi = self._box(theta)
+            step = None
+            if res <= self.sqp_switch:
+                grad = two_w @ (theta - self.theta_rest)
+                step, mult = self._solve_eq(hess + self.damping * np.eye(n), grad, jac, r, lo, hi)
+            if step is not None:
+                new = robot.clip(theta + step)
+                r_new, jac_new = task.residual(robot, new, y_des)
+                res_new = float(np.linalg.norm(r_new))
+                # Powell-damped BFGS update of the Lagrangian Hessian
+                s = new - theta
+                yv = two_w @ s + (jac_new - jac).T @ mult
+                bs = hess @ s
+                sbs = float(s @ bs)
+                if sbs > 1e-300:
+                    sy = float(s @ yv)
+                    if sy < 0.2 * sbs:
+                        phi = 0.8 * sbs / (sbs - sy)
+                        yv = phi * yv + (1.0 - phi) * bs
+                        sy = float(s @ yv)
+                    if sy > 1e-300:
+                        hess = hess - np.outer(bs, bs) / sbs + np.outer(yv, yv) / sy
+                theta, r, jac, res = new, r_new, jac_new, res_new
+                if res <= self.tol and float(np.max(np.abs(s))) <= self.step_tol:
+                    status = CONVERGED
+                    break
+                continue
+            # least-squares (Levenberg-Marquardt) step: reduce the residual inside the box
+            d = self._solve_ls(jac, r, lam, lo, hi)
+            new = robot.clip(theta + d)
+            r_new, jac_new = task.residual(robot, new, y_des)
+            res_new = float(np.linalg.norm(r_new))
+            if res_new < res:
+                decrease = res - res_new
+                theta, r, jac, res = new, r_new, jac_new, res_new
+                lam = max(lam / 3.0, 1e-12)
+                small = float(np.max(np.abs(d))) <= self.step_tol or decrease <= 1e-15 * max(res, 1)
+                stalls = stalls + 1 if small else 0
+            else:
+                lam = min(lam * 8.0, 1e8)
+                stalls += 1
+            if stalls >= 3 and res > self.tol:
+                # first-order stationary for 1/2 ||r||^2 on the box: a minimum or a saddle?
+                escaped = self._escape_saddle(theta, res, y_des)
+                if escaped is None:
+                    status = UNREACHABLE  # second-order stationary too: nearest feasible pose
+                    break
+                theta = escaped
+                r, jac = task.residual(robot, theta, y_des)
+                res = float(np.linalg.norm(r))
+                stalls = 0
+                lam = 1e-4
+        theta = robot.clip(theta)
+        if not robot.within_bounds(theta):  # pragma: no cover - clip guarantees it
+            raise AssertionError("IK produced joints outside the bounds")
+        r = task.residual(robot, theta, y_des)[0]
+        res = float(np.linalg.norm(r))
+        active = tuple(
+            int(k)
+            for k in np.flatnonzero(
+                (theta - robot.lower <= self.active_tol) | (robot.upper - theta <= self.active_tol)
+            )
+        )
+        return IKResult(theta, status, res, it, active, self.objective(theta))

@@ -1,0 +1,364 @@
+"""The task-level ILC of Section 2.1: learning law (pure) and trial loop.
+
+Trial ``i`` (1-based)::
+
+    theta^i(j) = F_hat^-1(y_des^i(j))                 constrained IK, Eq. 8 (ilc_pin.ik)
+    y^i        = plant.execute(theta^i)               measurement, Eq. 6
+    e^i(j)     = y_ref(j) (-) y^i(j)                  tracking error
+    y_des^{i+1}(j) = y_des^i(j) (+) gamma^i e^i(j)    learning law, Eqs. 7 / 14
+
+with ``y_des^1 = y_ref``. ``(-)``/``(+)`` are the task's difference and correction: plain vector
+arithmetic for the ``xy`` and ``position`` tasks, ``log6``/``Exp6`` on SE(3) for ``pose``.
+The loop stops when the chosen error norm is below ``tol`` (converged), after ``max_trials``
+(trial cap), or on divergence (the norm grew for ``patience`` trials in a row, or is not finite).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import norms as _norms
+from .errors import InvalidGain
+from .ik import IKSolver
+from .plant import Plant
+
+__all__ = [
+    "AdaptiveGain",
+    "FixedGain",
+    "Gain",
+    "ILCResult",
+    "TrialRecord",
+    "make_gain",
+    "paper_gain",
+    "run_ilc",
+]
+
+CONVERGED = "converged"
+TRIAL_CAP = "trial_cap"
+DIVERGED = "diverged"
+
+
+# ---------------------------------------------------------------------------- gains
+class Gain:
+    """A learning gain policy: the ``gamma`` for the next correction, shape (dim,)."""
+
+    def value(self, y_des: np.ndarray, y: np.ndarray, dim: int) -> np.ndarray:  # pragma: no cover
+        raise NotImplementedError
+
+
+@dataclass(frozen=True)
+class FixedGain(Gain):
+    """A fixed scalar or per-component gain ``gamma > 0`` (dimensionless)."""
+
+    gamma: float | tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        arr = np.atleast_1d(np.asarray(self.gamma, dtype=float))
+        if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+            raise InvalidGain(self.gamma)
+
+    def value(self, y_des: np.ndarray, y: np.ndarray, dim: int) -> np.ndarray:
+        arr = np.atleast_1d(np.asarray(self.gamma, dtype=float))
+        if arr.size not in (1, dim):
+            raise InvalidGain(self.gamma, f"needs 1 or {dim} components for this task")
+        return np.broadcast_to(arr, (dim,)).copy()
+
+
+def paper_gain(y_des: np.ndarray, y: np.ndarray, rel_eps: float = 1e-3) -> float:
+    """The adaptive rule of Section 2.2.4: ``gamma = 1 / max G`` with ``G = y / y_des`` (Eq. 17).
+
+    ``G`` is the element-wise ratio of the measured to the desired task coordinates, over every
+    sample and component of the last trial (for pose tasks the caller passes positions only).
+
+    Guard: a ratio is used only where ``|y_des| > rel_eps * max(1 m, max |y_des|)``; near-zero
+    components (the pointing task's ``y_des = 0``, say) would make ``G`` arbitrary. When no ratio
+    is usable or ``max G <= 0`` (no positive gain is defined), the rule falls back to
+    ``gamma = 1``.
+    """
+    y_des = np.asarray(y_des, dtype=float).ravel()
+    y = np.asarray(y, dtype=float).ravel()
+    scale = max(1.0, float(np.max(np.abs(y_des)))) if y_des.size else 1.0
+    usable = np.abs(y_des) > rel_eps * scale
+    if not np.any(usable):
+        return 1.0
+    g_max = float(np.max(y[usable] / y_des[usable]))
+    if not math.isfinite(g_max) or g_max <= 0:
+        return 1.0
+    return 1.0 / g_max
+
+
+@dataclass(frozen=True)
+class AdaptiveGain(Gain):
+    """The paper's ``gamma^i = 1 / max G^i`` (Section 2.2.4), recomputed after every trial.
+
+    Attributes:
+        coords: which coordinates of a sample enter Eq. 17 (default ``None``: all of them, or
+            the translation only, ``slice(0, 3)``, for pose samples).
+    """
+
+    coords: slice | None = None
+
+    def value(self, y_des: np.ndarray, y: np.ndarray, dim: int) -> np.ndarray:
+        y_des, y = np.atleast_2d(y_des), np.atleast_2d(y)
+        sel = self.coords
+        if sel is None:  # pose samples (x, y, z, quaternion): Eq. 17 on the translation only
+            sel = slice(0, 3) if y.shape[1] == 7 else slice(None)
+        gamma = paper_gain(y_des[:, sel], y[:, sel])
+        return np.full(dim, gamma)
+
+
+def make_gain(spec: str | float | Sequence[float]) -> Gain:
+    """``'paper'`` -> :class:`AdaptiveGain`; a number or ``'0.9'`` or ``'1,1,0.5'`` -> fixed."""
+    if isinstance(spec, str):
+        text = spec.strip().lower()
+        if text == "paper":
+            return AdaptiveGain()
+        try:
+            values = tuple(float(v) for v in text.split(","))
+        except ValueError:
+            raise InvalidGain(spec, "must be a number, comma-separated numbers, or 'paper'") from None
+        return FixedGain(values[0] if len(values) == 1 else values)
+    if isinstance(spec, (int, float)):
+        return FixedGain(float(spec))
+    return FixedGain(tuple(float(v) for v in spec))
+
+
+# ---------------------------------------------------------------------------- records
+@dataclass
+class TrialRecord:
+    """Everything about one executed trial.
+
+    Shapes: ``y_des``, ``y`` (N, size); ``theta`` (N, nq) [rad]; ``e`` (N, dim).
+    """
+
+    index: int
+    gamma: np.ndarray  # gain applied to the correction that produced y_des (NaN for trial 1)
+    y_des: np.ndarray
+    theta: np.ndarray
+    y: np.ndarray
+    e: np.ndarray
+    norms: dict[str, float]
+    ik_status: dict[str, int]
+    ik_residual_max: float
+    active_bounds: int  # (sample, joint) pairs at a bound
+    active_mask: np.ndarray  # (N, nq) bool
+    violations: int  # commanded joint values outside the bounds (0 for this algorithm)
+
+    @property
+    def e_norm(self) -> float:
+        return self.norms["metric"]
+
+
+@dataclass
+class ILCResult:
+    """The trials of a learning run and why it stopped."""
+
+    trials: list[TrialRecord]
+    status: str
+    reason: str
+    metric: str
+    tol: float
+    next_gamma: np.ndarray | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def converged(self) -> bool:
+        return self.status == CONVERGED
+
+    @property
+    def theta(self) -> np.ndarray:
+        """The learnt joint trajectory (last trial), shape (N, nq)."""
+        return self.trials[-1].theta
+
+    @property
+    def errors(self) -> list[float]:
+        """The stopping metric per trial."""
+        return [t.e_norm for t in self.trials]
+
+    @property
+    def violations(self) -> int:
+        return sum(t.violations for t in self.trials)
+
+
+Observer = Callable[[TrialRecord], None]
+Progress = Callable[[int, int], None]
+
+
+def count_violations(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> int:
+    """Number of joint values strictly outside ``[lower, upper]``."""
+    theta = np.asarray(theta)
+    return int(np.count_nonzero((theta < lower) | (theta > upper)))
+
+
+def evaluate_trial(
+    index: int,
+    gamma: np.ndarray,
+    y_ref: np.ndarray,
+    y_des: np.ndarray,
+    theta: np.ndarray,
+    plant: Plant,
+    task,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    metric: str,
+    ik_status: dict[str, int] | None = None,
+    ik_residual_max: float = 0.0,
+    active_tol: float = 1e-7,
+) -> TrialRecord:
+    """Execute ``theta`` on the plant and build the trial record (shared with the baselines)."""
+    y = np.asarray(plant.execute(theta), dtype=float).reshape(len(theta), task.size)
+    e = task.errors(y_ref, y)
+    values = {name: fn(e) for name, fn in _norms.NORMS.items()}
+    values["metric"] = values[metric]
+    mask = (theta - lower <= active_tol) | (upper - theta <= active_tol)
+    return TrialRecord(
+        index=index,
+        gamma=np.asarray(gamma, dtype=float),
+        y_des=np.array(y_des, dtype=float),
+        theta=np.array(theta, dtype=float),
+        y=y,
+        e=e,
+        norms=values,
+        ik_status=dict(ik_status or {}),
+        ik_residual_max=ik_residual_max,
+        active_bounds=int(np.count_nonzero(mask)),
+        active_mask=mask,
+        violations=count_violations(theta, lower, upper),
+    )
+
+
+def stop_reason(errors: Sequence[float], tol: float, patience: int) -> tuple[str, str] | None:
+    """``(status, reason)`` when a run with these per-trial errors must stop, else ``None``."""
+    last = errors[-1]
+    if not math.isfinite(last):
+        return DIVERGED, f"error norm is not finite ({last}) at trial {len(errors)}"
+    if last < tol:
+        return CONVERGED, f"error norm {last:.3g} < tol {tol:g} at trial {len(errors)}"
+    if len(errors) > patience and all(errors[-k] > errors[-k - 1] for k in range(1, patience + 1)):
+        return DIVERGED, f"error norm grew for {patience} trials in a row (to {last:.3g})"
+    return None
+
+
+# ---------------------------------------------------------------------------- the loop
+def solve_trial(
+    solver: IKSolver,
+    y_des: np.ndarray,
+    warm: np.ndarray | None,
+    theta0: np.ndarray | None,
+    progress: Progress | None = None,
+) -> tuple[np.ndarray, dict[str, int], float]:
+    """IK of every sample of one trial.
+
+    Warm starts: from ``warm[j]`` (the same sample of the previous trial) when given, else from
+    the previous sample's solution (``theta0`` for the first sample).
+    """
+    n = len(y_des)
+    theta = np.empty((n, solver.robot.nq))
+    statuses: Counter[str] = Counter()
+    worst = 0.0
+    prev = theta0
+    for j in range(n):
+        start = warm[j] if warm is not None else prev
+        res = solver.solve(y_des[j], start)
+        theta[j] = res.theta
+        prev = res.theta
+        statuses[res.status] += 1
+        worst = max(worst, res.residual)
+        if progress is not None:
+            progress(j + 1, n)
+    return theta, dict(statuses), worst
+
+
+def run_ilc(
+    solver: IKSolver,
+    plant: Plant,
+    y_ref: np.ndarray,
+    gain: Gain | float = 1.0,
+    *,
+    tol: float = 1e-6,
+    max_trials: int = 20,
+    metric: str = "eq15",
+    patience: int = 3,
+    theta0: np.ndarray | None = None,
+    history: Sequence[TrialRecord] = (),
+    observer: Observer | None = None,
+    progress: Progress | None = None,
+) -> ILCResult:
+    """Learn ``y_des`` so that the plant tracks ``y_ref``; see the module docstring.
+
+    Args:
+        solver: constrained IK on the nominal model (its robot's bounds are the limits).
+        plant: the real (or worn, simulated) robot.
+        y_ref: reference samples, shape (N, size) for ``solver.task``.
+        gain: a :class:`Gain` or a fixed scalar ``gamma``.
+        tol: stop when ``metric < tol``.
+        max_trials: cap on the total number of trials (including ``history``).
+        metric: stopping norm, one of :data:`ilc_pin.norms.NORMS`.
+        patience: divergence when the norm grew this many trials in a row.
+        theta0: seed of the first sample's IK in trial 1 (default: the IK's rest posture).
+        history: trials already done (resume); learning continues after the last one.
+        observer: called with each :class:`TrialRecord` as soon as it is complete.
+        progress: called with ``(samples done, N)`` during each trial's IK.
+    """
+    task = solver.task
+    y_ref = task.validate(y_ref)
+    if not isinstance(gain, Gain):
+        gain = FixedGain(gain)
+    if metric not in _norms.NORMS:
+        raise ValueError(f"unknown metric {metric!r}; choose one of {', '.join(_norms.NORMS)}")
+    if max_trials < 1:
+        raise ValueError("max_trials must be >= 1")
+    lower, upper = solver.robot.lower, solver.robot.upper
+    trials = list(history)
+    if trials:
+        last = trials[-1]
+        gamma = gain.value(last.y_des, last.y, task.dim)
+        y_des = np.array([task.correct(d, gamma * e) for d, e in zip(last.y_des, last.e, strict=True)])
+        warm = last.theta
+        stop = stop_reason([t.e_norm for t in trials], tol, patience)
+        if stop is not None:
+            return ILCResult(trials, stop[0], stop[1], metric, tol, gamma)
+    else:
+        gamma = np.full(task.dim, np.nan)
+        y_des = y_ref.copy()
+        warm = None
+    while len(trials) < max_trials:
+        theta, statuses, worst = solve_trial(solver, y_des, warm, theta0, progress)
+        record = evaluate_trial(
+            len(trials) + 1,
+            gamma,
+            y_ref,
+            y_des,
+            theta,
+            plant,
+            task,
+            lower,
+            upper,
+            metric,
+            statuses,
+            worst,
+            solver.active_tol,
+        )
+        trials.append(record)
+        if observer is not None:
+            observer(record)
+        stop = stop_reason([t.e_norm for t in trials], tol, patience)
+        gamma = gain.value(record.y_des, record.y, task.dim)
+        if stop is not None:
+            return ILCResult(trials, stop[0], stop[1], metric, tol, gamma)
+        # learning law, Eq. 14, on the task's group
+        y_des = np.array([task.correct(d, gamma * e) for d, e in zip(record.y_des, record.e, strict=True)])
+        warm = record.theta
+    return ILCResult(
+        trials,
+        TRIAL_CAP,
+        f"trial cap of {max_trials} reached (error {trials[-1].e_norm:.3g})",
+        metric,
+        tol,
+        gamma,
+    )

@@ -1,0 +1,48 @@
+"""Error norms of a trial's task-space errors ``e`` (shape (N, dim)).
+
+The paper defines one metric (Eq. 15) but prints another in Table 1:
+
+* :func:`eq15` -- ``1/N sum_j sum_k e_k(j)^2`` (mean squared error summed over components), the
+  formula of Eq. 15 and the one its text describes; used for the figure-eight (Example 2).
+* :func:`table1` -- ``1/N sum_j sum_k |e_k(j)|`` (mean L1 norm). This is what Table 1's last
+  column holds: trial 1 has ``e = (-0.106, 0.247)``, whose L1 norm is 0.353 (printed 0.354), while
+  Eq. 15 gives 0.072 and the Euclidean norm 0.269. ``tests/test_paper.py`` checks this.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["NORMS", "eq15", "max_error", "rms", "table1"]
+
+
+def _as2d(e: np.ndarray) -> np.ndarray:
+    e = np.asarray(e, dtype=float)
+    return e.reshape(1, -1) if e.ndim == 1 else e
+
+
+def eq15(e: np.ndarray) -> float:
+    """Eq. 15: ``1/N sum_j sum_k e_k(j)^2`` [task units^2]."""
+    e = _as2d(e)
+    return float(np.sum(e * e) / len(e))
+
+
+def table1(e: np.ndarray) -> float:
+    """The norm Table 1 prints: ``1/N sum_j sum_k |e_k(j)|`` [task units]."""
+    e = _as2d(e)
+    return float(np.sum(np.abs(e)) / len(e))
+
+
+def max_error(e: np.ndarray) -> float:
+    """Largest per-sample Euclidean error ``max_j ||e(j)||_2`` [task units]."""
+    e = _as2d(e)
+    return float(np.max(np.linalg.norm(e, axis=1)))
+
+
+def rms(e: np.ndarray) -> float:
+    """Root mean square of the per-sample Euclidean error ``sqrt(1/N sum_j ||e(j)||^2)``."""
+    return float(np.sqrt(eq15(e)))
+
+
+NORMS = {"eq15": eq15, "table1": table1, "max": max_error, "rms": rms}
+"""Stopping metrics by name."""

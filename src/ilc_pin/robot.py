@@ -1,0 +1,292 @@
+"""URDF -> :class:`Robot`: a Pinocchio model, its tool frame and its joint bounds.
+
+This is the only module that reads a URDF for kinematics. A :class:`Robot` is immutable from the
+user's side: changing the limits or the frame gives a new :class:`Robot` that shares the model.
+
+Conventions: joint values in [rad] (revolute) or [m] (prismatic); poses are
+``transform_tool_to_world`` (``pin.SE3``); Jacobians are ``(6, nv)`` with the linear part first.
+"""
+
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import (
+    FrameNotFound,
+    InvalidLimits,
+    JointNotFound,
+    RobotLoadError,
+    UnsupportedRobot,
+)
+
+__all__ = ["Robot", "load_robot", "parse_limit_overrides"]
+
+
+@dataclass(frozen=True, eq=False)
+class Robot:
+    """A serial manipulator: Pinocchio model, end-effector frame and joint bounds.
+
+    Attributes:
+        model: Pinocchio kinematic model (locked joints already removed).
+        frame_name: name of the end-effector frame (the task is the pose of this frame).
+        lower: lower joint bounds, shape (nq,), [rad] or [m]; ``-inf`` when unbounded.
+        upper: upper joint bounds, shape (nq,), [rad] or [m]; ``+inf`` when unbounded.
+        urdf_path: the URDF the model came from, if any.
+        package_dirs: folders used to resolve ``package://`` mesh paths.
+        locked: joints removed from the model and the values they are locked at.
+        name: a human-readable name for tables and plots.
+    """
+
+    model: pin.Model
+    frame_name: str
+    lower: np.ndarray
+    upper: np.ndarray
+    urdf_path: Path | None = None
+    package_dirs: tuple[str, ...] = ()
+    locked: Mapping[str, float] = field(default_factory=dict)
+    name: str = "robot"
+
+    def __post_init__(self) -> None:
+        if not self.model.existFrame(self.frame_name):
+            raise FrameNotFound(self.frame_name, self.frame_names)
+        lower = np.array(self.lower, dtype=float).reshape(-1)
+        upper = np.array(self.upper, dtype=float).reshape(-1)
+        if lower.shape != (self.model.nq,) or upper.shape != (self.model.nq,):
+            raise InvalidLimits("*", float("nan"), float("nan"), f"need {self.model.nq} bounds")
+        for name, lo, hi in zip(self.joint_names, lower, upper, strict=True):
+            if math.isnan(lo) or math.isnan(hi):
+                raise InvalidLimits(name, lo, hi, "not a number")
+            if lo > hi:
+                raise InvalidLimits(name, lo, hi)
+        lower.setflags(write=False)
+        upper.setflags(write=False)
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+        object.__setattr__(self, "_data", self.model.createData())
+        object.__setattr__(self, "_frame_id", self.model.getFrameId(self.frame_name))
+
+    # ------------------------------------------------------------------ description
+    @property
+    def nq(self) -> int:
+        """Number of joint coordinates (equal to nv: only 1-DoF revolute/prismatic joints)."""
+        return int(self.model.nq)
+
+    @property
+    def frame_id(self) -> int:
+        """Pinocchio index of the end-effector frame."""
+        return self._frame_id  # type: ignore[attr-defined]
+
+    @property
+    def joint_names(self) -> list[str]:
+        """Names of the movable joints, in configuration order."""
+        return list(self.model.names)[1:]
+
+    @property
+    def frame_names(self) -> list[str]:
+        """Names of every frame in the model (the candidates for the end-effector)."""
+        return [f.name for f in self.model.frames]
+
+    @property
+    def data(self) -> pin.Data:
+        """The Pinocchio data this robot computes in (not thread-safe)."""
+        return self._data  # type: ignore[attr-defined]
+
+    def within_bounds(self, q: np.ndarray, atol: float = 0.0) -> bool:
+        """True when ``lower - atol <= q <= upper + atol`` element-wise."""
+        q = np.asarray(q)
+        return bool(np.all(q >= self.lower - atol) and np.all(q <= self.upper + atol))
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        """Projection of ``q`` onto the joint box ``[lower, upper]``."""
+        return np.minimum(np.maximum(q, self.lower), self.upper)
+
+    def neutral(self) -> np.ndarray:
+        """A configuration inside the bounds: zero, projected onto the box."""
+        return self.clip(np.zeros(self.nq))
+
+    # ------------------------------------------------------------------ kinematics
+    def placement(self, q: np.ndarray) -> pin.SE3:
+        """Forward kinematics: ``transform_tool_to_world`` at ``q`` (a copy)."""
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return pin.SE3(self.data.oMf[self.frame_id])
+
+    def placement_and_jacobian(
+        self, q: np.ndarray, reference: pin.ReferenceFrame = pin.LOCAL_WORLD_ALIGNED
+    ) -> tuple[pin.SE3, np.ndarray]:
+        """Tool placement and its frame Jacobian, shape (6, nv), in ``reference``.
+
+        With ``LOCAL_WORLD_ALIGNED`` the first three rows are d(position in world)/dq [m/rad];
+        with ``LOCAL`` the rows are the tool twist in the tool frame.
+        """
+        q = np.asarray(q, dtype=float)
+        pin.computeJointJacobians(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        jac = pin.getFrameJacobian(self.model, self.data, self.frame_id, reference)
+        return pin.SE3(self.data.oMf[self.frame_id]), jac
+
+    def link_placements(self, q: np.ndarray) -> dict[str, pin.SE3]:
+        """World placement of every frame at ``q`` (for viewers and tests)."""
+        pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
+        return {f.name: pin.SE3(self.data.oMf[i]) for i, f in enumerate(self.model.frames)}
+
+    # ------------------------------------------------------------------ variants
+    def with_limits(self, overrides: Mapping[str, tuple[float, float]]) -> Robot:
+        """A copy whose bounds for the named joints are replaced by ``(lower, upper)``."""
+        lower, upper = self.lower.copy(), self.upper.copy()
+        names = self.joint_names
+        for joint, (lo, hi) in overrides.items():
+            if joint not in names:
+                raise JointNotFound(joint, names)
+            k = names.index(joint)
+            lower[k], upper[k] = float(lo), float(hi)
+        return replace(self, lower=lower, upper=upper)
+
+    def with_bounds(self, lower: Sequence[float], upper: Sequence[float]) -> Robot:
+        """A copy with the whole bound vectors replaced."""
+        return replace(self, lower=np.asarray(lower, float), upper=np.asarray(upper, float))
+
+    def without_limits(self) -> Robot:
+        """A copy with every joint unbounded (the paper's 'limits not enforced' case)."""
+        return self.with_bounds(np.full(self.nq, -np.inf), np.full(self.nq, np.inf))
+
+    def with_frame(self, frame_name: str) -> Robot:
+        """A copy whose end-effector is ``frame_name``."""
+        return replace(self, frame_name=frame_name)
+
+
+def _check_urdf_file(path: Path) -> ET.Element:
+    if not path.exists():
+        raise RobotLoadError(str(path), "no such file")
+    if path.is_dir():
+        raise RobotLoadError(str(path), "is a directory, not a URDF file")
+    try:
+        root = ET.parse(path).getroot()
+    except ET.ParseError as exc:
+        raise RobotLoadError(str(path), f"not valid XML ({exc})") from None
+    except OSError as exc:
+        raise RobotLoadError(str(path), exc.strerror or str(exc)) from None
+    if root.tag != "robot":
+        raise RobotLoadError(str(path), f"not a URDF (root element <{root.tag}>, expected <robot>)")
+    return root
+
+
+def load_robot(
+    urdf: str | Path,
+    ee: str | None = None,
+    *,
+    package_dirs: Sequence[str | Path] = (),
+    lock: Mapping[str, float] | None = None,
+    limits: Mapping[str, tuple[float, float]] | None = None,
+    name: str | None = None,
+) -> Robot:
+    """Load a URDF into a :class:`Robot`.
+
+    Args:
+        urdf: path of the URDF file.
+        ee: end-effector frame; default: the last frame of the kinematic tree.
+        package_dirs: folders that contain the packages of ``package://`` mesh URIs.
+        lock: joints to remove from the model, with the value each is locked at.
+        limits: per-joint ``(lower, upper)`` overrides of the URDF limits.
+        name: display name; default: the URDF's robot name.
+
+    Raises:
+        RobotLoadError: missing file, invalid XML, not a URDF, or Pinocchio cannot parse it.
+        UnsupportedRobot: no movable joint, or a joint with more than one coordinate.
+        FrameNotFound / JointNotFound / InvalidLimits: bad ``ee``, ``lock`` or ``limits``.
+    """
+    path = Path(urdf)
+    root = _check_urdf_file(path)
+    try:
+        full = pin.buildModelFromUrdf(str(path))
+    except Exception as exc:  # noqa: BLE001 - pinocchio raises bare RuntimeError/ValueError
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RobotLoadError(str(path), f"Pinocchio could not parse it ({first})") from None
+    if full.nq == 0:
+        raise UnsupportedRobot(f"{path}: the URDF has no movable joint")
+    movable = list(full.names)[1:]
+    multi = [n for n in movable if full.joints[full.getJointId(n)].nq != 1]
+    if multi:
+        raise UnsupportedRobot(
+            f"{path}: joints {', '.join(multi)} have more than one coordinate "
+            "(continuous/floating/planar); ilc_pin handles revolute and prismatic joints: "
+            "give them a <limit> and type 'revolute'"
+        )
+    lower = np.array(full.lowerPositionLimit, dtype=float)
+    upper = np.array(full.upperPositionLimit, dtype=float)
+    model = full
+    lock = dict(lock or {})
+    if lock:
+        q_ref = np.clip(np.zeros(full.nq), lower, upper)
+        ids = []
+        for joint, value in lock.items():
+            if joint not in movable:
+                raise JointNotFound(joint, movable)
+            jid = full.getJointId(joint)
+            q_ref[full.joints[jid].idx_q] = float(value)
+            ids.append(jid)
+        keep = [full.joints[j].idx_q for j in range(1, full.njoints) if j not in ids]
+        model = pin.buildReducedModel(full, ids, q_ref)
+        lower, upper = lower[keep], upper[keep]
+    if model.nq == 0:
+        raise UnsupportedRobot(f"{path}: every movable joint is locked")
+    ee = ee or model.frames[len(model.frames) - 1].name
+    robot = Robot(
+        model=model,
+        frame_name=ee,
+        lower=lower,
+        upper=upper,
+        urdf_path=path,
+        package_dirs=tuple(str(p) for p in package_dirs),
+        locked=lock,
+        name=name or root.get("name", path.stem),
+    )
+    return robot.with_limits(limits) if limits else robot
+
+
+def parse_limit_overrides(specs: Sequence[str]) -> dict[str, tuple[float, float]]:
+    """Parse ``JOINT=LO:HI`` strings into ``{joint: (lo, hi)}``.
+
+    ``LO`` and ``HI`` are floats in [rad] (or [m]); ``inf``/``-inf`` are allowed; ``pi``
+    multiples such as ``-pi/2`` are accepted for convenience.
+    """
+    out: dict[str, tuple[float, float]] = {}
+    for spec in specs:
+        joint, sep, rng = spec.partition("=")
+        lo_s, sep2, hi_s = rng.partition(":")
+        if not sep or not sep2 or not joint:
+            raise InvalidLimits(spec, float("nan"), float("nan"), "expected JOINT=LO:HI")
+        try:
+            lo, hi = _parse_angle(lo_s), _parse_angle(hi_s)
+        except ValueError:
+            raise InvalidLimits(joint, lo_s, hi_s, "bounds must be numbers") from None  # type: ignore[arg-type]
+        if lo > hi:
+            raise InvalidLimits(joint, lo, hi)
+        out[joint] = (lo, hi)
+    return out
+
+
+def _parse_angle(text: str) -> float:
+    """``'1.2'``, ``'-pi/2'``, ``'pi'``, ``'2*pi/5'`` -> float; ValueError otherwise."""
+    s = text.strip().lower().replace(" ", "")
+    if not s:
+        raise ValueError(text)
+    try:
+        value = float(s)
+    except ValueError:
+        sign = -1.0 if s.startswith("-") else 1.0
+        s = s.lstrip("+-")
+        num, _, den = s.partition("/")
+        coeff, star, pi_word = num.rpartition("*")
+        if (star and pi_word != "pi") or (not star and num != "pi"):
+            raise ValueError(text) from None
+        value = sign * (float(coeff) if star else 1.0) * math.pi / (float(den) if den else 1.0)
+    if math.isnan(value):
+        raise ValueError(text)
+    return value

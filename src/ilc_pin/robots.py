@@ -1,0 +1,88 @@
+"""Arms shipped in example-robot-data, loaded by name with meshes resolved.
+
+The example-robot-data wheel ships data only (``import example_robot_data`` fails); its robots
+live under ``<site-packages>/cmeel.prefix/share/example-robot-data/robots`` and reference meshes
+as ``package://example-robot-data/...``. This module finds that folder from the installed
+distribution's file list and loads the arms with grippers and fingers locked.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata as md
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+from .errors import RobotLoadError
+from .robot import Robot, load_robot
+
+__all__ = ["EXAMPLE_ROBOTS", "ExampleRobot", "example_robot_dir", "load_example_robot"]
+
+
+@dataclass(frozen=True)
+class ExampleRobot:
+    """Where an example-robot-data arm lives and how it is used by default."""
+
+    urdf: str  # relative to the robots folder
+    ee: str  # default end-effector frame
+    lock: Mapping[str, float] = field(default_factory=dict)  # joints locked by default
+
+
+EXAMPLE_ROBOTS: dict[str, ExampleRobot] = {
+    "panda": ExampleRobot(
+        "panda_description/urdf/panda.urdf",
+        "panda_hand_tcp",
+        {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
+    ),
+    "ur5": ExampleRobot("ur_description/urdf/ur5_robot.urdf", "tool0"),
+    "ur10": ExampleRobot("ur_description/urdf/ur10_robot.urdf", "tool0"),
+    "talos_arm": ExampleRobot(
+        "talos_data/robots/talos_left_arm.urdf",
+        "gripper_left_base_link",
+        {"gripper_left_joint": 0.0},
+    ),
+}
+"""The arms ``--robot NAME`` knows."""
+
+
+@lru_cache(maxsize=1)
+def example_robot_dir() -> Path:
+    """The ``robots`` folder of the installed example-robot-data distribution."""
+    try:
+        dist = md.distribution("example-robot-data")
+    except md.PackageNotFoundError:
+        raise RobotLoadError(
+            "example-robot-data", "not installed (pip install example-robot-data)"
+        ) from None
+    for f in dist.files or ():
+        parts = Path(str(f)).parts
+        if "robots" in parts and parts[-1].endswith(".urdf"):
+            path = Path(str(dist.locate_file(f)))
+            idx = len(parts) - 1 - parts[::-1].index("robots")
+            return path.parents[len(parts) - 1 - idx - 1]
+    raise RobotLoadError("example-robot-data", "the installed distribution contains no robots folder")
+
+
+def load_example_robot(
+    name: str,
+    ee: str | None = None,
+    lock: Mapping[str, float] | None = None,
+    limits: Mapping[str, tuple[float, float]] | None = None,
+) -> Robot:
+    """Load the example-robot-data arm ``name`` (see :data:`EXAMPLE_ROBOTS`).
+
+    ``lock`` defaults to the robot's gripper/finger joints; pass ``{}`` to keep them movable.
+    """
+    if name not in EXAMPLE_ROBOTS:
+        raise RobotLoadError(name, f"unknown robot; known: {', '.join(sorted(EXAMPLE_ROBOTS))}")
+    spec = EXAMPLE_ROBOTS[name]
+    robots = example_robot_dir()
+    return load_robot(
+        robots / spec.urdf,
+        ee or spec.ee,
+        package_dirs=(str(robots.parents[1]),),
+        lock=spec.lock if lock is None else lock,
+        limits=limits,
+        name=name,
+    )

@@ -1,0 +1,174 @@
+"""Task spaces: what part of the tool pose is tracked, how errors and corrections are formed.
+
+Three tasks, one interface:
+
+========  ==========================  =====  ================================================
+name      sample coordinates          dim    error ``e = y_ref (-) y``
+========  ==========================  =====  ================================================
+xy        ``(x, y)`` [m]              2      ``y_ref - y``
+position  ``(x, y, z)`` [m]           3      ``y_ref - y``
+pose      ``(x, y, z, qx, qy, qz, qw)``  6      ``log6(T_y^-1 T_ref)`` (twist in the tool frame)
+========  ==========================  =====  ================================================
+
+The learning correction is ``y_des (+) gamma e``: a plain sum for the vector tasks and
+``T_des Exp6(gamma e)`` on SE(3) for the pose task (never on raw matrix entries).
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import InvalidTask
+from .robot import Robot
+
+__all__ = ["PlanarTask", "PoseTask", "PositionTask", "Task", "make_task", "TASK_NAMES"]
+
+TASK_NAMES = ("xy", "position", "pose")
+
+
+class Task(ABC):
+    """A task space. Subclasses supply the measurement, the IK residual and the group maps."""
+
+    name: str
+    dim: int  # dimension of errors and corrections (tangent space)
+    columns: tuple[str, ...]  # coordinate names of one sample (CSV header)
+
+    @property
+    def size(self) -> int:
+        """Number of stored coordinates of one sample (2, 3 or 7)."""
+        return len(self.columns)
+
+    @abstractmethod
+    def measure(self, robot: Robot, q: np.ndarray) -> np.ndarray:
+        """Task coordinates of the tool at ``q``: shape (size,)."""
+
+    @abstractmethod
+    def residual(self, robot: Robot, q: np.ndarray, y_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """IK residual ``r(q) = F(q) (-) y_des``, shape (dim,), and ``dr/dq``, shape (dim, nq)."""
+
+    @abstractmethod
+    def error(self, y_ref: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Tracking error ``y_ref (-) y`` of one sample: shape (dim,)."""
+
+    @abstractmethod
+    def correct(self, y_des: np.ndarray, step: np.ndarray) -> np.ndarray:
+        """Corrected sample ``y_des (+) step`` (``step = gamma e``, shape (dim,))."""
+
+    def errors(self, y_ref: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Row-wise :meth:`error` of (N, size) arrays: shape (N, dim)."""
+        return np.array([self.error(a, b) for a, b in zip(y_ref, y, strict=True)]).reshape(len(y), self.dim)
+
+    def validate(self, samples: np.ndarray) -> np.ndarray:
+        """Check that ``samples`` is (N, size) and normalise it (unit quaternions for poses)."""
+        arr = np.asarray(samples, dtype=float)
+        if arr.ndim == 1:
+            arr = arr.reshape(1, -1)
+        if arr.ndim != 2 or arr.shape[1] != self.size:
+            raise InvalidTask(
+                f"task {self.name!r} needs samples with {self.size} columns "
+                f"({', '.join(self.columns)}), got shape {arr.shape}"
+            )
+        return arr
+
+
+class _VectorTask(Task):
+    """Translation-only tasks: a selection of the world position of the tool."""
+
+    rows: slice
+
+    def measure(self, robot: Robot, q: np.ndarray) -> np.ndarray:
+        return robot.placement(q).translation[self.rows].copy()
+
+    def residual(self, robot: Robot, q: np.ndarray, y_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        placement, jac = robot.placement_and_jacobian(q, pin.LOCAL_WORLD_ALIGNED)
+        return placement.translation[self.rows] - y_des, jac[self.rows]
+
+    def error(self, y_ref: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.asarray(y_ref, float) - np.asarray(y, float)
+
+    def correct(self, y_des: np.ndarray, step: np.ndarray) -> np.ndarray:
+        return np.asarray(y_des, float) + step
+
+    def errors(self, y_ref: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.asarray(y_ref, float) - np.asarray(y, float)
+
+
+class PlanarTask(_VectorTask):
+    """Planar ``(x, y)`` position of the tool in the world frame [m] (the paper's task)."""
+
+    name = "xy"
+    dim = 2
+    columns = ("x", "y")
+    rows = slice(0, 2)
+
+
+class PositionTask(_VectorTask):
+    """3-D position of the tool in the world frame [m]."""
+
+    name = "position"
+    dim = 3
+    columns = ("x", "y", "z")
+    rows = slice(0, 3)
+
+
+def pose_to_se3(sample: np.ndarray) -> pin.SE3:
+    """``(x, y, z, qx, qy, qz, qw)`` -> ``pin.SE3`` (the quaternion is normalised)."""
+    quat = pin.Quaternion(float(sample[6]), float(sample[3]), float(sample[4]), float(sample[5]))
+    quat.normalize()
+    return pin.SE3(quat.matrix(), np.asarray(sample[:3], dtype=float))
+
+
+def se3_to_pose(transform: pin.SE3) -> np.ndarray:
+    """``pin.SE3`` -> ``(x, y, z, qx, qy, qz, qw)`` with ``qw >= 0``."""
+    quat = pin.Quaternion(transform.rotation).coeffs()  # (x, y, z, w)
+    if quat[3] < 0:
+        quat = -quat
+    return np.concatenate([transform.translation, quat])
+
+
+class PoseTask(Task):
+    """Full tool pose on SE(3): errors by the log map, corrections by the exponential map.
+
+    IK residual ``r(q) = log6(T_des^-1 T(q))`` with ``dr/dq = Jlog6(r) J_tool(q)`` (``J_tool``
+    in the LOCAL frame); tracking error ``e = log6(T_y^-1 T_ref)``; correction
+    ``T_des <- T_des Exp6(gamma e)``. Twists are ``(v [m], omega [rad])``.
+    """
+
+    name = "pose"
+    dim = 6
+    columns = ("x", "y", "z", "qx", "qy", "qz", "qw")
+
+    def measure(self, robot: Robot, q: np.ndarray) -> np.ndarray:
+        return se3_to_pose(robot.placement(q))
+
+    def residual(self, robot: Robot, q: np.ndarray, y_des: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        placement, jac = robot.placement_and_jacobian(q, pin.LOCAL)
+        target = y_des if isinstance(y_des, pin.SE3) else pose_to_se3(y_des)
+        delta = target.actInv(placement)
+        r = pin.log6(delta).vector
+        return r, pin.Jlog6(delta) @ jac
+
+    def error(self, y_ref: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return pin.log6(pose_to_se3(y).actInv(pose_to_se3(y_ref))).vector
+
+    def correct(self, y_des: np.ndarray, step: np.ndarray) -> np.ndarray:
+        return se3_to_pose(pose_to_se3(y_des) * pin.exp6(np.asarray(step, float)))
+
+    def validate(self, samples: np.ndarray) -> np.ndarray:
+        arr = super().validate(samples).copy()
+        norms = np.linalg.norm(arr[:, 3:], axis=1)
+        if np.any(norms < 1e-9) or not np.all(np.isfinite(norms)):
+            raise InvalidTask("pose samples need a non-zero, finite quaternion (qx, qy, qz, qw)")
+        arr[:, 3:] /= norms[:, None]
+        return arr
+
+
+def make_task(name: str) -> Task:
+    """The task called ``name`` (``'xy'``, ``'position'`` or ``'pose'``)."""
+    tasks = {"xy": PlanarTask, "position": PositionTask, "pose": PoseTask}
+    if name not in tasks:
+        raise InvalidTask(f"unknown task {name!r}; choose one of {', '.join(TASK_NAMES)}")
+    return tasks[name]()

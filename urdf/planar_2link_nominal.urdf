@@ -1,0 +1,49 @@
+<?xml version="1.0"?>
+<robot name="planar_2link_nominal">
+  <material name="base_grey"><color rgba="0.3 0.3 0.3 1"/></material>
+  <material name="link_a"><color rgba="0.2 0.4 0.8 1"/></material>
+  <material name="link_b"><color rgba="0.9 0.5 0.1 1"/></material>
+  <link name="base">
+    <visual><geometry><box size="0.2 0.2 0.1"/></geometry><material name="base_grey"/></visual>
+  </link>
+  <joint name="joint1" type="revolute">
+    <parent link="base"/>
+    <child link="link1"/>
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="100" velocity="2"/>
+  </joint>
+  <link name="link1">
+    <visual>
+      <origin xyz="0.5 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.04" length="1"/></geometry>
+      <material name="link_a"/>
+    </visual>
+    <visual><geometry><sphere radius="0.06"/></geometry><material name="base_grey"/></visual>
+    <inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.001" iyy="0.0833333" izz="0.0833333" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="joint2" type="revolute">
+    <parent link="link1"/>
+    <child link="link2"/>
+    <origin xyz="1 0 0" rpy="0 0 0"/>
+    <axis xyz="0 0 1"/>
+    <limit lower="-3.141592653589793" upper="3.141592653589793" effort="100" velocity="2"/>
+  </joint>
+  <link name="link2">
+    <visual>
+      <origin xyz="0.5 0 0" rpy="0 1.5707963267948966 0"/>
+      <geometry><cylinder radius="0.04" length="1"/></geometry>
+      <material name="link_b"/>
+    </visual>
+    <visual><geometry><sphere radius="0.06"/></geometry><material name="base_grey"/></visual>
+    <inertial><origin xyz="0.5 0 0"/><mass value="1"/><inertia ixx="0.001" iyy="0.0833333" izz="0.0833333" ixy="0" ixz="0" iyz="0"/></inertial>
+  </link>
+  <joint name="tool_joint" type="fixed">
+    <parent link="link2"/>
+    <child link="tool"/>
+    <origin xyz="1 0 0" rpy="0 0 0"/>
+  </joint>
+  <link name="tool">
+    <visual><geometry><sphere radius="0.05"/></geometry><material name="base_grey"/></visual>
+  </link>
+</robot>
