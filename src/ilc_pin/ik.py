@@ -44,6 +44,7 @@ CONVERGED = "converged"
 UNREACHABLE = "unreachable"
 ITERATION_CAP = "iteration_cap"
 _BOUND = 1e9  # stands in for an infinite joint bound inside the QP box
+_LM_MIN = 1e-6  # floor of the Levenberg-Marquardt damping: keeps the LS QP well conditioned
 
 
 @dataclass(frozen=True)
@@ -121,18 +122,22 @@ class IKSolver:
         self.active_tol = active_tol
         self._lower = np.maximum(robot.lower, -_BOUND)
         self._upper = np.minimum(robot.upper, _BOUND)
-        self._qp_eq = self._make_qp(n, task.dim)
-        self._qp_ls = self._make_qp(n, 0)
+        # the SQP step must meet the linearised task to 1e-12; the least-squares step only has to
+        # lower the residual, and a tight tolerance on its ill-conditioned Hessian costs 1e5 inner
+        # iterations (measured), so it gets a looser one
+        self._qp_eq = self._make_qp(n, task.dim, 1e-12)
+        self._qp_ls = self._make_qp(n, 0, 1e-9)
         self._eq_ready = False
         self._ls_ready = False
         self.qp_solves = 0
 
     @staticmethod
-    def _make_qp(n: int, n_eq: int) -> proxqp.dense.QP:
+    def _make_qp(n: int, n_eq: int, eps_abs: float) -> proxqp.dense.QP:
         qp = proxqp.dense.QP(n, n_eq, 0, True)
-        qp.settings.eps_abs = 1e-12
+        qp.settings.eps_abs = eps_abs
         qp.settings.eps_rel = 0.0
-        qp.settings.max_iter = 300
+        qp.settings.max_iter = 200
+        qp.settings.max_iter_in = 200
         qp.settings.verbose = False
         return qp
 
@@ -269,7 +274,7 @@ class IKSolver:
             if res_new < res:
                 decrease = res - res_new
                 theta, r, jac, res = new, r_new, jac_new, res_new
-                lam = max(lam / 3.0, 1e-12)
+                lam = max(lam / 3.0, _LM_MIN)
                 small = float(np.max(np.abs(d))) <= self.step_tol or decrease <= 1e-15 * max(res, 1)
                 stalls = stalls + 1 if small else 0
             else:
