@@ -30,7 +30,7 @@ This is the only module that imports ProxSuite.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from proxsuite import proxqp
@@ -45,6 +45,8 @@ UNREACHABLE = "unreachable"
 ITERATION_CAP = "iteration_cap"
 _BOUND = 1e9  # stands in for an infinite joint bound inside the QP box
 _LM_MIN = 1e-6  # floor of the Levenberg-Marquardt damping: keeps the LS QP well conditioned
+_LM_MAX = 1e8  # damping at which no least-squares step lowers the residual any more
+_GRAD_TOL = 1e-11  # projected gradient of 1/2 ||r||^2 at which the residual is stationary
 
 
 @dataclass(frozen=True)
@@ -89,6 +91,8 @@ class IKSolver:
         sqp_switch: the SQP (cost-minimising) step is tried once ``||r|| <= sqp_switch``;
             above it the least-squares step drives the residual down first.
         active_tol: distance to a bound under which a joint counts as active.
+        restarts: retry from :attr:`restart_seeds` when a solve ends in a least-squares local
+            minimum above ``tol``.
     """
 
     def __init__(
@@ -105,6 +109,7 @@ class IKSolver:
         damping: float = 1e-9,
         sqp_switch: float = 0.1,
         active_tol: float = 1e-7,
+        restarts: bool = True,
     ):
         n = robot.nq
         self.robot = robot
@@ -120,6 +125,7 @@ class IKSolver:
         self.damping = damping
         self.sqp_switch = sqp_switch
         self.active_tol = active_tol
+        self.restarts = restarts
         self._lower = np.maximum(robot.lower, -_BOUND)
         self._upper = np.minimum(robot.upper, _BOUND)
         # the SQP step must meet the linearised task to 1e-12; the least-squares step only has to
@@ -196,24 +202,26 @@ class IKSolver:
         """
         robot, task = self.robot, self.task
         free = np.flatnonzero(
-            (theta - robot.lower > self.active_tol) | (robot.upper - theta > self.active_tol)
+            (theta - robot.lower > self.active_tol) & (robot.upper - theta > self.active_tol)
         )
         if free.size == 0:
             return None
         h = 1e-5
         cols = []
-        for k in range(robot.nq):
+        for k in free:
             e = np.zeros(robot.nq)
             e[k] = h
             rp, jp = task.residual(robot, theta + e, y_des)
             rm, jm = task.residual(robot, theta - e, y_des)
-            cols.append((jp.T @ rp - jm.T @ rm) / (2 * h))
+            cols.append(((jp.T @ rp - jm.T @ rm) / (2 * h))[free])
         hess = np.array(cols).T
         hess = 0.5 * (hess + hess.T)
         vals, vecs = np.linalg.eigh(hess)
-        for value, vec in zip(vals, vecs.T, strict=True):
+        for value, sub in zip(vals, vecs.T, strict=True):
             if value >= -1e-9:
                 break
+            vec = np.zeros(robot.nq)
+            vec[free] = sub
             for alpha in (1.0, 0.5, 0.25, 0.1, 0.03):
                 for sign in (1.0, -1.0):
                     cand = robot.clip(theta + sign * alpha * self.trust * vec)
@@ -221,22 +229,64 @@ class IKSolver:
                         return cand
         return None
 
+    def _projected_gradient(self, theta: np.ndarray, grad: np.ndarray) -> np.ndarray:
+        """``grad`` with the components that push a joint out through its bound set to zero."""
+        at_lower = theta - self.robot.lower <= self.active_tol
+        at_upper = self.robot.upper - theta <= self.active_tol
+        out = grad.copy()
+        out[at_lower] = np.minimum(out[at_lower], 0.0)
+        out[at_upper] = np.maximum(out[at_upper], 0.0)
+        return out
+
     # ------------------------------------------------------------------ solve
     def solve(self, y_des: np.ndarray, theta0: np.ndarray | None = None) -> IKResult:
         """Solve the IK problem for one desired sample, warm-started from ``theta0``.
 
         ``theta0`` is projected onto the bounds first; default: the rest posture, projected.
+        When the least-squares phase ends in a local minimum with a residual above ``tol`` (the
+        target is out of reach, or merely out of reach *from this start*: the joint box makes
+        the residual non-convex), the solve is restarted from each of :attr:`restart_seeds` and
+        the best outcome is kept: a converged one if any, else the smallest residual.
         """
+        start = self.theta_rest if theta0 is None else np.asarray(theta0, float)
+        best = self._solve_from(y_des, start)
+        if best.status != UNREACHABLE:
+            return best
+        iterations = best.iterations
+        for seed in self.restart_seeds:
+            if np.allclose(self.robot.clip(seed), best.theta, atol=1e-9):
+                continue
+            cand = self._solve_from(y_des, seed)
+            iterations += cand.iterations
+            if cand.status == CONVERGED or cand.residual < best.residual - 1e-12:
+                best = cand
+            if best.status == CONVERGED:
+                break
+        return replace(best, iterations=iterations)
+
+    @property
+    def restart_seeds(self) -> list[np.ndarray]:
+        """Starts tried after a least-squares local minimum: the rest posture and the box centre
+        (finite bounds only), both projected onto the bounds; empty when ``restarts=False``."""
+        if not self.restarts:
+            return []
+        centre = np.where(
+            np.isfinite(self.robot.lower) & np.isfinite(self.robot.upper),
+            0.5 * (self.robot.lower + self.robot.upper),
+            self.theta_rest,
+        )
+        return [self.robot.clip(self.theta_rest), self.robot.clip(centre)]
+
+    def _solve_from(self, y_des: np.ndarray, theta0: np.ndarray) -> IKResult:
         robot, task = self.robot, self.task
         n = robot.nq
-        theta = robot.clip(self.theta_rest if theta0 is None else np.asarray(theta0, float))
+        theta = robot.clip(np.asarray(theta0, float))
         two_w = 2.0 * np.diag(self.weights)
         hess = two_w + 1e-6 * np.eye(n)
         lam = 1e-4
         r, jac = task.residual(robot, theta, y_des)
         res = float(np.linalg.norm(r))
         status = ITERATION_CAP
-        stalls = 0
         it = 0
         for it in range(1, self.max_iter + 1):  # noqa: B007 - `it` is reported
             lo, hi = self._box(theta)
@@ -272,15 +322,14 @@ class IKSolver:
             r_new, jac_new = task.residual(robot, new, y_des)
             res_new = float(np.linalg.norm(r_new))
             if res_new < res:
-                decrease = res - res_new
                 theta, r, jac, res = new, r_new, jac_new, res_new
                 lam = max(lam / 3.0, _LM_MIN)
-                small = float(np.max(np.abs(d))) <= self.step_tol or decrease <= 1e-15 * max(res, 1)
-                stalls = stalls + 1 if small else 0
             else:
-                lam = min(lam * 8.0, 1e8)
-                stalls += 1
-            if stalls >= 3 and res > self.tol:
+                lam *= 8.0
+            if res <= self.tol:
+                continue
+            grad = self._projected_gradient(theta, jac.T @ r)
+            if float(np.max(np.abs(grad))) <= _GRAD_TOL or lam >= _LM_MAX:
                 # first-order stationary for 1/2 ||r||^2 on the box: a minimum or a saddle?
                 escaped = self._escape_saddle(theta, res, y_des)
                 if escaped is None:
@@ -289,7 +338,6 @@ class IKSolver:
                 theta = escaped
                 r, jac = task.residual(robot, theta, y_des)
                 res = float(np.linalg.norm(r))
-                stalls = 0
                 lam = 1e-4
         theta = robot.clip(theta)
         if not robot.within_bounds(theta):  # pragma: no cover - clip guarantees it

@@ -1,0 +1,165 @@
+"""The constrained IK (Eqs. 8-13): bounds never crossed, optimality, unreachable targets."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from conftest import URDF
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from ilc_pin.ik import CONVERGED, UNREACHABLE, IKSolver
+from ilc_pin.robot import load_robot
+from ilc_pin.task import PlanarTask
+
+NOMINAL4 = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
+TASK = PlanarTask()
+SOLVER4 = IKSolver(NOMINAL4, TASK)
+
+
+def _kkt_residual(solver: IKSolver, theta: np.ndarray, y_des: np.ndarray) -> float:
+    """Stationarity of the Lagrangian on the joints not at a bound, with least-squares multipliers.
+
+    At a KKT point of min sum w (theta - rest)^2 s.t. F(theta) = y_des and the box, the cost
+    gradient restricted to the free joints lies in the row space of J restricted to them.
+    """
+    _, jac = solver.task.residual(solver.robot, theta, y_des)
+    grad = 2 * solver.weights * (theta - solver.theta_rest)
+    free = (theta - solver.robot.lower > 1e-7) & (solver.robot.upper - theta > 1e-7)
+    jf, gf = jac[:, free], grad[free]
+    lam, *_ = np.linalg.lstsq(jf.T, -gf, rcond=None)
+    # on active joints, the multiplier of the bound must push inwards
+    full = grad + jac.T @ lam
+    at_lower = theta - solver.robot.lower <= 1e-7
+    at_upper = solver.robot.upper - theta <= 1e-7
+    sign_ok = np.all(full[at_lower] >= -1e-6) and np.all(full[at_upper] <= 1e-6)
+    return float(np.linalg.norm(jf.T @ lam + gf)) if sign_ok else math.inf
+
+
+joint_box = st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4)
+
+
+@settings(max_examples=80)
+@given(
+    target=st.tuples(st.floats(-5.0, 5.0), st.floats(-5.0, 5.0)),
+    start=joint_box,
+)
+def test_ik_never_returns_joints_outside_bounds(target, start):
+    """Any target, reachable or not, any start (even outside the box): theta stays in the box."""
+    theta0 = np.array(start) * 3.0  # up to 3 rad: often outside Eq. 23's box
+    res = SOLVER4.solve(np.array(target), theta0)
+    assert np.all(res.theta >= NOMINAL4.lower) and np.all(res.theta <= NOMINAL4.upper)
+    assert res.status in (CONVERGED, UNREACHABLE, "iteration_cap")
+    assert np.isfinite(res.residual)
+    achieved = TASK.measure(NOMINAL4, res.theta)
+    assert res.residual == pytest.approx(np.linalg.norm(achieved - np.array(target)), abs=1e-12)
+
+
+@settings(max_examples=60)
+@given(q=joint_box, start=joint_box)
+def test_reachable_targets_converge_to_a_kkt_point(q, start):
+    """A target made by FK of joints inside the box is met to 1e-9 at a KKT point of Eq. 9."""
+    q_true = NOMINAL4.lower + (np.array(q) + 1) / 2 * (NOMINAL4.upper - NOMINAL4.lower)
+    y_des = TASK.measure(NOMINAL4, q_true)
+    # a target on the outer rim (the stretched arm, J of rank 1) is an isolated feasible point
+    # where the constraint qualification fails: KKT theory does not apply there
+    assume(np.linalg.norm(y_des) < 3.9)
+    theta0 = NOMINAL4.lower + (np.array(start) + 1) / 2 * (NOMINAL4.upper - NOMINAL4.lower)
+    res = SOLVER4.solve(y_des, theta0)
+    assert res.status == CONVERGED
+    assert res.residual < 1e-9
+    assert _kkt_residual(SOLVER4, res.theta, y_des) < 1e-6
+
+
+def _grid_min_distance(robot, target, n=41):
+    """Smallest distance from ``target`` to the workspace, over a joint grid (upper bound)."""
+    axes = [np.linspace(lo, hi, n) for lo, hi in zip(robot.lower, robot.upper, strict=True)]
+    grid = np.array(np.meshgrid(*axes, indexing="ij")).reshape(robot.nq, -1).T
+    ang = np.cumsum(grid, axis=1)
+    pts = np.column_stack([np.cos(ang).sum(1), np.sin(ang).sum(1)])
+    return float(np.min(np.linalg.norm(pts - target, axis=1)))
+
+
+def _is_local_ls_minimum(robot, target, theta, res, n=400, radius=1e-3):
+    """No feasible point within ``radius`` of ``theta`` (random probes) is closer to the target."""
+    rng = np.random.default_rng(3)
+    probes = robot.clip(theta + rng.uniform(-radius, radius, (n, robot.nq)))
+    dists = [np.linalg.norm(TASK.measure(robot, p) - target) for p in probes]
+    return min(dists) >= res - 1e-12
+
+
+@pytest.mark.parametrize("target", [(5.0, 0.0), (0.0, -4.6), (-4.0, 3.0), (0.0, 0.0), (-3.0, 0.0)])
+def test_unreachable_target_gives_nearest_feasible_pose(target):
+    """Outside the (limited) workspace: status 'unreachable' and a least-squares minimum.
+
+    From any start the result is a local minimum of the distance under the bounds; from a few
+    starts (as a user with no other information would try) the best one is the global minimum
+    of a dense joint grid."""
+    target = np.array(target)
+    results = [
+        SOLVER4.solve(target, np.array(s))
+        for s in itertools.product([-1.2, 0.0, 1.2], [-1.2, 0.0, 1.2], [0.0], [0.0])
+    ]
+    for res in results:
+        assert res.status == UNREACHABLE
+        assert NOMINAL4.within_bounds(res.theta)
+        assert _is_local_ls_minimum(NOMINAL4, target, res.theta, res.residual)
+    best = min(r.residual for r in results)
+    assert best > 1e-3
+    assert best <= _grid_min_distance(NOMINAL4, target, n=25) + 1e-9
+
+
+def test_target_reachable_only_across_a_limit_is_unreachable():
+    """2-link arm with the elbow limited to [0.5, 1.0] rad: the straight-arm target (2, 0) is
+    inside the unlimited workspace but not the limited one; the nearest feasible point is at
+    theta2 = 0.5 on the reach circle of radius |(1 + cos 0.5, sin 0.5)|."""
+    robot = load_robot(URDF / "planar_2link_nominal.urdf", "tool", limits={"joint2": (0.5, 1.0)})
+    solver = IKSolver(robot, TASK)
+    res = solver.solve(np.array([2.0, 0.0]), np.array([0.0, 0.7]))
+    assert res.status == UNREACHABLE
+    reach = math.hypot(1 + math.cos(0.5), math.sin(0.5))
+    assert res.theta[1] == pytest.approx(0.5, abs=1e-7)
+    assert 1 in res.active
+    assert res.residual == pytest.approx(2.0 - reach, abs=1e-6)
+
+
+def test_warm_start_at_the_solution_stays_there():
+    y_des = np.array([1.3, 2.9])
+    first = SOLVER4.solve(y_des, np.zeros(4))
+    again = SOLVER4.solve(y_des, first.theta)
+    assert again.status == CONVERGED
+    assert again.iterations <= 2
+    np.testing.assert_allclose(again.theta, first.theta, atol=1e-7)
+
+
+def test_weights_and_rest_posture_shape_the_solution():
+    """With a heavy weight on joint 1 and rest posture 0.3 there, the solution keeps theta1 near 0.3."""
+    free = NOMINAL4.without_limits()
+    y_des = np.array([2.5, 1.5])
+    light = IKSolver(free, TASK).solve(y_des, np.zeros(4))
+    heavy = IKSolver(
+        free, TASK, weights=np.array([100.0, 1, 1, 1]), theta_rest=np.array([0.3, 0, 0, 0])
+    ).solve(y_des, np.zeros(4))
+    assert light.status == heavy.status == CONVERGED
+    assert abs(heavy.theta[0] - 0.3) < abs(light.theta[0] - 0.3)
+    assert heavy.objective == pytest.approx(
+        100 * (heavy.theta[0] - 0.3) ** 2 + float(np.sum(heavy.theta[1:] ** 2)), rel=1e-12
+    )
+
+
+def test_active_bounds_are_reported():
+    """A target needing more bend than joint 4 allows: the solution sits on some limit."""
+    res = SOLVER4.solve(np.array([1.0, 3.2]), np.zeros(4))
+    assert res.status == CONVERGED
+    at_bound = [
+        k for k in range(4) if min(res.theta[k] - NOMINAL4.lower[k], NOMINAL4.upper[k] - res.theta[k]) < 1e-7
+    ]
+    assert list(res.active) == at_bound and at_bound
+
+
+def test_negative_weights_are_refused():
+    with pytest.raises(ValueError, match="weights"):
+        IKSolver(NOMINAL4, TASK, weights=np.array([1.0, -1, 1, 1]))
