@@ -9,6 +9,20 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+__all__ = [
+    "ConfigurationError",
+    "FrameNotFound",
+    "IlcPinError",
+    "InvalidGain",
+    "InvalidLimits",
+    "InvalidReference",
+    "InvalidTask",
+    "JointNotFound",
+    "OutputError",
+    "RobotLoadError",
+    "UnsupportedRobot",
+]
+
 
 class IlcPinError(Exception):
     """Base class of every error raised by ilc_pin on bad input or impossible requests."""

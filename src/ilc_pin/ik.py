@@ -38,7 +38,7 @@ from proxsuite import proxqp
 from .robot import Robot
 from .task import Task
 
-__all__ = ["CONVERGED", "ITERATION_CAP", "UNREACHABLE", "IKResult", "IKSolver"]
+__all__ = ["CONVERGED", "IKResult", "IKSolver", "ITERATION_CAP", "UNREACHABLE"]
 
 CONVERGED = "converged"
 UNREACHABLE = "unreachable"

@@ -24,7 +24,16 @@ import pinocchio as pin
 from .errors import InvalidTask
 from .robot import Robot
 
-__all__ = ["PlanarTask", "PoseTask", "PositionTask", "Task", "make_task", "TASK_NAMES"]
+__all__ = [
+    "PlanarTask",
+    "PoseTask",
+    "PositionTask",
+    "TASK_NAMES",
+    "Task",
+    "make_task",
+    "pose_to_se3",
+    "se3_to_pose",
+]
 
 TASK_NAMES = ("xy", "position", "pose")
 

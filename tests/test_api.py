@@ -1,0 +1,44 @@
+"""The public surface: ``__all__`` is sorted and every name exists."""
+
+from __future__ import annotations
+
+import importlib
+
+import pytest
+
+import ilc_pin
+
+MODULES = [
+    "ilc_pin",
+    "ilc_pin.errors",
+    "ilc_pin.robot",
+    "ilc_pin.robots",
+    "ilc_pin.task",
+    "ilc_pin.ik",
+    "ilc_pin.plant",
+    "ilc_pin.trajectory",
+    "ilc_pin.norms",
+    "ilc_pin.ilc",
+    "ilc_pin.arimoto",
+    "ilc_pin.paper",
+    "ilc_pin.files",
+    "ilc_pin.console",
+    "ilc_pin.bundled",
+]
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_all_is_sorted_and_resolves(name):
+    module = importlib.import_module(name)
+    names = getattr(module, "__all__", None)
+    if names is None:
+        pytest.skip(f"{name} has no __all__")
+    assert names == sorted(names), f"{name}.__all__ is not sorted"
+    missing = [n for n in names if not hasattr(module, n)]
+    assert not missing, f"{name}.__all__ names missing attributes: {missing}"
+
+
+def test_version_is_the_distribution_version():
+    from importlib.metadata import version
+
+    assert ilc_pin.__version__ == version("ilc_pin")
