@@ -1,0 +1,145 @@
+"""``ilc-pin info URDF``: what a robot description holds, before learning on it.
+
+Prints the degrees of freedom, every movable joint with its type, axis and limits, the fixed
+joints, the kinematic chain from the root link to the end-effector frame with each joint
+origin's translation and its length ``||xyz||`` [m] (the preceding link's length, what
+``ilc-pin wear --scale`` changes), and every frame (the candidates for ``--ee``). ``--json``
+prints the same as one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import ConfigurationError, FrameNotFound
+from ..files import to_jsonable
+from ..robot import Robot, load_robot
+from ..robots import EXAMPLE_ROBOTS, example_robot_dir, load_example_robot
+from ..wear import load_urdf_model
+
+HELP = "show a URDF's joints, limits, frames (the --ee candidates) and link lengths"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("urdf", nargs="?", metavar="URDF", help="the robot description")
+    parser.add_argument(
+        "--robot", metavar="NAME", help=f"an example-robot-data arm instead: {', '.join(EXAMPLE_ROBOTS)}"
+    )
+    parser.add_argument(
+        "--ee", metavar="FRAME", help="end-effector frame for the chain (default: the last frame)"
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
+
+
+def _chain(urdf, robot: Robot) -> list[dict[str, Any]]:
+    """Joints from the root link to the end-effector frame's link, root first (URDF level)."""
+    by_child = {j.child: j for j in urdf.robot.joints}
+    joint_names = {j.name: j for j in urdf.robot.joints}
+    link = robot.frame_name
+    if link in joint_names:
+        link = joint_names[link].child
+    chain = []
+    seen = set()
+    while link in by_child and link not in seen:
+        seen.add(link)
+        j = by_child[link]
+        xyz = np.array(j.origin[:3, 3] if j.origin is not None else np.zeros(3), dtype=float)
+        chain.append(
+            {
+                "joint": j.name,
+                "type": j.type,
+                "parent": j.parent,
+                "child": j.child,
+                "xyz": xyz,
+                "length": float(np.linalg.norm(xyz)),
+            }
+        )
+        link = j.parent
+    return chain[::-1]
+
+
+def describe(robot: Robot, urdf_path: Path) -> dict[str, Any]:
+    """The facts ``ilc-pin info`` prints, as plain data."""
+    urdf = load_urdf_model(urdf_path)
+    joints = {j.name: j for j in urdf.robot.joints}
+    movable = []
+    for k, name in enumerate(robot.joint_names):
+        j = joints.get(name)
+        movable.append(
+            {
+                "name": name,
+                "type": j.type if j is not None else "?",
+                "axis": np.asarray(j.axis, dtype=float) if j is not None and j.axis is not None else None,
+                "lower": float(robot.lower[k]),
+                "upper": float(robot.upper[k]),
+            }
+        )
+    chain = _chain(urdf, robot)
+    frames = [{"name": f.name, "type": str(f.type)} for f in robot.model.frames]
+    return {
+        "name": robot.name,
+        "urdf": str(urdf_path),
+        "dof": robot.nq,
+        "ee": robot.frame_name,
+        "joints": movable,
+        "locked": dict(robot.locked),
+        "fixed_joints": [j.name for j in urdf.robot.joints if j.type == "fixed"],
+        "chain": chain,
+        "reach": float(sum(c["length"] for c in chain)),
+        "frames": frames,
+    }
+
+
+def _print_text(info: dict[str, Any]) -> None:
+    print(f"robot {info['name']} ({info['urdf']}): {info['dof']} DoF, end-effector frame {info['ee']!r}")
+    print("movable joints, in configuration order (limits in rad, or m for prismatic):")
+    width = max(len(j["name"]) for j in info["joints"])
+    for k, j in enumerate(info["joints"], start=1):
+        axis = " ".join(f"{v:g}" for v in j["axis"]) if j["axis"] is not None else "-"
+        print(
+            f"  {k:>2}  {j['name']:<{width}}  {j['type']:<9}  axis {axis:<10}  "
+            f"[{j['lower']:+.4f}, {j['upper']:+.4f}]"
+        )
+    if info["locked"]:
+        print("locked: " + ", ".join(f"{k} = {v:g}" for k, v in info["locked"].items()))
+    print("fixed joints: " + (", ".join(info["fixed_joints"]) or "none"))
+    print(f"chain to {info['ee']!r} (joint origin xyz in the parent link frame, length = ||xyz||):")
+    cum = 0.0
+    cw = max((len(c["joint"]) for c in info["chain"]), default=0)
+    for c in info["chain"]:
+        cum += c["length"]
+        xyz = " ".join(f"{v:+.4f}" for v in c["xyz"])
+        print(
+            f"  {c['joint']:<{cw}}  {c['type']:<9}  {c['parent']} -> {c['child']}: xyz {xyz}  "
+            f"length {c['length']:.4f} m  (sum {cum:.4f} m)"
+        )
+    print(f"sum of link lengths to the end-effector: {info['reach']:.4f} m")
+    print("frames (--ee candidates): " + ", ".join(f["name"] for f in info["frames"]))
+
+
+def run(args: argparse.Namespace) -> int:
+    if bool(args.urdf) == bool(args.robot):
+        raise ConfigurationError("give a URDF file or --robot NAME (one of them)")
+    if args.robot:
+        if args.robot not in EXAMPLE_ROBOTS:
+            raise ConfigurationError(
+                f"unknown --robot {args.robot!r}; example robots: {', '.join(EXAMPLE_ROBOTS)}"
+            )
+        robot = load_example_robot(args.robot, args.ee)
+        path = example_robot_dir() / EXAMPLE_ROBOTS[args.robot].urdf
+    else:
+        path = Path(args.urdf)
+        robot = load_robot(path, args.ee)
+    if args.ee and not robot.model.existFrame(args.ee):  # pragma: no cover - load_robot checks it
+        raise FrameNotFound(args.ee, robot.frame_names)
+    info = describe(robot, path)
+    if args.json:
+        print(json.dumps(to_jsonable(info), indent=2))
+    else:
+        _print_text(info)
+    return 0

@@ -1,0 +1,40 @@
+"""``ilc-pin wear NOMINAL.urdf -o WORN.urdf``: a worn twin of a robot description.
+
+``--scale JOINT=FACTOR`` multiplies the translation of JOINT's origin (the preceding link),
+``--offset JOINT=dx,dy,dz`` adds to it [m], ``--random SIGMA --seed N`` adds Gaussian noise of
+SIGMA [m] to every joint origin. Everything else in the file is kept (see :mod:`ilc_pin.wear`).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ..errors import ConfigurationError
+from ..wear import add_wear_arguments, wear_spec_from_args, write_worn_urdf
+
+HELP = "write a worn URDF: scaled links, offset joints, random wear (everything else kept)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("nominal", metavar="NOMINAL.urdf", help="the nominal robot description")
+    parser.add_argument(
+        "-o", "--output", required=True, metavar="WORN.urdf", help="where to write the worn URDF"
+    )
+    parser.add_argument("--name", help="robot name in the worn file (default: <name>_worn)")
+    add_wear_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    spec = wear_spec_from_args(args)
+    if spec.empty:
+        raise ConfigurationError("nothing to wear: give --scale, --offset or --random")
+    if Path(args.output).absolute() == Path(args.nominal).absolute():
+        raise ConfigurationError(f"-o {args.output} would overwrite the nominal file; choose another name")
+    worn = write_worn_urdf(args.nominal, args.output, spec, name=args.name)
+    print(f"wrote {args.output} (robot {worn.name!r}): {len(worn.changes)} joint origins changed")
+    for c in worn.changes:
+        before = " ".join(f"{v:+.6f}" for v in c.before)
+        after = " ".join(f"{v:+.6f}" for v in c.after)
+        print(f"  {c.joint}: xyz {before} -> {after}  (moved {1000 * c.delta:.3f} mm)")
+    return 0

@@ -1,0 +1,312 @@
+"""The run directory of ``ilc-pin run``: everything a run did, written as it happens.
+
+Layout::
+
+    DIR/run.json             settings, robots (URDF paths + SHA-256), reference, package
+                             versions, status ("running", "interrupted", "converged",
+                             "trial_cap", "diverged"), reason, per-trial summary
+    DIR/trials/trial_0001.json  one file per completed trial: y_des, theta, y, e, norms, gamma,
+                             IK status counts, active-bound mask, violations
+    DIR/theta_learnt.csv     the learnt joint trajectory (the last trial's theta), header =
+                             joint names, one sample per row [rad or m]
+    DIR/reference.csv        the reference samples, header = task columns
+    DIR/actual.urdf          the worn robot, when it was made with --wear
+
+Every file is written atomically (:mod:`ilc_pin.files`): a file is either complete or absent,
+so a run killed at any moment keeps every trial that finished, and :meth:`RunDirectory.trials`
+reads them back into :class:`~ilc_pin.ilc.TrialRecord` s for ``--resume``. Floats are stored
+by Python's shortest round-trip representation, so a reloaded trial is bit-identical; non-finite
+numbers (the NaN gain of trial 1, a diverged norm) are stored as ``null``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import hashlib
+import importlib.metadata as md
+import json
+import platform
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import ConfigurationError, OutputError
+from .files import ensure_dir, to_jsonable, write_bytes_atomic, write_json_atomic, write_text_atomic
+from .ilc import ILCResult, TrialRecord
+
+__all__ = [
+    "FORMAT",
+    "RUN_FILE",
+    "THETA_FILE",
+    "RunDirectory",
+    "check_writable",
+    "csv_text",
+    "package_versions",
+    "sha256_bytes",
+    "sha256_file",
+    "trial_from_json",
+    "trial_to_json",
+]
+
+FORMAT = "ilc-pin run v1"
+RUN_FILE = "run.json"
+TRIALS = "trials"
+THETA_FILE = "theta_learnt.csv"
+REFERENCE_FILE = "reference.csv"
+
+_PACKAGES = ("ilc_pin", "pin", "proxsuite", "numpy", "yourdfpy", "example-robot-data", "meshcat", "lxml")
+
+
+def sha256_file(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def package_versions() -> dict[str, str | None]:
+    """Versions of Python and of the packages a run depends on (``None``: not installed)."""
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            out[name] = md.version(name)
+        except md.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _now() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def csv_text(columns: Sequence[str], rows: np.ndarray) -> str:
+    """A header row and one row per sample, floats in shortest round-trip form."""
+    lines = [",".join(columns)]
+    lines += [",".join(repr(float(v)) for v in row) for row in np.atleast_2d(rows)]
+    return "\n".join(lines) + "\n"
+
+
+# ---------------------------------------------------------------------------- trials
+def trial_to_json(record: TrialRecord) -> dict[str, Any]:
+    """A trial as a JSON-able dict (arrays as nested lists)."""
+    return {
+        "index": record.index,
+        "gamma": record.gamma,
+        "norms": record.norms,
+        "ik_status": record.ik_status,
+        "ik_residual_max": record.ik_residual_max,
+        "active_bounds": record.active_bounds,
+        "violations": record.violations,
+        "y_des": record.y_des,
+        "theta": record.theta,
+        "y": record.y,
+        "e": record.e,
+        "active_mask": record.active_mask,
+    }
+
+
+def _floats(value: Any) -> np.ndarray:
+    """Nested lists with ``None`` for non-finite numbers -> float array with NaN."""
+    return np.array(value if not isinstance(value, list) else _none_to_nan(value), dtype=float)
+
+
+def _none_to_nan(value: Any) -> Any:
+    if isinstance(value, list):
+        return [_none_to_nan(v) for v in value]
+    return float("nan") if value is None else value
+
+
+def trial_from_json(obj: Mapping[str, Any]) -> TrialRecord:
+    """Inverse of :func:`trial_to_json`; ``ValueError``/``KeyError``/``TypeError`` when malformed."""
+    theta = _floats(obj["theta"])
+    record = TrialRecord(
+        index=int(obj["index"]),
+        gamma=np.atleast_1d(_floats(obj["gamma"])),
+        y_des=_floats(obj["y_des"]),
+        theta=theta,
+        y=_floats(obj["y"]),
+        e=_floats(obj["e"]),
+        norms={k: float("nan") if v is None else float(v) for k, v in obj["norms"].items()},
+        ik_status={str(k): int(v) for k, v in obj["ik_status"].items()},
+        ik_residual_max=float("nan") if obj["ik_residual_max"] is None else float(obj["ik_residual_max"]),
+        active_bounds=int(obj["active_bounds"]),
+        active_mask=np.array(obj["active_mask"], dtype=bool).reshape(theta.shape),
+        violations=int(obj["violations"]),
+    )
+    n = len(theta)
+    if theta.ndim != 2 or len(record.y_des) != n or len(record.y) != n or len(record.e) != n:
+        raise ValueError("arrays of different lengths")
+    return record
+
+
+# ---------------------------------------------------------------------------- the directory
+def check_writable(path: str | Path) -> Path:
+    """Check, without creating anything, that a run directory can be made at ``path``.
+
+    Raises:
+        OutputError: ``path`` is a file, already holds a run, or its nearest existing parent is
+            not a writable folder.
+    """
+    import os
+
+    path = Path(path).absolute()
+    if path.exists():
+        if not path.is_dir():
+            raise OutputError(f"output {path} exists and is not a directory")
+        if (path / RUN_FILE).exists() or (path / TRIALS).exists():
+            raise OutputError(
+                f"output directory {path} already holds a run; continue it with --resume {path}"
+            )
+        if not os.access(path, os.W_OK | os.X_OK):
+            raise OutputError(f"output directory {path} is not writable")
+        return path
+    parent = path.parent
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise OutputError(f"cannot create output directory {path}: {parent} is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"cannot create output directory {path}: {parent} is not writable")
+    return path
+
+
+class RunDirectory:
+    """A run directory; also the observer that saves each trial as it completes.
+
+    Create one with :meth:`create` (a new run: the folder is made only then) or :meth:`open`
+    (``--resume``). Calling the instance with a :class:`TrialRecord` writes the trial file, the
+    learnt-trajectory CSV and the updated run.json, in that order, each atomically.
+    """
+
+    def __init__(self, path: Path, manifest: dict[str, Any]):
+        self.path = path
+        self.manifest = manifest
+
+    # -------------------------------------------------------------- construction
+    @classmethod
+    def create(
+        cls, path: str | Path, manifest: Mapping[str, Any], files: Mapping[str, bytes] | None = None
+    ) -> RunDirectory:
+        """Make the folder, write ``files`` (name -> bytes) and then run.json (status running).
+
+        The manifest needs ``robots.nominal.joints`` (the CSV header). When writing fails, a
+        folder this call created is removed again.
+        """
+        path = check_writable(path)
+        existed = path.exists()
+        ensure_dir(path)
+        try:
+            ensure_dir(path / TRIALS)
+            for name, data in (files or {}).items():
+                write_bytes_atomic(path / name, data)
+            run = cls(path, {"format": FORMAT, **manifest, "status": "running", "reason": ""})
+            run.manifest.setdefault("created", _now())
+            run.manifest["trials"] = []
+            run._write_manifest()
+        except BaseException:
+            if not existed:
+                shutil.rmtree(path, ignore_errors=True)
+            raise
+        return run
+
+    @classmethod
+    def open(cls, path: str | Path) -> RunDirectory:
+        """An existing run directory (for ``--resume``).
+
+        Raises:
+            ConfigurationError: no run.json, or one that is not a run of this format.
+        """
+        path = Path(path).absolute()
+        file = path / RUN_FILE
+        if not file.is_file():
+            raise ConfigurationError(f"--resume {path}: no {RUN_FILE} there (not a run directory)")
+        try:
+            manifest = json.loads(file.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ConfigurationError(f"--resume {path}: cannot read {RUN_FILE} ({exc})") from None
+        if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
+            raise ConfigurationError(f"--resume {path}: {RUN_FILE} is not an '{FORMAT}' file")
+        return cls(path, manifest)
+
+    # -------------------------------------------------------------- reading
+    @property
+    def joint_names(self) -> list[str]:
+        return list(self.manifest["robots"]["nominal"]["joints"])
+
+    def trial_files(self) -> list[Path]:
+        return sorted((self.path / TRIALS).glob("trial_*.json"))
+
+    def trials(self) -> list[TrialRecord]:
+        """The completed trials, in order.
+
+        Raises:
+            ConfigurationError: a trial file that cannot be read, or a gap in the numbering.
+        """
+        records = []
+        for k, file in enumerate(self.trial_files(), start=1):
+            try:
+                record = trial_from_json(json.loads(file.read_text()))
+            except (OSError, ValueError, KeyError, TypeError) as exc:
+                raise ConfigurationError(f"trial file {file} is damaged ({exc})") from None
+            if record.index != k or file.name != _trial_name(k):
+                raise ConfigurationError(
+                    f"trial files in {self.path / TRIALS} are not numbered 1..n ({file.name})"
+                )
+            records.append(record)
+        return records
+
+    # -------------------------------------------------------------- writing
+    def _write_manifest(self) -> None:
+        self.manifest["updated"] = _now()
+        write_json_atomic(self.path / RUN_FILE, self.manifest)
+
+    def __call__(self, record: TrialRecord) -> None:
+        write_json_atomic(self.path / TRIALS / _trial_name(record.index), trial_to_json(record))
+        write_text_atomic(self.path / THETA_FILE, csv_text(self.joint_names, record.theta))
+        summary = {
+            "index": record.index,
+            "gamma": to_jsonable(np.atleast_1d(record.gamma)[:1])[0],
+            "norms": record.norms,
+            "ik_status": record.ik_status,
+            "active_bounds": record.active_bounds,
+            "violations": record.violations,
+        }
+        self.manifest["trials"] = [t for t in self.manifest.get("trials", []) if t["index"] < record.index]
+        self.manifest["trials"].append(summary)
+        self.manifest["status"] = "running"
+        self._write_manifest()
+
+    def finish(self, result: ILCResult) -> None:
+        """Record why the run stopped and the summary of the whole run."""
+        self.manifest["status"] = result.status
+        self.manifest["reason"] = result.reason
+        last = result.trials[-1] if result.trials else None
+        self.manifest["summary"] = {
+            "trials": len(result.trials),
+            "metric": result.metric,
+            "tol": result.tol,
+            "errors": result.errors,
+            "final_error": last.e_norm if last else None,
+            "max_error": last.norms["max"] if last else None,
+            "violations": result.violations,
+            "learnt_trajectory": THETA_FILE if last else None,
+        }
+        self._write_manifest()
+
+    def interrupted(self, reason: str) -> None:
+        """Mark the run as interrupted (its finished trials stay)."""
+        self.manifest["status"] = "interrupted"
+        self.manifest["reason"] = reason
+        try:
+            self._write_manifest()
+        except OutputError:  # pragma: no cover - the disk went away while stopping
+            pass
+
+
+def _trial_name(index: int) -> str:
+    return f"trial_{index:04d}.json"

@@ -1,0 +1,389 @@
+"""Worn URDFs from nominal ones: longer or shorter links and offset joints.
+
+A wear specification changes the translation ``t`` of joint origins (the position of a joint's
+frame in its parent link's frame, i.e. the preceding link's length and direction)::
+
+    t' = s_J t + d_J + n_J          s_J from --scale JOINT=FACTOR    (dimensionless, default 1)
+                                    d_J from --offset JOINT=dx,dy,dz [m], default 0
+                                    n_J ~ N(0, SIGMA^2 I_3)          from --random SIGMA [m]
+
+Random wear draws ``n_J`` for every joint of the file in document order, three components per
+joint, from ``numpy.random.default_rng(seed)``: the same seed gives the same worn robot. Joint
+rotations (``rpy``), axes, limits, inertials, meshes and every other element are not changed.
+
+yourdfpy reads the nominal model (joint names, types and origins) and checks the result; the
+output is the nominal file's own XML tree (lxml) with only the changed ``<origin xyz>``
+attributes rewritten (and the robot's name, when asked). yourdfpy's writer is not used to
+serialise because, measured on example-robot-data 6.0.0, it drops ``<transmission>``,
+``<gazebo>``, ``<mimic>``, ``<safety_controller>`` and extra ``<dynamics>`` attributes. Relative
+mesh paths are rewritten so that they still resolve from the output file's folder;
+``package://`` and absolute URIs are kept as they are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import math
+import os
+import shlex
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .errors import ConfigurationError, JointNotFound, RobotLoadError
+
+__all__ = [
+    "JointChange",
+    "UnknownWearJoint",
+    "WearSpec",
+    "WornURDF",
+    "add_wear_arguments",
+    "load_urdf_model",
+    "parse_wear_spec",
+    "wear_spec_from_args",
+    "wear_urdf",
+    "write_worn_urdf",
+]
+
+
+class UnknownWearJoint(JointNotFound):
+    """A ``--scale``/``--offset`` joint that is not in the URDF (any joint type may be worn)."""
+
+    def __init__(self, name: str, joints: Sequence[str], path: str):
+        super().__init__(name, joints)
+        self.path = path
+        self.args = (f"unknown joint {name!r} in {path}; joints of the file: {', '.join(self.joints)}",)
+
+
+@dataclass(frozen=True)
+class WearSpec:
+    """How to wear a robot.
+
+    Attributes:
+        scale: ``{joint: s}``, factor on the joint origin's translation (dimensionless, > 0).
+        offset: ``{joint: (dx, dy, dz)}`` added to the translation, in the parent link frame [m].
+        sigma: standard deviation of the random offset of every joint origin [m] (0: none).
+        seed: seed of the random offsets.
+    """
+
+    scale: Mapping[str, float] = field(default_factory=dict)
+    offset: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
+    sigma: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for joint, factor in self.scale.items():
+            if not (math.isfinite(factor) and factor > 0):
+                raise ConfigurationError(f"--scale {joint}={factor}: the factor must be a finite number > 0")
+        for joint, delta in self.offset.items():
+            if len(delta) != 3 or not all(math.isfinite(v) for v in delta):
+                raise ConfigurationError(f"--offset {joint}={delta}: need three finite numbers dx,dy,dz [m]")
+        if not (math.isfinite(self.sigma) and self.sigma >= 0):
+            raise ConfigurationError(f"--random {self.sigma}: SIGMA must be a finite number >= 0 [m]")
+
+    @property
+    def empty(self) -> bool:
+        """True when the specification changes nothing."""
+        return not self.scale and not self.offset and self.sigma == 0
+
+    def to_args(self) -> list[str]:
+        """The specification as ``ilc-pin wear`` flags (a canonical form, for run.json)."""
+        out: list[str] = []
+        for joint, factor in self.scale.items():
+            out += ["--scale", f"{joint}={factor!r}"]
+        for joint, (dx, dy, dz) in self.offset.items():
+            out += ["--offset", f"{joint}={dx!r},{dy!r},{dz!r}"]
+        if self.sigma:
+            out += ["--random", repr(self.sigma), "--seed", str(self.seed)]
+        return out
+
+    def __str__(self) -> str:
+        return shlex.join(self.to_args())
+
+
+@dataclass(frozen=True)
+class JointChange:
+    """One joint origin before and after wear; translations in the parent link frame [m]."""
+
+    joint: str
+    before: tuple[float, float, float]
+    after: tuple[float, float, float]
+
+    @property
+    def delta(self) -> float:
+        """``||t' - t||`` [m]."""
+        return float(np.linalg.norm(np.subtract(self.after, self.before)))
+
+
+@dataclass(frozen=True)
+class WornURDF:
+    """A worn URDF in memory: its bytes and what changed."""
+
+    xml: bytes
+    changes: list[JointChange]
+    name: str
+
+
+# ---------------------------------------------------------------------------- parsing
+def _parse_scale(text: str) -> tuple[str, float]:
+    joint, sep, value = text.partition("=")
+    try:
+        if not sep or not joint:
+            raise ValueError
+        return joint.strip(), float(value)
+    except ValueError:
+        raise ConfigurationError(f"--scale {text!r}: expected JOINT=FACTOR, e.g. joint3=1.02") from None
+
+
+def _parse_offset(text: str) -> tuple[str, tuple[float, float, float]]:
+    joint, sep, value = text.partition("=")
+    try:
+        parts = [float(v) for v in value.split(",")]
+        if not sep or not joint or len(parts) != 3:
+            raise ValueError
+        return joint.strip(), (parts[0], parts[1], parts[2])
+    except ValueError:
+        raise ConfigurationError(
+            f"--offset {text!r}: expected JOINT=dx,dy,dz in metres, e.g. joint6=0,0,0.003"
+        ) from None
+
+
+def add_wear_arguments(parser: argparse.ArgumentParser) -> None:
+    """The wear flags, shared by ``ilc-pin wear`` and the ``--wear SPEC`` of ``ilc-pin run``."""
+    parser.add_argument(
+        "--scale",
+        action="append",
+        default=[],
+        metavar="JOINT=FACTOR",
+        help="multiply the translation of JOINT's origin (the preceding link) by FACTOR; repeatable",
+    )
+    parser.add_argument(
+        "--offset",
+        action="append",
+        default=[],
+        metavar="JOINT=DX,DY,DZ",
+        help="add (dx, dy, dz) [m] to JOINT's origin, in the parent link frame; repeatable",
+    )
+    parser.add_argument(
+        "--random",
+        type=float,
+        default=0.0,
+        metavar="SIGMA",
+        help="add N(0, SIGMA^2) [m] to every component of every joint origin",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of --random (default: %(default)s)")
+
+
+def wear_spec_from_args(args: argparse.Namespace) -> WearSpec:
+    """Build a :class:`WearSpec` from parsed :func:`add_wear_arguments` flags."""
+    scale: dict[str, float] = {}
+    for text in args.scale:
+        joint, factor = _parse_scale(text)
+        if joint in scale:
+            raise ConfigurationError(f"--scale: joint {joint!r} given twice")
+        scale[joint] = factor
+    offset: dict[str, tuple[float, float, float]] = {}
+    for text in args.offset:
+        joint, delta = _parse_offset(text)
+        if joint in offset:
+            raise ConfigurationError(f"--offset: joint {joint!r} given twice")
+        offset[joint] = delta
+    return WearSpec(scale, offset, float(args.random), int(args.seed))
+
+
+class _SpecParser(argparse.ArgumentParser):
+    def error(self, message: str):  # type: ignore[override]
+        raise ConfigurationError(f"invalid wear specification: {message}")
+
+
+def parse_wear_spec(spec: str | Sequence[str]) -> WearSpec:
+    """Parse a wear specification written with ``ilc-pin wear``'s flags.
+
+    ``"--scale joint3=1.02 --offset joint6=0,0,0.003"`` (one string, split like a shell does) or
+    the same as a list of tokens.
+    """
+    tokens = shlex.split(spec) if isinstance(spec, str) else list(spec)
+    parser = _SpecParser(prog="--wear", add_help=False)
+    add_wear_arguments(parser)
+    return wear_spec_from_args(parser.parse_args(tokens))
+
+
+# ---------------------------------------------------------------------------- wearing
+def _read_tree(path: Path):
+    from lxml import etree  # a dependency of yourdfpy
+
+    if not path.exists():
+        raise RobotLoadError(str(path), "no such file")
+    if path.is_dir():
+        raise RobotLoadError(str(path), "is a directory, not a URDF file")
+    try:
+        tree = etree.parse(str(path), etree.XMLParser(remove_blank_text=False, resolve_entities=False))
+    except etree.XMLSyntaxError as exc:
+        raise RobotLoadError(str(path), f"not valid XML ({exc})") from None
+    except OSError as exc:
+        raise RobotLoadError(str(path), exc.strerror or str(exc)) from None
+    root = tree.getroot()
+    if root.tag != "robot":
+        raise RobotLoadError(str(path), f"not a URDF (root element <{root.tag}>, expected <robot>)")
+    return tree
+
+
+def load_urdf_model(path: str | Path):
+    """The yourdfpy model of a URDF file (meshes not loaded, URIs kept as written).
+
+    Raises:
+        RobotLoadError: missing file, not XML, not a URDF, or yourdfpy cannot read it.
+    """
+    path = Path(path)
+    _read_tree(path)
+    return _load_yourdfpy(str(path), str(path))
+
+
+def _load_yourdfpy(source, label: str):
+    import yourdfpy
+
+    try:
+        return yourdfpy.URDF.load(
+            source,
+            build_scene_graph=False,
+            load_meshes=False,
+            build_collision_scene_graph=False,
+            load_collision_meshes=False,
+            filename_handler=yourdfpy.filename_handler_null,
+        )
+    except Exception as exc:  # noqa: BLE001 - yourdfpy raises whatever its parser hits
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise RobotLoadError(label, f"yourdfpy could not read it ({first})") from None
+
+
+def _fmt(v: float) -> str:
+    v = float(v)
+    return repr(0.0 if v == 0 else v)
+
+
+def _rebase_mesh_paths(root, source_dir: Path, target_dir: Path | None) -> None:
+    """Relative mesh/texture paths: relative to ``target_dir`` instead, or absolute (``None``)."""
+    if target_dir is not None and source_dir.resolve() == target_dir.resolve():
+        return
+    for element in root.iter("mesh", "texture"):
+        fname = element.get("filename")
+        if not fname or "://" in fname or os.path.isabs(fname):
+            continue
+        full = (source_dir / fname).absolute()
+        element.set(
+            "filename", str(full) if target_dir is None else os.path.relpath(full, target_dir.absolute())
+        )
+
+
+def wear_urdf(
+    nominal: str | Path,
+    spec: WearSpec,
+    *,
+    name: str | None = None,
+    out_dir: str | Path | None = None,
+    absolute_meshes: bool = False,
+) -> WornURDF:
+    """The worn URDF of ``nominal`` under ``spec``, in memory (nothing is written).
+
+    Args:
+        nominal: path of the nominal URDF.
+        spec: the wear to apply.
+        name: the worn robot's name (default: ``<nominal name>_worn``).
+        out_dir: the folder the result will be written to (relative mesh paths are rebased).
+        absolute_meshes: make relative mesh paths absolute instead (the result can then be
+            written anywhere).
+
+    Raises:
+        RobotLoadError: the nominal file is missing, not XML, not a URDF, or yourdfpy or Pinocchio
+            cannot read the result.
+        UnknownWearJoint: a joint of ``spec`` is not in the file (a :class:`JointNotFound` that
+            lists every joint of the file, fixed ones included).
+    """
+    from lxml import etree
+
+    path = Path(nominal)
+    tree = _read_tree(path)
+    model = _load_yourdfpy(str(path), str(path))
+    joints = {j.name: j for j in model.robot.joints}
+    names = [j.name for j in model.robot.joints]
+    for joint in list(spec.scale) + list(spec.offset):
+        if joint not in joints:
+            raise UnknownWearJoint(joint, names, str(path))
+    rng = np.random.default_rng(spec.seed)
+    noise = {j: rng.normal(0.0, spec.sigma, 3) for j in names} if spec.sigma > 0 else {}
+    root = tree.getroot()
+    elements = {e.get("name"): e for e in root.findall("joint")}
+    changes = []
+    for joint in names:
+        if joint not in spec.scale and joint not in spec.offset and joint not in noise:
+            continue
+        before = (
+            np.array(joints[joint].origin[:3, 3], dtype=float)
+            if joints[joint].origin is not None
+            else np.zeros(3)
+        )
+        after = spec.scale.get(joint, 1.0) * before + np.asarray(spec.offset.get(joint, (0.0, 0.0, 0.0)))
+        after = after + noise.get(joint, np.zeros(3))
+        element = elements[joint]
+        origin = element.find("origin")
+        if origin is None:
+            origin = etree.SubElement(element, "origin", rpy="0 0 0")
+        origin.set("xyz", " ".join(_fmt(v) for v in after))
+        changes.append(JointChange(joint, tuple(before.tolist()), tuple(after.tolist())))  # type: ignore[arg-type]
+    worn_name = name or f"{root.get('name', path.stem)}_worn"
+    root.set("name", worn_name)
+    if absolute_meshes:
+        _rebase_mesh_paths(root, path.parent, None)
+    elif out_dir is not None:
+        _rebase_mesh_paths(root, path.parent, Path(out_dir))
+    xml = _serialise(tree)
+    _check_result(xml, changes, str(path))
+    return WornURDF(xml, changes, worn_name)
+
+
+def _serialise(tree) -> bytes:
+    """The document as bytes, with the comments around the root element kept on their own lines."""
+    from lxml import etree
+
+    root = tree.getroot()
+    encoding = tree.docinfo.encoding or "UTF-8"
+    parts = [f"<?xml version='1.0' encoding='{encoding}'?>".encode()]
+    parts += [
+        etree.tostring(node, encoding=encoding, with_tail=False) for node in root.itersiblings(preceding=True)
+    ][::-1]
+    parts.append(etree.tostring(root, encoding=encoding, with_tail=False))
+    parts += [etree.tostring(node, encoding=encoding, with_tail=False) for node in root.itersiblings()]
+    return b"\n".join(parts) + b"\n"
+
+
+def _check_result(xml: bytes, changes: Sequence[JointChange], label: str) -> None:
+    """The worn file must load in yourdfpy with the intended origins, and in Pinocchio."""
+    import pinocchio as pin
+
+    worn = _load_yourdfpy(io.BytesIO(xml), f"worn {label}")
+    joints = {j.name: j for j in worn.robot.joints}
+    for change in changes:
+        got = joints[change.joint].origin[:3, 3]
+        if not np.allclose(got, change.after, rtol=0, atol=1e-15):  # pragma: no cover - self-check
+            raise RobotLoadError(f"worn {label}", f"joint {change.joint} origin is {got}, not {change.after}")
+    try:
+        pin.buildModelFromXML(xml.decode())
+    except Exception as exc:  # noqa: BLE001 - pinocchio raises bare RuntimeError
+        raise RobotLoadError(f"worn {label}", f"Pinocchio could not parse the result ({exc})") from None
+
+
+def write_worn_urdf(
+    nominal: str | Path, out: str | Path, spec: WearSpec, *, name: str | None = None
+) -> WornURDF:
+    """Wear ``nominal`` under ``spec`` and write the result to ``out`` atomically."""
+    from .files import write_bytes_atomic
+
+    out = Path(out)
+    if out.is_dir():
+        raise ConfigurationError(f"output {out} is a directory; give a file name such as {out / 'worn.urdf'}")
+    worn = wear_urdf(nominal, spec, name=name, out_dir=out.parent)
+    write_bytes_atomic(out, worn.xml)
+    return worn
