@@ -1,0 +1,432 @@
+"""The MeshCat viewer without a browser: the scene as the meshcat-server holds it, read back through
+meshcat's own client (``Visualizer(zmq_url).static_html()``), and the server processes."""
+
+from __future__ import annotations
+
+import base64
+import math
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+import pytest
+import umsgpack
+from conftest import URDF
+
+from ilc_pin.errors import ConfigurationError, OutputError, RobotLoadError
+from ilc_pin.ik import IKSolver
+from ilc_pin.ilc import evaluate_trial, run_ilc
+from ilc_pin.plant import KinematicPlant
+from ilc_pin.robot import load_robot
+from ilc_pin.robots import load_example_robot
+from ilc_pin.task import PlanarTask, PositionTask
+from ilc_pin.trajectory import figure_eight
+from ilc_pin.viz import LiveViewer, MeshcatServer, write_replay_html
+
+TASK = PlanarTask()
+NOM4 = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
+WORN4 = load_robot(URDF / "planar_4link_worn.urdf", "tool")
+NOM2 = load_robot(URDF / "planar_2link_nominal.urdf", "tool")
+REF = figure_eight()
+ROOT = "/meshcat/ilc_pin"
+
+
+@pytest.fixture(scope="module")
+def trials():
+    """Three real trials of the worn 4-link arm on the figure-eight (joints hit Eq. 23's limits)."""
+    result = run_ilc(IKSolver(NOM4, TASK), KinematicPlant(WORN4, TASK), REF, 0.9, tol=0.0, max_trials=3)
+    assert any(t.active_mask.any() for t in result.trials)
+    return result.trials
+
+
+def decode_commands(html: str) -> list[dict]:
+    """The msgpack drawing commands a meshcat static page replays, in order."""
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in re.findall(r"base64,([A-Za-z0-9+/=]+)\"", html)]
+
+
+def server_commands(zmq_url: str) -> list[dict]:
+    import meshcat
+
+    return decode_commands(meshcat.Visualizer(zmq_url=zmq_url).static_html())
+
+
+def scene_state(commands: list[dict]) -> dict[str, dict]:
+    """path -> {'object', 'transform' (4, 4), 'props'}; plus '__animation__' for the last animation."""
+    state: dict[str, dict] = {}
+    for cmd in commands:
+        if cmd["type"] == "set_animation":
+            state["__animation__"] = cmd
+            continue
+        node = state.setdefault(cmd["path"], {"object": None, "transform": None, "props": {}})
+        if cmd["type"] == "set_object":
+            node["object"] = cmd["object"]
+        elif cmd["type"] == "set_transform":
+            node["transform"] = np.array(cmd["matrix"], dtype=float).reshape(4, 4).T
+        elif cmd["type"] == "set_property":
+            node["props"][cmd["property"]] = cmd["value"]
+    return state
+
+
+def points_of(node: dict) -> np.ndarray:
+    """Vertex positions (M, 3) of a Points object as sent to the browser."""
+    geometry = node["object"]["geometries"][0]
+    packed = geometry["data"]["attributes"]["position"]["array"]
+    return np.frombuffer(packed.data, dtype=np.float32).reshape(-1, 3).astype(float)
+
+
+def colors_of(node: dict) -> np.ndarray:
+    """Vertex colours (M, 3) of a Points object."""
+    packed = node["object"]["geometries"][0]["data"]["attributes"]["color"]["array"]
+    return np.frombuffer(packed.data, dtype=np.float32).reshape(-1, 3).astype(float)
+
+
+def leaf(path: str) -> str:
+    return path.rsplit("/", 1)[1]
+
+
+def clips(animation: dict) -> dict[str, dict[str, list]]:
+    """path -> track name -> keys of an animation command."""
+    out = {}
+    for entry in animation["animations"]:
+        out[entry["path"]] = {t["name"]: t["keys"] for t in entry["clip"]["tracks"]}
+    return out
+
+
+def pid_gone(pid: int, within: float = 5.0) -> bool:
+    deadline = time.monotonic() + within
+    while True:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except FileNotFoundError:
+            return True
+        if stat.rsplit(")", 1)[1].split()[0] == "Z":  # exited, waiting to be reaped
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.05)
+
+
+def listening_addresses(port: int) -> set[str]:
+    """Local IPv4/IPv6 addresses listening on ``port`` (from /proc/net/tcp*)."""
+    found = set()
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for line in Path(table).read_text().splitlines()[1:]:
+            fields = line.split()
+            addr, port_hex = fields[1].split(":")
+            if int(port_hex, 16) == port and fields[3] == "0A":
+                if len(addr) == 8:
+                    found.add(socket.inet_ntop(socket.AF_INET, bytes.fromhex(addr)[::-1]))
+                else:
+                    found.add(f"ipv6:{addr}")
+    return found
+
+
+# ---------------------------------------------------------------------------- server process
+def test_server_listens_on_loopback_only_and_stop_kills_it():
+    server = MeshcatServer()
+    try:
+        assert server.web_url.startswith("http://127.0.0.1:")
+        assert server.zmq_url.startswith("tcp://127.0.0.1:")
+        for url in (server.web_url, server.zmq_url):
+            port = int(re.search(r":(\d+)", url.split("//")[1]).group(1))
+            assert listening_addresses(port) == {"127.0.0.1"}
+        assert server.running
+    finally:
+        server.stop()
+    assert not server.running and pid_gone(server.pid)
+    server.stop()  # idempotent
+
+
+@pytest.mark.parametrize("ending", ["sigterm", "normal_exit"])
+def test_server_dies_with_its_parent(ending):
+    """SIGTERM kills a Python process without atexit handlers; the server must go too."""
+    script = textwrap.dedent(
+        """
+        import sys, time
+        from ilc_pin.viz import MeshcatServer
+        server = MeshcatServer()
+        print(server.pid, flush=True)
+        if sys.argv[1] == "sigterm":
+            time.sleep(60)
+        """
+    )
+    child = subprocess.Popen([sys.executable, "-c", script, ending], stdout=subprocess.PIPE, text=True)
+    server_pid = None
+    try:
+        server_pid = int(child.stdout.readline())
+        assert not pid_gone(server_pid, within=0.0)
+        if ending == "sigterm":
+            child.send_signal(signal.SIGTERM)
+        assert child.wait(timeout=10) == (-signal.SIGTERM if ending == "sigterm" else 0)
+        assert pid_gone(server_pid), f"meshcat-server {server_pid} survived its parent ({ending})"
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        if server_pid is not None and not pid_gone(server_pid, within=0.0):
+            os.kill(server_pid, signal.SIGKILL)  # the orphan of a failed check
+
+
+# ---------------------------------------------------------------------------- live scene
+def test_live_scene_holds_robot_ghost_paths_markers_and_the_last_pose(trials):
+    out = []
+    with LiveViewer(WORN4, TASK, REF, nominal=NOM4) as viewer:
+        assert viewer.url.startswith("http://127.0.0.1:")
+        for trial in trials:  # no browser is connected: each call must simply return
+            viewer(trial)
+            out.append(viewer.connected)
+        state = scene_state(server_commands(viewer.zmq_url))
+        server = viewer.server
+    assert out == [True, True, True]
+    assert not server.running, "close() must stop the server it started"
+
+    last = trials[-1]
+    q = last.theta[-1]
+    worn_links, nominal_links = WORN4.link_placements(q), NOM4.link_placements(q)
+    robot_links = [p for p in state if re.fullmatch(ROOT + r"/robot/[^/]+", p)]
+    ghost_links = [p for p in state if re.fullmatch(ROOT + r"/ghost/[^/]+", p)]
+    assert {leaf(p) for p in robot_links} >= {"base", "link1", "link2", "link3", "link4", "tool"}
+    assert {leaf(p) for p in ghost_links} == {leaf(p) for p in robot_links}
+    for path in robot_links:
+        np.testing.assert_allclose(state[path]["transform"], worn_links[leaf(path)].homogeneous, atol=1e-12)
+    for path in ghost_links:
+        np.testing.assert_allclose(
+            state[path]["transform"], nominal_links[leaf(path)].homogeneous, atol=1e-12
+        )
+    # the worn arm and the model disagree about where the tool is: that is what the ghost shows
+    assert np.linalg.norm(worn_links["tool"].translation - nominal_links["tool"].translation) > 1e-3
+    # every visual of the URDF is drawn, translucent for the ghost
+    geometry = pin.buildGeomFromUrdf(WORN4.model, str(WORN4.urdf_path), pin.GeometryType.VISUAL)
+    drawn = [p for p in state if p.startswith(ROOT + "/robot/") and state[p]["object"] and "/limit_" not in p]
+    assert len(drawn) == geometry.ngeoms
+    ghost_materials = [
+        state[p]["object"]["materials"][0]
+        for p in state
+        if p.startswith(ROOT + "/ghost/") and state[p]["object"]
+    ]
+    assert ghost_materials and all(m["transparent"] and m["opacity"] < 1 for m in ghost_materials)
+
+    # paths: the reference, one per trial, the latest and the desired one, at their samples
+    ref_pts = points_of(state[ROOT + "/paths/reference"])
+    np.testing.assert_allclose(ref_pts[::8, :2], REF, atol=1e-6)
+    np.testing.assert_allclose(ref_pts[:, 2], 0.0)
+    for trial in trials:
+        pts = points_of(state[f"{ROOT}/paths/trial_{trial.index:03d}"])
+        np.testing.assert_allclose(pts[::8, :2], trial.y, atol=1e-6)
+    np.testing.assert_allclose(points_of(state[ROOT + "/paths/latest"])[::8, :2], last.y, atol=1e-6)
+    np.testing.assert_allclose(points_of(state[ROOT + "/paths/desired"])[::8, :2], last.y_des, atol=1e-6)
+    assert not np.allclose(last.y_des, REF), "trial 3 asks the IK for a corrected path"
+    brightness = [colors_of(state[f"{ROOT}/paths/trial_{t.index:03d}"])[0].sum() for t in trials]
+    assert brightness == sorted(brightness, reverse=True) and brightness[0] > brightness[-1]  # pale -> dark
+
+    # limit markers: one per joint, visible exactly where the last sample sits at a limit
+    for k, joint in enumerate(WORN4.joint_names):
+        marker = [p for p in state if p.endswith("/limit_" + joint)]
+        assert len(marker) == 1
+        assert state[marker[0]]["props"]["visible"] is bool(last.active_mask[-1, k])
+
+    # the browser-side animation of the last trial: every sample, markers switching with the mask
+    anim = clips(state["__animation__"])
+    for path in robot_links:
+        keys = anim[path][".position"]
+        assert len(keys) == len(last.theta)
+        link = leaf(path)
+        for j in (0, len(keys) // 2, len(keys) - 1):
+            np.testing.assert_allclose(
+                keys[j]["value"], WORN4.link_placements(last.theta[j])[link].translation, atol=1e-12
+            )
+    for k, joint in enumerate(WORN4.joint_names):
+        path = next(p for p in anim if p.endswith("/limit_" + joint))
+        assert [key["value"] for key in anim[path][".visible"]] == [bool(v) for v in last.active_mask[:, k]]
+    assert any(last.active_mask[:, k].any() for k in range(WORN4.nq))
+
+    # planar arm: the camera looks down z; the scene is shifted so the working area is centred
+    cam = state["/Cameras/default/rotated/<object>"]["props"]["position"]
+    assert cam[0] == 0.0 and cam[1] > 0 and abs(cam[2]) <= 1e-3 * cam[1] + 1e-12
+    shift = state[ROOT]["transform"]
+    center = -shift[:3, 3]
+    np.testing.assert_allclose(shift[:3, :3], np.eye(3))
+    assert center[2] == 0.0
+    half_view = cam[1] * math.tan(math.radians(75.0 / 2))  # half the visible height at z = 0
+    for p in np.vstack([REF, [[0.0, 0.0]]]):  # the reference and the robot's base are in view
+        assert np.linalg.norm(p - center[:2]) < half_view
+    assert np.ptp(REF[:, 0]) > 0.1 * half_view, "and the path is not a speck"
+    np.testing.assert_allclose(state["/Grid"]["transform"], shift)
+
+
+def test_ghost_can_be_switched_off(trials):
+    with LiveViewer(WORN4, TASK, REF, nominal=NOM4, ghost=False) as viewer:
+        viewer(trials[0])
+        state = scene_state(server_commands(viewer.zmq_url))
+    assert not any(p.startswith(ROOT + "/ghost") for p in state)
+    assert any(p.startswith(ROOT + "/robot/link1/") for p in state)
+
+
+def test_attaches_to_a_running_server_and_leaves_it_running(trials):
+    with MeshcatServer() as server:
+        viewer = LiveViewer(WORN4, TASK, REF, url=server.zmq_url)
+        try:
+            assert viewer.url == server.web_url and viewer.server is None
+            viewer(trials[0])
+        finally:
+            viewer.close()
+            viewer.close()
+        assert server.running
+        state = scene_state(server_commands(server.zmq_url))
+        assert ROOT + "/paths/trial_001" in state
+
+
+def test_a_dead_server_switches_the_viewer_off_without_stopping_the_run(trials, capsys):
+    server = MeshcatServer()
+    viewer = LiveViewer(WORN4, TASK, REF, url=server.zmq_url, timeout=0.3)
+    try:
+        server.stop()
+        viewer(trials[0])  # must return (after the timeout), not raise or hang
+        viewer(trials[1])
+        assert not viewer.connected
+        err = capsys.readouterr().err
+        assert err.count("live view stopped") == 1 and server.zmq_url in err
+    finally:
+        viewer.close()
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_bad_viewer_settings_raise_configuration_errors():
+    with pytest.raises(ConfigurationError, match="no meshcat-server answers"):
+        LiveViewer(WORN4, TASK, REF, url=f"tcp://127.0.0.1:{_free_port()}", timeout=0.2)
+    with pytest.raises(ConfigurationError, match="zmq URL"):
+        LiveViewer(WORN4, TASK, REF, url="http://127.0.0.1:7000/static/")
+    with pytest.raises(ConfigurationError, match="fps"):
+        LiveViewer(WORN4, TASK, REF, fps=0.0)
+    with pytest.raises(ConfigurationError, match="joints"):
+        LiveViewer(WORN4, TASK, REF, nominal=NOM2)
+
+
+def test_missing_mesh_raises_robot_load_error(tmp_path):
+    urdf = tmp_path / "arm.urdf"
+    urdf.write_text(
+        """<robot name="arm">
+          <link name="base"/>
+          <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+            <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+          <link name="l1"><visual><geometry><mesh filename="package://nowhere/l1.stl"/></geometry></visual></link>
+        </robot>"""
+    )
+    robot = load_robot(urdf, "l1")
+    with pytest.raises(RobotLoadError, match="l1.stl"):
+        LiveViewer(robot, TASK, np.zeros((3, 2)))
+
+
+# ---------------------------------------------------------------------------- 3-D robot, meshes
+def test_panda_meshes_resolve_and_the_locked_fingers_follow_the_hand():
+    panda = load_example_robot("panda")
+    task = PositionTask()
+    lo, hi = panda.lower, panda.upper
+    s = np.linspace(0, 1, 6)[:, None]
+    theta = panda.clip(0.5 * (lo + hi) + 0.3 * (hi - lo) * np.sin(2 * math.pi * s) * 0.5)  # (6, 7)
+    plant = KinematicPlant(panda, task)
+    y = plant.execute(theta)
+    trial = evaluate_trial(1, np.full(3, np.nan), y, y, theta, plant, task, lo, hi, "eq15")
+    with LiveViewer(panda, task, y) as viewer:
+        viewer(trial)
+        state = scene_state(server_commands(viewer.zmq_url))
+
+    full = pin.buildModelFromUrdf(str(panda.urdf_path))
+    geometry = pin.buildGeomFromUrdf(
+        full, str(panda.urdf_path), pin.GeometryType.VISUAL, package_dirs=list(panda.package_dirs)
+    )
+    q_full = np.zeros(full.nq)
+    for name in list(full.names)[1:]:
+        idx = full.joints[full.getJointId(name)].idx_q
+        q_full[idx] = (
+            theta[-1][panda.joint_names.index(name)] if name in panda.joint_names else panda.locked[name]
+        )
+    data, gdata = full.createData(), geometry.createData()
+    pin.forwardKinematics(full, data, q_full)
+    pin.updateGeometryPlacements(full, data, geometry, gdata)
+    assert geometry.ngeoms == 11
+    for k, obj in enumerate(geometry.geometryObjects):
+        paths = [p for p in state if p.startswith(ROOT + "/robot/") and p.endswith("/" + obj.name)]
+        assert len(paths) == 1, obj.name
+        node = state[paths[0]]
+        mesh = node["object"]["object"]
+        assert mesh["type"] == "_meshfile_object" and mesh["format"] == "dae" and len(mesh["data"]) > 1000
+        link = state[paths[0].rsplit("/", 1)[0]]["transform"]
+        np.testing.assert_allclose(link @ node["transform"], gdata.oMg[k].homogeneous, atol=1e-12)
+
+    # a 3-D robot gets a three-quarter view: azimuth -45 deg, elevation 35 deg (camera frame: y up)
+    x, up, minus_y = state["/Cameras/default/rotated/<object>"]["props"]["position"]
+    r = math.sqrt(x * x + up * up + minus_y * minus_y)
+    assert math.degrees(math.asin(up / r)) == pytest.approx(35.0)
+    assert math.degrees(math.atan2(-minus_y, x)) == pytest.approx(-45.0)
+
+
+# ---------------------------------------------------------------------------- HTML replay
+def test_replay_html_is_self_contained_and_animates_every_trial(trials, tmp_path):
+    path = write_replay_html(
+        tmp_path / "sub" / "replay.html", WORN4, TASK, REF, trials, nominal=NOM4, fps=30, hold=0.5
+    )
+    html = path.read_text()
+    assert re.search(r"<script[^>]+src=|<link[^>]+href=", html) is None, "no external resources"
+    state = scene_state(decode_commands(html))
+    anim = clips(state["__animation__"])
+    n, hold = len(REF), 15
+    link = ROOT + "/robot/link2"
+    keys = anim[link][".position"]
+    assert len(keys) == len(trials) * (n + 1)  # every sample of every trial, plus the pause key
+    for i, trial in enumerate(trials):
+        start = i * (n + hold)
+        first = next(k for k in keys if k["time"] == start)
+        np.testing.assert_allclose(
+            first["value"], WORN4.link_placements(trial.theta[0])["link2"].translation, atol=1e-12
+        )
+    assert ROOT + "/ghost/link2" in anim
+    for i, trial in enumerate(trials):
+        name = f"trial_{trial.index:03d}"
+        visible = {k["time"]: k["value"] for k in anim[f"{ROOT}/paths/{name}"][".visible"]}
+        assert visible[i * (n + hold)] is True and (i == 0 or visible[0] is False)
+        assert ROOT + f"/paths/desired_{name}" in anim
+    assert ROOT + "/paths/reference" in state
+    np.testing.assert_allclose(
+        state[link]["transform"], WORN4.link_placements(trials[-1].theta[-1])["link2"].homogeneous, atol=1e-12
+    )
+
+
+def test_replay_errors_are_named(trials, tmp_path):
+    with pytest.raises(ConfigurationError, match="no trials"):
+        write_replay_html(tmp_path / "r.html", WORN4, TASK, REF, [])
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    with pytest.raises(OutputError):
+        write_replay_html(blocker / "r.html", WORN4, TASK, REF, trials)
+    with pytest.raises(ConfigurationError, match="fps"):
+        write_replay_html(tmp_path / "r.html", WORN4, TASK, REF, trials, fps=-1)
+
+
+def test_no_server_is_left_behind():
+    """Every viewer and replay above stopped the server it started (children of this process)."""
+    children = Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children")
+    if not children.exists():
+        pytest.skip("no /proc children list on this kernel")
+    alive = []
+    for pid in children.read_text().split():
+        try:
+            cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+        except FileNotFoundError:
+            continue
+        if b"ZMQWebSocketBridge" in cmdline and not pid_gone(int(pid), within=0.0):
+            alive.append(pid)
+    assert not alive
