@@ -21,6 +21,7 @@ normalised to one canonical, JSON-friendly form (paths absolute, numbers as floa
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -101,6 +102,11 @@ def _joint_items(key: str, value: Any, sep: str) -> list[str]:
     )
 
 
+def _absolute(base: Path, value: str | Path) -> str:
+    """``value`` relative to ``base``, absolute, with ``..`` folded (symlinks are not resolved)."""
+    return os.path.normpath((base / Path(value).expanduser()).absolute())
+
+
 def normalise(key: str, value: Any, base: Path | None = None) -> Any:
     """The canonical form of ``value`` for setting ``key`` (``None`` stays ``None``).
 
@@ -116,13 +122,13 @@ def normalise(key: str, value: Any, base: Path | None = None) -> Any:
     if kind == "path":
         if not isinstance(value, (str, Path)) or not str(value):
             raise ConfigurationError(f"setting {key!r}: expected a path, got {value!r}")
-        return str((base / Path(value).expanduser()).absolute())
+        return _absolute(base, value)
     if kind == "reference":
         if not isinstance(value, (str, Path)) or not str(value):
             raise ConfigurationError(f"setting {key!r}: expected {', '.join(REFERENCE_NAMES)} or a CSV path")
         if str(value) in REFERENCE_NAMES:
             return str(value)
-        return str((base / Path(value).expanduser()).absolute())
+        return _absolute(base, value)
     if kind == "str":
         if not isinstance(value, str):
             raise ConfigurationError(f"setting {key!r}: expected a string, got {value!r}")

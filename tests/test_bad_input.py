@@ -1,0 +1,179 @@
+"""Bad input to ``ilc-pin run``: one line naming the problem, exit code 2, no traceback, and no
+run directory left behind."""
+
+from __future__ import annotations
+
+import pytest
+from conftest import URDF
+
+from ilc_pin.cli import main
+from ilc_pin.rundir import RUN_FILE
+
+ARM6 = str(URDF / "arm6_nominal.urdf")
+
+
+@pytest.fixture
+def files(tmp_path):
+    """Broken inputs, written into tmp_path."""
+    (tmp_path / "notxml.urdf").write_text("this is <not xml")
+    (tmp_path / "sdf.urdf").write_text('<?xml version="1.0"?><sdf version="1.6"><model name="m"/></sdf>')
+    (tmp_path / "fixed.urdf").write_text(
+        '<robot name="r"><link name="a"/><link name="b"/>'
+        '<joint name="j" type="fixed"><parent link="a"/><child link="b"/></joint></robot>'
+    )
+    (tmp_path / "cols.csv").write_text("x,z\n1,2\n3,4\n")
+    (tmp_path / "nan.csv").write_text("x,y\n1,2\n1,nan\n")
+    (tmp_path / "short.csv").write_text("x,y\n1.2,3.0\n")
+    (tmp_path / "file.txt").write_text("a regular file")
+    return tmp_path
+
+
+def _fails(argv, capsys, tmp_path, *needles: str) -> str:
+    out = tmp_path / "out"
+    code = main(
+        ["run", *argv, "--out", str(out)]
+        if "--out" not in argv and "--resume" not in argv
+        else ["run", *argv]
+    )
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.count("\n") == 1 and err.startswith("ilc-pin: error: "), err
+    assert "Traceback" not in err
+    for needle in needles:
+        assert needle in err, err
+    assert not out.exists()  # nothing half-written
+    return err
+
+
+def test_missing_file(files, capsys):
+    _fails(["--nominal", str(files / "missing.urdf")], capsys, files, "missing.urdf", "no such file")
+
+
+def test_not_xml(files, capsys):
+    _fails(["--nominal", str(files / "notxml.urdf")], capsys, files, "not valid XML")
+
+
+def test_xml_that_is_not_a_urdf(files, capsys):
+    _fails(["--nominal", str(files / "sdf.urdf")], capsys, files, "not a URDF", "<sdf>")
+
+
+def test_urdf_without_movable_joint(files, capsys):
+    _fails(["--nominal", str(files / "fixed.urdf")], capsys, files, "no movable joint")
+
+
+def test_unknown_ee_lists_the_frames(files, capsys):
+    err = _fails(["--nominal", ARM6, "--ee", "gripper"], capsys, files, "'gripper'")
+    assert "tool, " in err or err.rstrip().endswith("tool")
+    assert "link3" in err and "joint6" in err
+
+
+def test_nominal_and_actual_with_different_joints(files, capsys):
+    _fails(["--actual", ARM6], capsys, files, "different joints", "joint5", "joint6")
+
+
+def test_malformed_limits(files, capsys):
+    _fails(["--limits", "joint1=1"], capsys, files, "expected JOINT=LO:HI")
+    _fails(["--limits", "joint1=low:high"], capsys, files, "must be numbers")
+
+
+def test_limits_with_lower_above_upper(files, capsys):
+    _fails(["--limits", "joint2=1:0.5"], capsys, files, "joint2", "lower > upper")
+
+
+def test_limits_for_an_unknown_joint(files, capsys):
+    _fails(["--limits", "elbow=0:1"], capsys, files, "elbow", "joint1")
+
+
+def test_csv_with_wrong_columns(files, capsys):
+    _fails(["--reference", str(files / "cols.csv")], capsys, files, "columns x,z", "expected x,y")
+
+
+def test_csv_with_nan(files, capsys):
+    _fails(["--reference", str(files / "nan.csv")], capsys, files, "line 3", "NaN")
+
+
+def test_csv_with_too_few_rows(files, capsys):
+    _fails(["--reference", str(files / "short.csv")], capsys, files, "1 sample rows", "at least 2")
+
+
+@pytest.mark.parametrize("gamma", ["0", "-0.5"])
+def test_gamma_not_positive(files, capsys, gamma):
+    _fails(["--gamma", gamma], capsys, files, "learning gain", "> 0")
+
+
+@pytest.mark.parametrize("gamma", ["fast", "nan"])
+def test_gamma_not_a_number(files, capsys, gamma):
+    _fails(["--gamma", gamma], capsys, files, "learning gain")
+
+
+def test_gamma_with_the_wrong_number_of_components(files, capsys):
+    _fails(["--gamma", "1,1,1"], capsys, files, "needs 1 or 2 components")
+
+
+def test_unwritable_out(files, capsys):
+    _fails(["--out", str(files / "file.txt" / "out")], capsys, files, "file.txt is not a directory")
+
+
+def test_out_that_already_holds_a_run(files, capsys):
+    assert main(["run", "--max-trials", "1", "--out", str(files / "run")]) == 1
+    capsys.readouterr()
+    _fails(["--out", str(files / "run")], capsys, files, "already holds a run", "--resume")
+
+
+def test_resume_whose_settings_differ(files, capsys):
+    run = files / "run"
+    assert main(["run", "--max-trials", "2", "--out", str(run)]) == 1
+    capsys.readouterr()
+    before = (run / RUN_FILE).read_bytes()
+    _fails(
+        ["--resume", str(run), "--gamma", "0.5", "--max-trials", "5"],
+        capsys,
+        files,
+        "settings differ",
+        "gamma",
+    )
+    _fails(["--resume", str(run), "--task", "position"], capsys, files, "settings differ", "task")
+    _fails(["--resume", str(run), "--limits", "joint1=-1:1"], capsys, files, "settings differ", "lower")
+    assert (run / RUN_FILE).read_bytes() == before  # the stored run is untouched
+    assert len(list((run / "trials").iterdir())) == 2
+
+
+def test_resume_of_a_changed_urdf(files, capsys):
+    nominal = files / "arm.urdf"
+    nominal.write_bytes((URDF / "arm6_nominal.urdf").read_bytes())
+    run = files / "run"
+    assert (
+        main(["run", "--nominal", str(nominal), "--max-trials", "1", "--out", str(run)]) == 0
+    )  # actual = nominal
+    capsys.readouterr()
+    nominal.write_text(nominal.read_text().replace('xyz="0 0 0.45"', 'xyz="0 0 0.46"'))
+    _fails(["--resume", str(run)], capsys, files, "nominal_sha256")
+
+
+def test_resume_of_what_is_not_a_run(files, capsys):
+    _fails(["--resume", str(files)], capsys, files, "no run.json")
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["--robot", "nao"], "unknown --robot 'nao'"),
+        (["--nominal", ARM6, "--robot", "ur5"], "not both"),
+        (["--wear", "--scale joint9=1.1"], "joint9"),
+        (["--wear", "--scale joint2=zero"], "JOINT=FACTOR"),
+        (["--start", "9,0,0,0"], "outside its limits"),
+        (["--start", "0,0"], "needs 4 values"),
+        (["--lock", "joint1"], "JOINT=VALUE"),
+        (["--tol", "0"], "--tol"),
+        (["--max-trials", "0"], "--max-trials"),
+        (["--radius", "-1"], "--radius"),
+        (["--task", "pose", "--center", "paper"], "--center paper"),
+        (["--config", "missing.toml"], "does not exist"),
+    ],
+)
+def test_other_bad_settings(files, capsys, argv, needle):
+    _fails(argv, capsys, files, needle)
+
+
+def test_html_under_a_regular_file(files, capsys):
+    _fails(["--html", str(files / "file.txt" / "replay.html")], capsys, files, "--html")

@@ -1,0 +1,314 @@
+"""``ilc-pin run``: exit codes, the per-trial table, the run directory, settings files, resume."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from conftest import URDF
+
+from ilc_pin.cli import main
+from ilc_pin.rundir import RUN_FILE, THETA_FILE, RunDirectory, sha256_file
+from ilc_pin.trajectory import figure_eight
+
+ARM6 = str(URDF / "arm6_nominal.urdf")
+ARM6_WORN = str(URDF / "arm6_worn.urdf")
+
+
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the default run directory lands in tmp_path/runs
+
+
+def _manifest(path) -> dict:
+    return json.loads((path / RUN_FILE).read_text())
+
+
+def _theta_csv(path) -> tuple[list[str], np.ndarray]:
+    with (path / THETA_FILE).open() as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+def test_default_run_is_example_2_and_writes_the_run_directory(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "trial   gamma" in text and "converged:" in text
+    m = _manifest(out)
+    assert m["status"] == "converged" and m["resolved"]["gamma"] == "0.9" and m["resolved"]["task"] == "xy"
+    assert m["robots"]["nominal"]["sha256"] == sha256_file(URDF / "planar_4link_nominal.urdf")
+    assert m["robots"]["actual"]["sha256"] == sha256_file(URDF / "planar_4link_worn.urdf")
+    assert m["versions"]["pin"] and m["versions"]["proxsuite"]
+    n = m["summary"]["trials"]
+    assert len(list((out / "trials").glob("trial_*.json"))) == n and m["summary"]["violations"] == 0
+    assert (
+        m["summary"]["final_error"] < 1e-6 and m["summary"]["errors"] == sorted(m["summary"]["errors"])[::-1]
+    )
+    # the reference is Eq. 24 at half size around (1.25, 3.0); the learnt CSV is the last trial's theta
+    ref = np.loadtxt(out / "reference.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(ref, figure_eight())
+    header, theta = _theta_csv(out)
+    assert header == ["joint1", "joint2", "joint3", "joint4"] and theta.shape == (61, 4)
+    last = RunDirectory.open(out).trials()[-1]
+    np.testing.assert_array_equal(theta, last.theta)
+    assert np.all(theta >= np.array(m["robots"]["nominal"]["lower"]))
+
+
+def test_trial_cap_exits_1_and_says_why(tmp_path, capsys):
+    assert main(["run", "--out", str(tmp_path / "r"), "--max-trials", "2"]) == 1
+    captured = capsys.readouterr()
+    assert "not converged (trial_cap)" in captured.err and "Traceback" not in captured.err
+    assert _manifest(tmp_path / "r")["status"] == "trial_cap"
+
+
+def test_divergence_exits_1(tmp_path, capsys):
+    assert main(["run", "--out", str(tmp_path / "r"), "--gamma", "2.5", "--max-trials", "12"]) == 1
+    assert "not converged (diverged)" in capsys.readouterr().err
+
+
+def _compare_runs(a, b) -> None:
+    ta, tb = RunDirectory.open(a).trials(), RunDirectory.open(b).trials()
+    assert len(ta) == len(tb)
+    for x, y in zip(ta, tb, strict=True):
+        # the IK's reused QP objects carry solver state, so resumed trials agree to ~1e-12, not bitwise
+        np.testing.assert_allclose(x.theta, y.theta, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(x.y_des, y.y_des, rtol=0, atol=1e-9)
+    assert _manifest(a)["status"] == _manifest(b)["status"]
+
+
+def test_resume_continues_to_the_uninterrupted_result(tmp_path, capsys):
+    full, part = tmp_path / "full", tmp_path / "part"
+    assert main(["run", "--out", str(full)]) == 0
+    assert main(["run", "--out", str(part), "--max-trials", "3"]) == 1
+    assert main(["run", "--resume", str(part)]) == 1  # same cap: stops at once, adds nothing
+    assert len(RunDirectory.open(part).trials()) == 3
+    assert main(["run", "--resume", str(part), "--max-trials", "20"]) == 0
+    _compare_runs(full, part)
+    first = [RunDirectory.open(d).trials()[:3] for d in (full, part)]
+    for x, y in zip(*first, strict=True):  # trials computed before the stop are identical
+        np.testing.assert_array_equal(x.theta, y.theta)
+    assert len(_manifest(part)["resumed"]) == 2
+    assert main(["run", "--resume", str(part)]) == 0  # converged runs stay converged
+
+
+def test_ctrl_c_keeps_finished_trials_and_resume_finishes(tmp_path, capsys, monkeypatch):
+    import ilc_pin.commands.run as run_cmd
+
+    class Interrupting(run_cmd.TrialTable):
+        def __call__(self, trial):
+            super().__call__(trial)
+            if trial.index == 2:
+                raise KeyboardInterrupt
+
+    out = tmp_path / "r"
+    monkeypatch.setattr(run_cmd, "TrialTable", Interrupting)
+    assert main(["run", "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert f"--resume {out}" in err and "Traceback" not in err
+    assert _manifest(out)["status"] == "interrupted"
+    assert [t.index for t in RunDirectory.open(out).trials()] == [1, 2]
+    monkeypatch.undo()
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", "--resume", str(out)]) == 0
+    assert main(["run", "--out", str(tmp_path / "full")]) == 0
+    _compare_runs(tmp_path / "full", out)
+
+
+def test_killed_process_keeps_finished_trials_and_resumes_to_the_same_result(tmp_path):
+    args = ["run", "--nominal", ARM6, "--actual", ARM6_WORN, "--samples", "800"]
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "ilc_pin.cli", *args, "--out", str(killed)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    second = killed / "trials" / "trial_0002.json"
+    deadline = time.monotonic() + 120
+    while not second.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, f"the run ended before it was killed: {proc.stderr.read()}"
+    run = RunDirectory.open(killed)
+    assert run.manifest["status"] == "running"  # SIGKILL: nothing could mark it
+    done = run.trials()  # every file there is complete and valid
+    assert 2 <= len(done) < 4
+    header, theta = _theta_csv(killed)
+    assert header == [f"joint{k}" for k in range(1, 7)] and theta.shape == (800, 6)
+    assert main(["run", "--resume", str(killed)]) == 0
+    assert main([*args, "--out", str(tmp_path / "full")]) == 0
+    _compare_runs(tmp_path / "full", killed)
+
+
+def test_config_file_with_flags_overriding_it(tmp_path, capsys):
+    (tmp_path / "cfg").mkdir()
+    (tmp_path / "cfg" / "exp.toml").write_text(
+        f'nominal = "{ARM6}"\nactual = "../arm6_worn_copy.urdf"\n'
+        'gamma = 0.8\nmax-trials = 3\ntask = "position"\n'
+    )
+    (tmp_path / "arm6_worn_copy.urdf").write_bytes((URDF / "arm6_worn.urdf").read_bytes())
+    out = tmp_path / "r"
+    code = main(
+        ["run", "--config", str(tmp_path / "cfg" / "exp.toml"), "--max-trials", "2", "--out", str(out)]
+    )
+    assert code == 1
+    m = _manifest(out)
+    assert (
+        m["resolved"]["gamma"] == "0.8"
+        and m["resolved"]["max_trials"] == 2
+        and m["resolved"]["task"] == "position"
+    )
+    assert m["robots"]["actual"]["urdf"] == str(tmp_path / "arm6_worn_copy.urdf")
+    assert len(RunDirectory.open(out).trials()) == 2
+
+
+def test_csv_reference_with_time_column(tmp_path, capsys):
+    samples = figure_eight(scale=0.3, n_intervals=30)
+    rows = ["t,y,x"] + [f"{0.1 * k},{float(y)!r},{float(x)!r}" for k, (x, y) in enumerate(samples)]
+    (tmp_path / "ref.csv").write_text("\n".join(rows) + "\n")
+    out = tmp_path / "r"
+    assert main(["run", "--reference", str(tmp_path / "ref.csv"), "--out", str(out)]) == 0
+    np.testing.assert_array_equal(np.loadtxt(out / "reference.csv", delimiter=",", skiprows=1), samples)
+
+
+def test_position_task_with_a_locked_joint_and_limit_overrides(tmp_path, capsys):
+    out = tmp_path / "r"
+    argv = ["run", "--nominal", ARM6, "--actual", ARM6_WORN, "--task", "position", "--lock", "joint6=0"]
+    argv += ["--limits", "joint1=-1:1", "--reference", "circle", "--radius", "0.03", "--out", str(out)]
+    assert main(argv) == 0
+    m = _manifest(out)
+    assert m["robots"]["nominal"]["joints"] == [f"joint{k}" for k in range(1, 6)]
+    assert m["robots"]["nominal"]["lower"][0] == -1.0 and m["robots"]["nominal"]["upper"][0] == 1.0
+    header, theta = _theta_csv(out)
+    assert header == [f"joint{k}" for k in range(1, 6)] and np.all(np.abs(theta[:, 0]) <= 1.0)
+    ref = np.loadtxt(out / "reference.csv", delimiter=",", skiprows=1)
+    assert ref.shape == (100, 3)
+    np.testing.assert_allclose(np.linalg.norm(ref - ref.mean(axis=0), axis=1), 0.03)
+
+
+def test_no_limits_and_pointing(tmp_path, capsys):
+    out = tmp_path / "r"
+    assert main(["run", "--no-limits", "--reference", "pointing", "--target", "2,2", "--out", str(out)]) == 0
+    m = _manifest(out)
+    assert m["robots"]["nominal"]["lower"] == [None] * 4  # -inf: not enforced
+    assert m["resolved"]["target"] == [2.0, 2.0] and m["reference"]["samples"] == 1
+
+
+def test_wear_spec_on_an_example_robot_is_saved_in_the_run(tmp_path, capsys):
+    out = tmp_path / "r"
+    argv = [
+        "run",
+        "--robot",
+        "ur5",
+        "--wear",
+        "--scale elbow_joint=1.02",
+        "--max-trials",
+        "1",
+        "--out",
+        str(out),
+    ]
+    assert main(argv) == 1
+    worn = (out / "actual.urdf").read_text()
+    assert 'name="ur5_worn"' in worn and "package://example-robot-data/" in worn
+    m = _manifest(out)
+    assert m["robots"]["actual"]["sha256"] == sha256_file(out / "actual.urdf")
+    assert m["robots"]["nominal"]["name"] == "ur5"
+
+
+# ---------------------------------------------------------------------------- the viewer flags
+_HAVE_VIZ = importlib.util.find_spec("ilc_pin.viz") is not None and importlib.util.find_spec("ilc_pin.plots")
+needs_viz = pytest.mark.skipif(
+    not _HAVE_VIZ, reason="ilc_pin.viz / ilc_pin.plots are not in this checkout yet"
+)
+
+
+@needs_viz
+def test_viewer_flags_call_the_viewer_api(tmp_path, capsys, monkeypatch):
+    import ilc_pin.plots
+    import ilc_pin.viz
+
+    calls: dict = {"trials": [], "closed": 0}
+
+    class FakeViewer:
+        url = "http://127.0.0.1:7999/static/"
+
+        def __init__(self, robot, task, reference, nominal=None, url=None, ghost=True):
+            calls["init"] = dict(
+                robot=robot, task=task, reference=reference, nominal=nominal, url=url, ghost=ghost
+            )
+
+        def __call__(self, trial):
+            calls["trials"].append(trial.index)
+
+        def close(self):
+            calls["closed"] += 1
+
+    def fake_html(path, robot, task, reference, trials, nominal=None):
+        calls["html"] = (path, robot.name, len(trials), nominal)
+        path.write_text("<html></html>")
+        return path
+
+    def fake_plots(directory, trials, reference, task, robot):
+        calls["plots"] = (directory, len(trials), task.name, robot.name)
+        return []
+
+    monkeypatch.setattr(ilc_pin.viz, "LiveViewer", FakeViewer)
+    monkeypatch.setattr(ilc_pin.viz, "write_replay_html", fake_html)
+    monkeypatch.setattr(ilc_pin.plots, "write_run_plots", fake_plots)
+    argv = ["run", "--viz-url", "tcp://127.0.0.1:6123", "--no-ghost", "--html", str(tmp_path / "replay.html")]
+    assert main([*argv, "--plots", str(tmp_path / "plots"), "--out", str(tmp_path / "r")]) == 0
+    assert FakeViewer.url in capsys.readouterr().out
+    init = calls["init"]
+    assert init["robot"].name == "planar_4link_worn" and init["nominal"].name == "planar_4link_nominal"
+    assert init["url"] == "tcp://127.0.0.1:6123" and init["ghost"] is False and init["task"].name == "xy"
+    n = _manifest(tmp_path / "r")["summary"]["trials"]
+    assert calls["trials"] == list(range(1, n + 1)) and calls["closed"] == 1
+    assert calls["html"][1:3] == ("planar_4link_worn", n) and calls["html"][3].name == "planar_4link_nominal"
+    assert calls["plots"][1:] == (n, "xy", "planar_4link_worn")
+
+
+@needs_viz
+def test_viewer_is_closed_when_the_run_is_interrupted(tmp_path, capsys, monkeypatch):
+    import ilc_pin.viz
+
+    closed = []
+
+    class FakeViewer:
+        url = "http://x"
+
+        def __init__(self, *args, **kwargs):
+            pass
+
+        def __call__(self, trial):
+            raise KeyboardInterrupt
+
+        def close(self):
+            closed.append(True)
+
+    monkeypatch.setattr(ilc_pin.viz, "LiveViewer", FakeViewer)
+    assert main(["run", "--viz", "--out", str(tmp_path / "r")]) == 130
+    assert closed == [True] and len(RunDirectory.open(tmp_path / "r").trials()) == 1
+
+
+@needs_viz
+def test_html_and_plots_are_written(tmp_path, capsys):
+    argv = [
+        "run",
+        "--reference",
+        "pointing",
+        "--html",
+        str(tmp_path / "replay.html"),
+        "--plots",
+        str(tmp_path / "p"),
+    ]
+    assert main([*argv, "--out", str(tmp_path / "r")]) == 0
+    assert (tmp_path / "replay.html").stat().st_size > 10_000
+    assert sorted(p.suffix for p in (tmp_path / "p").iterdir()) == [".png"] * 3
