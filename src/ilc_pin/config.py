@@ -29,7 +29,14 @@ from typing import Any
 
 from .errors import ConfigurationError
 
-__all__ = ["KEYS", "REFERENCE_NAMES", "Key", "load_config", "merge", "normalise"]
+__all__ = [
+    "KEYS",
+    "Key",
+    "REFERENCE_NAMES",
+    "load_config",
+    "merge",
+    "normalise",
+]
 
 REFERENCE_NAMES = ("figure8", "pointing", "circle")
 """Built-in references; any other ``reference`` value is the path of a CSV file."""

@@ -39,9 +39,10 @@ from .ilc import ILCResult, TrialRecord
 
 __all__ = [
     "FORMAT",
+    "REFERENCE_FILE",
     "RUN_FILE",
-    "THETA_FILE",
     "RunDirectory",
+    "THETA_FILE",
     "check_writable",
     "csv_text",
     "package_versions",
