@@ -104,7 +104,23 @@ def _flag(key: str) -> str:
     return "--" + key.replace("_", "-")
 
 
+EPILOG = """\
+defaults                  no robot given (paper, Ex. 2)           --nominal / --robot given
+  robots                  bundled planar_4link nominal / worn     actual = nominal unless --actual/--wear
+  --task                  xy                                      pose
+  --reference             figure8: Eq. 24 half size at (1.25, 3)  circle, r 0.05 m around the start tool
+  --start                 paper (1e-3 rad)                        auto (home posture / middle of ranges)
+  --gamma                 0.9                                     1
+  always                  --metric max --tol 1e-6 --max-trials 20
+
+exit codes: 0 converged, 1 not converged (reason printed), 2 bad input, 130 interrupted
+(finished trials are kept; continue with --resume DIR)
+"""
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = EPILOG
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     g = parser.add_argument_group("robots")
     g.add_argument("--nominal", metavar="URDF", help="the model the IK uses (default: bundled planar_4link)")
     g.add_argument(
@@ -137,9 +153,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
     g = parser.add_argument_group("task and reference")
-    g.add_argument(
-        "--task", choices=("xy", "position", "pose"), help="tracked coordinates (default: see below)"
-    )
+    g.add_argument("--task", choices=("xy", "position", "pose"), help="tracked coordinates (defaults below)")
     g.add_argument(
         "--reference", metavar="NAME|FILE.csv", help="figure8, circle, pointing, or a CSV with a header row"
     )
@@ -735,11 +749,12 @@ def run(args: argparse.Namespace) -> int:
             _describe(exp, out, resuming=bool(history) or args.resume is not None)
             _singularity_warning(exp)
             table = TrialTable()
-            for record in history:
-                table(record)
             observers: list[Callable[[TrialRecord], None]] = [rundir, table]
             if viewer is not None:
                 observers.append(_Guarded(viewer, "viewer"))
+            for record in history:  # the resumed trials, shown again (not written again)
+                for observer in observers[1:]:
+                    observer(record)
             try:
                 old_handler = signal.signal(signal.SIGTERM, _sigterm)
             except ValueError:  # not the main thread
