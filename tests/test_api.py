@@ -24,6 +24,15 @@ MODULES = [
     "ilc_pin.files",
     "ilc_pin.console",
     "ilc_pin.bundled",
+    "ilc_pin.wear",
+    "ilc_pin.rundir",
+    "ilc_pin.config",
+    "ilc_pin.progress",
+    "ilc_pin.viz",
+    "ilc_pin.plots",
+    "ilc_pin.analysis",
+    "ilc_pin.paper_figures",
+    "ilc_pin.report",
 ]
 
 
