@@ -354,11 +354,19 @@ def _fig8(res: Mapping) -> list[str]:
                 else f"a threshold in ({lo:.2g}, {hi:.2g}] would give both. "
             )
         )
+    four = [name for name, n in lim["trials_by_norm"].items() if n == lim["paper_trials"]]
+    l1_lim, l1_free = lim["errors_by_norm"]["table1"], free["errors_by_norm"]["table1"]
     msg += (
-        "No norm of `ilc_pin.norms` gives 4 trials at 0.05 either (see 'trials by norm'). Our limited run "
-        f"learns more slowly than the free one (trial 2: {lim['errors'][-1]:.4f} vs "
-        f"{free['errors'][-1]:.4f}) "
-        "but both cross 0.05 at the same trial. The paper's robot placement and figure size are not given "
+        (
+            f"At 0.05, {', '.join(four)} give the paper's {lim['paper_trials']} trials with the limits. "
+            if four
+            else f"No norm of `ilc_pin.norms` gives {lim['paper_trials']} trials at 0.05 either "
+            "(see 'trials by norm'). "
+        )
+        + f"Our limited run learns more slowly than the free one (mean L1 in trial 2: {l1_lim[1]:.4f} "
+        f"vs {l1_free[1]:.4f})"
+        + (" but both cross 0.05 at the same trial. " if lim["trials"] == free["trials"] else ". ")
+        + "The paper's robot placement and figure size are not given "
         "in a form that fits Eq. 23 (see 'Eq. 24 as printed'), so its 4 trials may come from a different "
         "placement; we report our count and do not tune the placement to match."
     )
@@ -372,9 +380,10 @@ def _fig8(res: Mapping) -> list[str]:
         f"{_f(lim.get('fastest_gamma_predicted'), '.3f')}. "
         f"Eigenvalues of the per-sample G with the limits: {_f(rng[0], '.3f')}..{_f(rng[1], '.3f')}"
         + (
-            "; the largest is the first link's ratio 1.25 / 1: where joints 3 and 4 are held at their "
-            "bounds, a correction moves the tool through joints 1-2 only and the worn first link "
-            "amplifies it. Hence the bound 2 / 1.25 = 1.6."
+            "; the largest is the first link's ratio 1.25 / 1. Where joints 3 and 4 are held at their "
+            "bounds the arm is a 2-link arm (joints 1-2): turning joint 1 and counter-turning joint 2 "
+            "translates the rest of the arm along link 1, and the worn robot scales that motion by "
+            "l1 / l1_hat = 1.25, as in Example 1. Hence the bound 2 / 1.25 = 1.6."
             if rng[1] is not None and abs(rng[1] - 1.25) < 1e-3
             else "."
         ),
