@@ -7,36 +7,51 @@ Problem, for one desired task sample ``y_des``::
                 theta_min <= theta <= theta_max                              (Eqs. 12-13)
 
 Method: a sequential quadratic programme (SQP). At the iterate ``theta`` with residual
-``r = F_hat(theta) (-) y_des`` and Jacobian ``J = dr/dtheta`` one QP in the step ``d``::
+``r = F_hat(theta) (-) y_des``, Jacobian ``J = dr/dtheta`` and multipliers ``lambda`` one QP in
+the step ``d``::
 
     minimise    1/2 d^T (B + mu I) d + grad_g^T d
     subject to  J d = -r,   max(theta_min - theta, -Delta) <= d <= min(theta_max - theta, Delta)
 
-where ``B`` is a Powell-damped BFGS estimate of the Hessian of the Lagrangian (initialised with
-``2 W``), ``mu`` a small damping and ``Delta`` a trust box. When that QP is infeasible (the
-linearised target cannot be met inside the bounds and the trust box) or the residual is still
-large, a damped least-squares (Levenberg-Marquardt) step inside the same box is taken instead::
+where ``B`` is the Hessian of the Lagrangian ``g + lambda^T r``, ``mu`` a small damping and
+``Delta`` a trust box. For the built-in tasks ``B`` is exact: ``2 W + sum_i lambda_i Hess(r_i)``
+from the frame Jacobian (for the pose task, exact at ``r = 0``, see :func:`_pose_hessian_form`),
+so the SQP converges quadratically; for other :class:`~ilc_pin.task.Task` subclasses it is a
+Powell-damped BFGS estimate initialised with ``2 W``. If the exact ``B`` is not convex on the
+null space of ``J`` at the first SQP iterate, that solve falls back to BFGS.
+
+The QP is solved by ProxSuite in the cheapest form that is provably the same QP: first without
+the box (equality-constrained; when its solution lies inside the box it is the boxed QP's
+solution too, the problem being convex on the feasible set), or with the joints that sit on a
+bound held there (accepted when the multipliers of those bounds push inwards: the KKT conditions
+of the boxed QP), and otherwise with the full box. When the QP is infeasible (the linearised
+target cannot be met inside the bounds and the trust box) or the residual is still large, a
+damped least-squares (Levenberg-Marquardt) step inside the same box is taken instead::
 
     minimise    1/2 d^T (J^T J + lambda I) d + (J^T r)^T d,  same box.
 
-If the least-squares steps stall with a residual above tolerance, the target is unreachable under
-the bounds and the solver returns the nearest feasible configuration in the least-squares sense
-(status ``"unreachable"``). One ``proxqp.dense.QP`` per shape is built once and reused with
-``update()`` before every ``solve()`` (see NOTES.md: proxsuite 0.8's re-solve-without-update bug).
-The returned joints are always projected onto the bounds and verified.
+Convergence: ``||r|| <= tol`` and either a step below ``step_tol`` or a first-order KKT point
+(the projected gradient of the Lagrangian below ``kkt_tol``). If the least-squares steps stall
+with a residual above tolerance, the target is unreachable under the bounds and the solver
+returns the nearest feasible configuration in the least-squares sense (status
+``"unreachable"``). One ``proxqp.dense.QP`` per shape is built once and reused with ``update()``
+before every ``solve()`` (see NOTES.md: proxsuite 0.8's re-solve-without-update bug). The
+returned joints are always projected onto the bounds and verified.
 
 This is the only module that imports ProxSuite.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 import numpy as np
+import pinocchio as pin
 from proxsuite import proxqp
 
 from .robot import Robot
-from .task import Task
+from .task import PoseTask, Task, _VectorTask, pose_to_se3
 
 __all__ = ["CONVERGED", "IKResult", "IKSolver", "ITERATION_CAP", "UNREACHABLE"]
 
@@ -47,6 +62,7 @@ _BOUND = 1e9  # stands in for an infinite joint bound inside the QP box
 _LM_MIN = 1e-6  # floor of the Levenberg-Marquardt damping: keeps the LS QP well conditioned
 _LM_MAX = 1e8  # damping at which no least-squares step lowers the residual any more
 _GRAD_TOL = 1e-11  # projected gradient of 1/2 ||r||^2 at which the residual is stationary
+_SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
 
 
 @dataclass(frozen=True)
@@ -75,6 +91,148 @@ class IKResult:
         return self.status == CONVERGED
 
 
+# ---------------------------------------------------------------------------- kinematics
+# Both built-in Hessians are ``mask(J6^T Q(lambda) J6)`` for a 6x6 matrix ``Q`` linear in the
+# multipliers: ``Q.flat[_Q_INDEX] = _Q_SIGN * lambda6[_Q_SOURCE]``, where ``S(a)`` below is the
+# cross-product matrix (``S(a) b = a x b``) and lambda6 the multipliers padded to 6.
+def _skew_entries(row0: int, col0: int, src0: int, sign: float):
+    # S(a) = [[0, -a2, a1], [a2, 0, -a0], [-a1, a0, 0]]
+    pattern = ((0, 1, 2, -1), (0, 2, 1, 1), (1, 0, 2, 1), (1, 2, 0, -1), (2, 0, 1, -1), (2, 1, 0, 1))
+    return [(6 * (row0 + i) + col0 + j, src0 + a, sign * s) for i, j, a, s in pattern]
+
+
+def _q_tables(entries):
+    idx, src, sgn = zip(*entries, strict=True)
+    return np.array(idx), np.array(src), np.array(sgn, dtype=float)
+
+
+# position of the tool in the world, LOCAL_WORLD_ALIGNED Jacobian (v; omega):
+# lambda . d2p/dq_j dq_k = lambda . (omega_j x v_k) = -omega_j^T S(lambda) v_k for j <= k
+_VECTOR_Q = _q_tables(_skew_entries(3, 0, 0, -1.0))
+# log6 of the tool pose, LOCAL Jacobian (v; omega), at r = 0: T(q + d) = T(q) prod_i exp(J_i d_i),
+# so by Baker-Campbell-Hausdorff r(d) = J d + 1/2 sum_{i<j} [J_i, J_j] d_i d_j + O(d^3), and
+# lambda^T [A, B] = A^T Q B with Q = -[[0, S(lambda_v)], [S(lambda_v), S(lambda_w)]]; halved here
+_POSE_Q = _q_tables(
+    _skew_entries(0, 3, 0, -0.5) + _skew_entries(3, 0, 0, -0.5) + _skew_entries(3, 3, 3, -0.5)
+)
+
+
+class _VectorKinematics:
+    """Residual ``p[rows](q) - y``, its Jacobian and the exact Lagrangian curvature term."""
+
+    has_hessian = True
+    q_tables = _VECTOR_Q
+
+    def __init__(self, robot: Robot, dim: int):
+        self.model, self.data, self.frame = robot.model, robot.data, robot.frame_id
+        self.dim = dim
+        n = robot.nq
+        self.keep = np.triu(np.ones((n, n), dtype=bool))  # entries (j <= k) computed directly
+        self._q = np.zeros((6, 6))
+        self._lam = np.zeros(6)
+
+    def target(self, y_des):
+        return np.asarray(y_des, dtype=float)
+
+    def residual(self, q, target):
+        """``(r (dim,), J (dim, nq), J6 (6, nq) LOCAL_WORLD_ALIGNED)`` at ``q``."""
+        model, data, frame = self.model, self.data, self.frame
+        pin.computeJointJacobians(model, data, q)
+        pos = pin.updateFramePlacement(model, data, frame).translation
+        j6 = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        return pos[: self.dim] - target, j6[: self.dim], j6
+
+    def curvature(self, j6, lam):
+        """``sum_i lam_i Hess(r_i)``, shape (nq, nq)."""
+        idx, src, sgn = self.q_tables
+        self._lam[: len(lam)] = lam
+        self._q.flat[idx] = sgn * self._lam[src]
+        m = j6.T @ self._q @ j6
+        return self._symmetrise(m)
+
+    def _symmetrise(self, m):
+        return np.where(self.keep, m, m.T)
+
+
+class _PoseKinematics(_VectorKinematics):
+    """Residual ``log6(T_des^-1 T(q))``, ``Jlog6 J_local`` and the curvature term at ``r = 0``."""
+
+    q_tables = _POSE_Q
+
+    def __init__(self, robot: Robot):
+        super().__init__(robot, 6)
+        self.keep = np.triu(np.ones((robot.nq, robot.nq), dtype=bool), 1)
+
+    def target(self, y_des):
+        return y_des if isinstance(y_des, pin.SE3) else pose_to_se3(y_des)
+
+    def residual(self, q, target):
+        model, data, frame = self.model, self.data, self.frame
+        pin.computeJointJacobians(model, data, q)
+        delta = target.actInv(pin.updateFramePlacement(model, data, frame))
+        j6 = pin.getFrameJacobian(model, data, frame, pin.LOCAL)
+        return pin.log6(delta).vector, pin.Jlog6(delta) @ j6, j6
+
+    def _symmetrise(self, m):
+        m = np.where(self.keep, m, 0.0)
+        return m + m.T
+
+
+class _TaskKinematics:
+    """Any :class:`Task`: its own ``residual``; no curvature term (the SQP uses BFGS)."""
+
+    has_hessian = False
+
+    def __init__(self, robot: Robot, task: Task):
+        self.robot, self.task = robot, task
+
+    def target(self, y_des):
+        return y_des
+
+    def residual(self, q, target):
+        r, jac = self.task.residual(self.robot, q, target)
+        return np.asarray(r, dtype=float), np.asarray(jac, dtype=float), None
+
+
+def _kinematics(robot: Robot, task: Task):
+    """The fastest exact residual evaluator for ``task`` (the task's own one for custom tasks)."""
+    if isinstance(task, _VectorTask) and type(task).residual is _VectorTask.residual:
+        return _VectorKinematics(robot, task.dim)
+    if isinstance(task, PoseTask) and type(task).residual is PoseTask.residual:
+        return _PoseKinematics(robot)
+    return _TaskKinematics(robot, task)
+
+
+def _dense_qp(n: int, n_eq: int, box: bool, eps_abs: float, mu_eq: float | None = None, max_iter: int = 200):
+    qp = proxqp.dense.QP(n, n_eq, 0, box)
+    qp.settings.eps_abs = eps_abs
+    qp.settings.eps_rel = 0.0
+    qp.settings.max_iter = max_iter
+    qp.settings.max_iter_in = 200
+    qp.settings.verbose = False
+    if mu_eq is not None:
+        qp.settings.default_mu_eq = mu_eq
+    return qp
+
+
+class _ReusedQP:
+    """One ProxSuite dense QP of a fixed shape: ``init`` once, then ``update`` before each solve."""
+
+    def __init__(self, qp: proxqp.dense.QP):
+        self.qp = qp
+        self.ready = False
+
+    def solve(self, *args):
+        qp = self.qp
+        if self.ready:
+            qp.update(*args)
+        else:
+            qp.init(*args)
+            self.ready = True
+        qp.solve()
+        return qp.results
+
+
 class IKSolver:
     """Constrained IK for one robot and task; reuse one instance for many samples.
 
@@ -85,6 +243,8 @@ class IKSolver:
         weights: per-joint weights ``w_i >= 0`` of Eq. 9 (default all 1).
         tol: task residual tolerance (2-norm) for convergence [task units].
         step_tol: step size (inf-norm) below which the iteration has converged [rad].
+        kkt_tol: projected gradient of the Lagrangian (inf-norm) below which the iteration
+            has converged, with ``||r|| <= tol`` [rad].
         max_iter: cap on outer iterations.
         trust: half-width ``Delta`` of the trust box on each step [rad or m].
         damping: ``mu``, regularisation added to the QP Hessian.
@@ -104,6 +264,7 @@ class IKSolver:
         weights: np.ndarray | None = None,
         tol: float = 1e-10,
         step_tol: float = 1e-9,
+        kkt_tol: float = 1e-9,
         max_iter: int = 200,
         trust: float = 0.5,
         damping: float = 1e-9,
@@ -120,6 +281,7 @@ class IKSolver:
             raise ValueError("IK weights must be finite and >= 0")
         self.tol = tol
         self.step_tol = step_tol
+        self.kkt_tol = kkt_tol
         self.max_iter = max_iter
         self.trust = trust
         self.damping = damping
@@ -128,24 +290,20 @@ class IKSolver:
         self.restarts = restarts
         self._lower = np.maximum(robot.lower, -_BOUND)
         self._upper = np.minimum(robot.upper, _BOUND)
+        self._kin = _kinematics(robot, task)
+        self._two_w = 2.0 * self.weights
+        self._hess0 = np.diag(self._two_w) + damping * np.eye(n)  # 2 W + mu I
+        m = task.dim
         # the SQP step must meet the linearised task to 1e-12; the least-squares step only has to
         # lower the residual, and a tight tolerance on its ill-conditioned Hessian costs 1e5 inner
-        # iterations (measured), so it gets a looser one
-        self._qp_eq = self._make_qp(n, task.dim, 1e-12)
-        self._qp_ls = self._make_qp(n, 0, 1e-9)
-        self._eq_ready = False
-        self._ls_ready = False
+        # iterations (measured), so it gets a looser one. The equality-only QPs are solved in one
+        # ProxSuite iteration with a tiny equality proximal parameter; a QP that needs more is
+        # left to the boxed one.
+        self._qp_box = _ReusedQP(_dense_qp(n, m, True, 1e-12))
+        self._qp_ls = _ReusedQP(_dense_qp(n, 0, True, 1e-9))
+        self._qp_free = _ReusedQP(_dense_qp(n, m, False, 1e-12, mu_eq=1e-9, max_iter=20))
+        self._qp_face: dict[int, _ReusedQP] = {}
         self.qp_solves = 0
-
-    @staticmethod
-    def _make_qp(n: int, n_eq: int, eps_abs: float) -> proxqp.dense.QP:
-        qp = proxqp.dense.QP(n, n_eq, 0, True)
-        qp.settings.eps_abs = eps_abs
-        qp.settings.eps_rel = 0.0
-        qp.settings.max_iter = 200
-        qp.settings.max_iter_in = 200
-        qp.settings.verbose = False
-        return qp
 
     # ------------------------------------------------------------------ helpers
     def objective(self, theta: np.ndarray) -> float:
@@ -158,37 +316,88 @@ class IKSolver:
         hi = np.minimum(self._upper - theta, self.trust)
         return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
 
-    def _solve_eq(self, hess, grad, jac, r, lo, hi):
-        qp = self._qp_eq
-        args = (hess, grad, jac, -r, None, None, None, lo, hi)
-        if self._eq_ready:
-            qp.update(*args)
-        else:
-            qp.init(*args)
-            self._eq_ready = True
-        qp.solve()
+    def _on_bounds(self, theta: np.ndarray) -> np.ndarray | None:
+        """Mask of the joints exactly on a bound, or ``None`` when there is none."""
+        mask = (theta <= self.robot.lower) | (theta >= self.robot.upper)
+        return mask if mask.any() else None
+
+    def _inside(self, theta: np.ndarray, step: np.ndarray) -> bool:
+        new = theta + step
+        return bool(
+            (new >= self.robot.lower).all()
+            and (new <= self.robot.upper).all()
+            and float(np.abs(step).max()) <= self.trust
+        )
+
+    def _sqp_step(self, hess, grad, jac, r, theta, fixed):
+        """``(step, multipliers, boxed)``; ``step`` is ``None`` when the QP fails. ``boxed``:
+        the step came from a QP with bounds (so the new iterate may sit on one).
+
+        ``fixed``: mask of the joints on a bound at ``theta`` (or ``None``).
+        """
         self.qp_solves += 1
-        if qp.results.info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-            return None, None
-        step = np.clip(qp.results.x, lo, hi)
+        if fixed is None:
+            res = self._qp_free.solve(hess, grad, jac, -r)
+            if res.info.status == _SOLVED:
+                step = res.x
+                if self._inside(theta, step):
+                    return step, res.y, False
+        elif (free := np.flatnonzero(~fixed)).size >= len(r):
+            step, mult = self._face_step(hess, grad, jac, r, theta, fixed, free)
+            if step is not None:
+                return step, mult, True
+        self.qp_solves += 1
+        lo, hi = self._box(theta)
+        res = self._qp_box.solve(hess, grad, jac, -r, None, None, None, lo, hi)
+        if res.info.status != _SOLVED:
+            return None, None, True
+        step = np.clip(res.x, lo, hi)
         # the equality must really hold: a QP that "solved" an inconsistent system is rejected
         if np.linalg.norm(jac @ step + r) > 1e-6 * max(1.0, np.linalg.norm(r)):
+            return None, None, True
+        return step, np.array(res.y), True
+
+    def _face_step(self, hess, grad, jac, r, theta, fixed, free):
+        """The QP with the joints in ``fixed`` held on their bounds; accepted only when it is
+        the boxed QP's solution: the free joints stay in the box and every held joint's bound
+        multiplier ``(H d + g + J^T y)_k`` pushes inwards (>= 0 at a lower bound, <= 0 at an
+        upper one)."""
+        qp = self._qp_face.get(free.size)
+        if qp is None:
+            qp = self._qp_face[free.size] = _ReusedQP(
+                _dense_qp(free.size, len(r), False, 1e-12, mu_eq=1e-9, max_iter=20)
+            )
+        res = qp.solve(hess[np.ix_(free, free)], grad[free], jac[:, free], -r)
+        if res.info.status != _SOLVED:
             return None, None
-        return step, np.array(qp.results.y)
+        step = np.zeros_like(theta)
+        step[free] = res.x
+        if not self._inside(theta, step):
+            return None, None
+        mult = res.y
+        push = (hess @ step + grad + jac.T @ mult)[fixed]
+        at_lower = theta[fixed] <= self.robot.lower[fixed]
+        if np.any(np.where(at_lower, push < 0.0, push > 0.0)):
+            return None, None
+        return step, mult
 
     def _solve_ls(self, jac, r, lam, lo, hi):
-        qp = self._qp_ls
         n = jac.shape[1]
         hess = jac.T @ jac + (lam + self.damping) * np.eye(n)
-        args = (hess, jac.T @ r, None, None, None, None, None, lo, hi)
-        if self._ls_ready:
-            qp.update(*args)
-        else:
-            qp.init(*args)
-            self._ls_ready = True
-        qp.solve()
+        res = self._qp_ls.solve(hess, jac.T @ r, None, None, None, None, None, lo, hi)
         self.qp_solves += 1
-        return np.clip(qp.results.x, lo, hi)
+        return np.clip(res.x, lo, hi)
+
+    def _exact_is_convex(self, hess: np.ndarray, jac: np.ndarray) -> bool:
+        """``hess + rho J^T J`` positive definite for a large ``rho``: by Finsler's lemma, the
+        exact Hessian is then convex on the null space of ``J`` (the SQP step is a minimiser)."""
+        jtj = jac.T @ jac
+        rho = 1e3 * (1.0 + float(np.abs(hess).max())) / max(float(np.abs(jtj).max()), 1e-12)
+        try:
+            np.linalg.cholesky(hess + rho * jtj)
+        except np.linalg.LinAlgError:
+            return False
+        return True
 
     def _escape_saddle(self, theta: np.ndarray, res: float, y_des: np.ndarray) -> np.ndarray | None:
         """A configuration with a smaller residual along a negative-curvature direction.
@@ -278,55 +487,74 @@ class IKSolver:
         return [self.robot.clip(self.theta_rest), self.robot.clip(centre)]
 
     def _solve_from(self, y_des: np.ndarray, theta0: np.ndarray) -> IKResult:
-        robot, task = self.robot, self.task
-        n = robot.nq
+        robot, kin = self.robot, self._kin
+        lower, upper = robot.lower, robot.upper
+        rest, two_w, hess0 = self.theta_rest, self._two_w, self._hess0
+        tol, step_tol, kkt_tol, sqp_switch = self.tol, self.step_tol, self.kkt_tol, self.sqp_switch
+        target = kin.target(y_des)
         theta = robot.clip(np.asarray(theta0, float))
-        two_w = 2.0 * np.diag(self.weights)
-        hess = two_w + 1e-6 * np.eye(n)
+        r, jac, j6 = kin.residual(theta, target)
+        res = math.sqrt(float(r @ r))
+        fixed = self._on_bounds(theta)
+        exact = kin.has_hessian  # cleared when the exact Hessian is not convex on null(J)
+        checked = False
+        hess = hess0.copy()  # BFGS estimate (custom tasks, or exact Hessian refused)
+        mult = None
         lam = 1e-4
-        r, jac = task.residual(robot, theta, y_des)
-        res = float(np.linalg.norm(r))
         status = ITERATION_CAP
         it = 0
         for it in range(1, self.max_iter + 1):  # noqa: B007 - `it` is reported
-            lo, hi = self._box(theta)
             step = None
-            if res <= self.sqp_switch:
-                grad = two_w @ (theta - self.theta_rest)
-                step, mult = self._solve_eq(hess + self.damping * np.eye(n), grad, jac, r, lo, hi)
+            if res <= sqp_switch:
+                grad = two_w * (theta - rest)
+                if exact:
+                    if mult is None:  # least-squares multipliers: grad + J^T mult = 0
+                        try:
+                            mult = -np.linalg.solve(jac @ jac.T, jac @ grad)
+                        except np.linalg.LinAlgError:
+                            mult = np.zeros(len(r))
+                    hess = hess0 + kin.curvature(j6, mult)
+                    if not checked:
+                        checked = True
+                        if not self._exact_is_convex(hess, jac):
+                            exact = False
+                            hess = hess0.copy()
+                step, new_mult, boxed = self._sqp_step(hess, grad, jac, r, theta, fixed)
             if step is not None:
-                new = robot.clip(theta + step)
-                r_new, jac_new = task.residual(robot, new, y_des)
-                res_new = float(np.linalg.norm(r_new))
-                # Powell-damped BFGS update of the Lagrangian Hessian
+                new = np.minimum(np.maximum(theta + step, lower), upper)
+                r_new, jac_new, j6_new = kin.residual(new, target)
                 s = new - theta
-                yv = two_w @ s + (jac_new - jac).T @ mult
-                bs = hess @ s
-                sbs = float(s @ bs)
-                if sbs > 1e-300:
-                    sy = float(s @ yv)
-                    if sy < 0.2 * sbs:
-                        phi = 0.8 * sbs / (sbs - sy)
-                        yv = phi * yv + (1.0 - phi) * bs
-                        sy = float(s @ yv)
-                    if sy > 1e-300:
-                        hess = hess - np.outer(bs, bs) / sbs + np.outer(yv, yv) / sy
-                theta, r, jac, res = new, r_new, jac_new, res_new
-                if res <= self.tol and float(np.max(np.abs(s))) <= self.step_tol:
-                    status = CONVERGED
-                    break
+                if not exact:
+                    hess = _bfgs(hess, s, two_w * s + (jac_new - jac).T @ new_mult)
+                theta, r, jac, j6, mult = new, r_new, jac_new, j6_new, new_mult
+                res = math.sqrt(float(r @ r))
+                if boxed:
+                    fixed = self._on_bounds(theta)
+                if res <= tol:
+                    if float(np.abs(s).max()) <= step_tol:
+                        status = CONVERGED
+                        break
+                    lagr = two_w * (theta - rest) + jac.T @ mult
+                    if fixed is not None:
+                        lagr = self._projected_gradient(theta, lagr)
+                    if float(np.abs(lagr).max()) <= kkt_tol:
+                        status = CONVERGED
+                        break
                 continue
             # least-squares (Levenberg-Marquardt) step: reduce the residual inside the box
+            mult = None
+            lo, hi = self._box(theta)
             d = self._solve_ls(jac, r, lam, lo, hi)
             new = robot.clip(theta + d)
-            r_new, jac_new = task.residual(robot, new, y_des)
-            res_new = float(np.linalg.norm(r_new))
+            r_new, jac_new, j6_new = kin.residual(new, target)
+            res_new = math.sqrt(float(r_new @ r_new))
             if res_new < res:
-                theta, r, jac, res = new, r_new, jac_new, res_new
+                theta, r, jac, j6, res = new, r_new, jac_new, j6_new, res_new
+                fixed = self._on_bounds(theta)
                 lam = max(lam / 3.0, _LM_MIN)
             else:
                 lam *= 8.0
-            if res <= self.tol:
+            if res <= tol:
                 continue
             grad = self._projected_gradient(theta, jac.T @ r)
             if float(np.max(np.abs(grad))) <= _GRAD_TOL or lam >= _LM_MAX:
@@ -336,18 +564,30 @@ class IKSolver:
                     status = UNREACHABLE  # second-order stationary too: nearest feasible pose
                     break
                 theta = escaped
-                r, jac = task.residual(robot, theta, y_des)
-                res = float(np.linalg.norm(r))
+                r, jac, j6 = kin.residual(theta, target)
+                res = math.sqrt(float(r @ r))
+                fixed = self._on_bounds(theta)
                 lam = 1e-4
-        theta = robot.clip(theta)
-        if not robot.within_bounds(theta):  # pragma: no cover - clip guarantees it
-            raise AssertionError("IK produced joints outside the bounds")
-        r = task.residual(robot, theta, y_des)[0]
-        res = float(np.linalg.norm(r))
-        active = tuple(
-            int(k)
-            for k in np.flatnonzero(
-                (theta - robot.lower <= self.active_tol) | (robot.upper - theta <= self.active_tol)
-            )
-        )
-        return IKResult(theta, status, res, it, active, self.objective(theta))
+        if not ((theta >= lower).all() and (theta <= upper).all()):  # pragma: no cover
+            raise AssertionError("IK produced joints outside the bounds")  # every iterate is projected
+        near = np.minimum(theta - lower, upper - theta) <= self.active_tol
+        active = tuple(np.flatnonzero(near).tolist()) if near.any() else ()
+        dev = theta - rest
+        return IKResult(theta, status, res, it, active, float(self.weights @ (dev * dev)))
+
+
+def _bfgs(hess: np.ndarray, s: np.ndarray, yv: np.ndarray) -> np.ndarray:
+    """Powell-damped BFGS update of the Lagrangian Hessian estimate with step ``s`` and
+    gradient change ``yv``."""
+    bs = hess @ s
+    sbs = float(s @ bs)
+    if sbs <= 1e-300:
+        return hess
+    sy = float(s @ yv)
+    if sy < 0.2 * sbs:
+        phi = 0.8 * sbs / (sbs - sy)
+        yv = phi * yv + (1.0 - phi) * bs
+        sy = float(s @ yv)
+    if sy <= 1e-300:
+        return hess
+    return hess - np.outer(bs, bs) / sbs + np.outer(yv, yv) / sy
