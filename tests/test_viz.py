@@ -156,15 +156,20 @@ def test_server_dies_with_its_parent(ending):
         print(server.pid, flush=True)
         if sys.argv[1] == "sigterm":
             time.sleep(60)
+        sys.stdin.read()  # normal exit when the test closes our stdin
         """
     )
-    child = subprocess.Popen([sys.executable, "-c", script, ending], stdout=subprocess.PIPE, text=True)
+    child = subprocess.Popen(
+        [sys.executable, "-c", script, ending], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
     server_pid = None
     try:
         server_pid = int(child.stdout.readline())
         assert not pid_gone(server_pid, within=0.0)
         if ending == "sigterm":
             child.send_signal(signal.SIGTERM)
+        else:
+            child.stdin.close()
         assert child.wait(timeout=10) == (-signal.SIGTERM if ending == "sigterm" else 0)
         assert pid_gone(server_pid), f"meshcat-server {server_pid} survived its parent ({ending})"
     finally:
@@ -416,11 +421,9 @@ def test_replay_errors_are_named(trials, tmp_path):
         write_replay_html(tmp_path / "r.html", WORN4, TASK, REF, trials, fps=-1)
 
 
-def test_no_server_is_left_behind():
-    """Every viewer and replay above stopped the server it started (children of this process)."""
+def our_servers() -> list[int]:
+    """meshcat-server processes started by this test process that are still running."""
     children = Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children")
-    if not children.exists():
-        pytest.skip("no /proc children list on this kernel")
     alive = []
     for pid in children.read_text().split():
         try:
@@ -428,5 +431,10 @@ def test_no_server_is_left_behind():
         except FileNotFoundError:
             continue
         if b"ZMQWebSocketBridge" in cmdline and not pid_gone(int(pid), within=0.0):
-            alive.append(pid)
-    assert not alive
+            alive.append(int(pid))
+    return alive
+
+
+def test_no_server_is_left_behind():
+    """Every viewer and replay above stopped the server it started."""
+    assert our_servers() == []

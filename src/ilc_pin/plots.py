@@ -32,11 +32,12 @@ __all__ = ["error_figure", "joints_figure", "paths_figure", "write_run_plots"]
 LIMIT_GREY = "0.82"
 REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.4, "label": "reference"}
 NORM_LABELS = {
-    "eq15": "Eq. 15 (sum of squares) [m²]",
-    "table1": "Table 1 (mean L1) [m]",
-    "max": "max error [m]",
-    "rms": "RMS error [m]",
+    "eq15": "Eq. 15: mean of |e|² [m²]",
+    "table1": "Table 1: mean of |e|₁ [m]",
+    "max": "max |e| [m]",
+    "rms": "RMS |e| [m]",
 }
+"""Legend entries; for the pose task the error is a twist (m and rad), so the units are mixed."""
 
 
 def _figure(width: float, height: float):
@@ -66,7 +67,7 @@ def _check(trials: Sequence[TrialRecord], reference: np.ndarray, task: Task) -> 
     return reference
 
 
-def error_figure(trials: Sequence[TrialRecord]):
+def error_figure(trials: Sequence[TrialRecord], task: Task | None = None):
     """The error norms per trial on a log scale (a matplotlib ``Figure``).
 
     One line per norm in the records (``eq15``, ``table1``, ``max``, ``rms``: see
@@ -83,7 +84,8 @@ def error_figure(trials: Sequence[TrialRecord]):
         ax.plot(index[keep], values[keep], marker="o", label=NORM_LABELS.get(name, name))
     ax.set_yscale("log")
     ax.set_xlabel("trial")
-    ax.set_ylabel("tracking error")
+    pose = task is not None and task.name == "pose"
+    ax.set_ylabel("tracking error" + (" (pose twist: m and rad mixed)" if pose else ""))
     ax.set_xticks(index)
     ax.set_title("Error per trial")
     ax.grid(True, which="both", alpha=0.3)
@@ -191,7 +193,7 @@ def write_run_plots(
     """
     trials = list(trials)
     figures = {
-        "errors.png": error_figure(trials),
+        "errors.png": error_figure(trials, task),
         "paths.png": paths_figure(trials, reference, task),
         "joints.png": joints_figure(trials, robot),
     }

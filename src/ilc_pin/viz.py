@@ -31,11 +31,9 @@ server has a timeout, after which the live view switches itself off and the run 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import math
 import os
 import queue
-import signal
 import subprocess
 import sys
 import threading
@@ -92,21 +90,6 @@ def _import_meshcat():
 
 
 # ---------------------------------------------------------------------------- server process
-def _die_with_parent(parent_pid: int):
-    """A ``preexec_fn``: the child gets SIGKILL when its parent thread dies (Linux prctl)."""
-
-    def prepare() -> None:
-        try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, int(signal.SIGKILL), 0, 0, 0)  # 1 = PR_SET_PDEATHSIG
-        except (OSError, AttributeError):  # not Linux: rely on stop()/finalisers only
-            return
-        if os.getppid() != parent_pid:  # the parent died before prctl took effect
-            os._exit(1)
-
-    return prepare
-
-
 def _kill(proc: subprocess.Popen) -> None:
     if proc.poll() is None:
         proc.kill()
@@ -118,6 +101,17 @@ def _kill(proc: subprocess.Popen) -> None:
 
 
 _SERVER_MAIN = """
+import ctypes, os, signal, sys
+
+# Die with the parent (Linux): PR_SET_PDEATHSIG = 1. Set here, after exec, rather than in a
+# preexec_fn, which can deadlock when the parent has threads (Playwright's, say).
+try:
+    ctypes.CDLL(None).prctl(1, int(signal.SIGKILL), 0, 0, 0)
+except (OSError, AttributeError):
+    pass
+if os.getppid() != int(sys.argv[1]):  # the parent is already gone
+    sys.exit(1)
+
 # meshcat.servers.zmqserver, with its web server bound to 127.0.0.1 as well (meshcat 0.3.2 binds
 # the zmq socket to 127.0.0.1 but lets tornado listen on every interface).
 from meshcat.servers.zmqserver import ZMQWebSocketBridge
@@ -156,18 +150,12 @@ class MeshcatServer:
 
     def __init__(self, timeout: float = 20.0):
         _import_meshcat()
-        parent = os.getpid()
-        args = [sys.executable, "-u", "-c", _SERVER_MAIN]
-        kwargs: dict[str, Any] = {}
-        if sys.platform.startswith("linux"):
-            kwargs["preexec_fn"] = _die_with_parent(parent)
         self._proc = subprocess.Popen(
-            args,
+            [sys.executable, "-u", "-c", _SERVER_MAIN, str(os.getpid())],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
             stderr=subprocess.DEVNULL,
             start_new_session=True,  # Ctrl-C in a terminal goes to us, not to the server
-            **kwargs,
         )
         self._finalizer = weakref.finalize(self, _kill, self._proc)
         lines: queue.Queue[str | None] = queue.Queue()

@@ -9,11 +9,13 @@ terminal on stdin (CI, pipes) it exits as soon as the files are written.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
 from ..bundled import bundled_urdf
 from ..console import TrialTable
+from ..errors import ConfigurationError
 from ..ik import IKSolver
 from ..ilc import make_gain, run_ilc
 from ..plant import KinematicPlant
@@ -54,6 +56,10 @@ def run(args: argparse.Namespace) -> int:
     from ..plots import write_run_plots
     from ..viz import LiveViewer, write_replay_html
 
+    if args.max_trials < 1:
+        raise ConfigurationError(f"--max-trials must be >= 1, got {args.max_trials}")
+    if not (math.isfinite(args.tol) and args.tol >= 0):
+        raise ConfigurationError(f"--tol must be a finite number >= 0, got {args.tol}")
     task = PlanarTask()
     nominal = load_robot(bundled_urdf("planar_4link_nominal"), "tool")
     worn = load_robot(bundled_urdf("planar_4link_worn"), "tool")
