@@ -41,7 +41,8 @@ REF = figure_eight()
 ROOT = ["meshcat", "ilc_pin"]
 
 # Helpers installed in the page: a scene node by path without creating it (SceneNode.find would
-# create missing nodes), and a promise resolved after n animation frames.
+# create missing nodes), and a promise resolved after n animation frames. Playwright's evaluate()
+# has no timeout, so nothing evaluated here may wait forever.
 JS_HELPERS = """() => {
     window.ilcNode = (path) => {
         let node = viewer.scene_tree;
@@ -51,7 +52,8 @@ JS_HELPERS = """() => {
         }
         return node;
     };
-    window.ilcFrames = (n) => new Promise((done) => {
+    window.ilcFrames = (n) => new Promise((done) => {  // never hangs: at most 2 s
+        setTimeout(done, 2000);
         const step = (k) => (k <= 0 ? done() : requestAnimationFrame(() => step(k - 1)));
         step(n);
     });
@@ -79,6 +81,7 @@ def browser():
 @pytest.fixture
 def page(browser):
     context = browser.new_context(viewport=VIEWPORT)
+    context.set_default_timeout(15_000)  # every wait_for_function, goto, screenshot
     page = context.new_page()
     page.errors = []
     page.on("pageerror", lambda exc: page.errors.append(str(exc)))

@@ -154,20 +154,23 @@ class MeshcatServer:
             [sys.executable, "-u", "-c", _SERVER_MAIN, str(os.getpid())],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.PIPE,
-            stderr=subprocess.DEVNULL,
+            stderr=subprocess.STDOUT,
             start_new_session=True,  # Ctrl-C in a terminal goes to us, not to the server
         )
         self._finalizer = weakref.finalize(self, _kill, self._proc)
         lines: queue.Queue[str | None] = queue.Queue()
         threading.Thread(target=_drain, args=(self._proc.stdout, lines), daemon=True).start()
         urls: dict[str, str] = {}
+        said: list[str] = []
         try:
             while len(urls) < 2:
                 line = lines.get(timeout=timeout)
                 if line is None:
+                    last = said[-1] if said else "no output"
                     raise ConfigurationError(
-                        f"meshcat-server exited at start-up with code {self._proc.wait(timeout=5)}"
+                        f"meshcat-server exited at start-up with code {self._proc.wait(timeout=5)} ({last})"
                     )
+                said.append(line)
                 key, sep, value = line.partition("=")
                 if sep and key in ("zmq_url", "web_url"):
                     urls[key] = value
@@ -197,7 +200,7 @@ class MeshcatServer:
 
 
 def _drain(stream, lines: queue.Queue) -> None:
-    """Read the server's stdout to the end (so it never blocks on a full pipe)."""
+    """Read the server's output to the end (so it never blocks on a full pipe)."""
     try:
         for raw in iter(stream.readline, b""):
             lines.put(raw.decode("utf-8", "replace").strip())
@@ -537,7 +540,7 @@ class _Scene:
             )
         self.view = working_area(robot, task, self.reference)
         self.point_size = 0.012 * self.view.radius
-        self.marker_radius = float(np.clip(0.03 * self.view.radius, 0.015, 0.12))
+        self.marker_radius = float(np.clip(0.045 * self.view.radius, 0.02, 0.15))
         self.visuals = _visuals(robot)
         self.ghost_visuals = _visuals(self.nominal) if self.nominal is not None else []
         self.markers = self._marker_hosts(robot)
@@ -585,7 +588,9 @@ class _Scene:
             self._draw_visual("ghost", visual, GHOST_RGBA)
         for joint, (host, offset) in self.markers.items():
             node = self.vis[self.path("robot", _node_name(host), "limit_" + _node_name(joint))]
-            node.set_object(mg.Sphere(self.marker_radius), mg.MeshPhongMaterial(color=_rgb_int(LIMIT_RGB)))
+            # drawn over everything (no depth test): a joint sits inside its link's geometry
+            marker = mg.MeshPhongMaterial(color=_rgb_int(LIMIT_RGB), opacity=0.8, depthTest=False)
+            node.set_object(mg.Sphere(self.marker_radius), marker)
             node.set_transform(offset)
             node.set_property("visible", False)
         self.draw_path("reference", _positions(self.task, self.reference), REFERENCE_RGB, REFERENCE_SCALE)
