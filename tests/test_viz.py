@@ -267,6 +267,18 @@ def test_live_scene_holds_robot_ghost_paths_markers_and_the_last_pose(trials):
     np.testing.assert_allclose(state["/Grid"]["transform"], shift)
 
 
+def test_replay_on_the_live_viewer_plays_every_trial(trials):
+    with LiveViewer(WORN4, TASK, REF, nominal=NOM4) as viewer:
+        for trial in trials:
+            viewer(trial)
+        viewer.replay()
+        state = scene_state(server_commands(viewer.zmq_url))
+    anim = clips(state["__animation__"])
+    assert len(anim[ROOT + "/robot/link2"][".position"]) == len(trials) * (len(REF) + 1)
+    assert ROOT + "/paths/latest" not in state and ROOT + "/paths/desired" not in state
+    assert all(f"{ROOT}/paths/desired_trial_{t.index:03d}" in anim for t in trials)
+
+
 def test_ghost_can_be_switched_off(trials):
     with LiveViewer(WORN4, TASK, REF, nominal=NOM4, ghost=False) as viewer:
         viewer(trials[0])

@@ -53,7 +53,7 @@ from .ilc import TrialRecord
 from .robot import Robot
 from .task import Task
 
-__all__ = ["LiveViewer", "MeshcatServer", "ViewerDisconnected", "write_replay_html"]
+__all__ = ["LiveViewer", "MeshcatServer", "View", "ViewerDisconnected", "working_area", "write_replay_html"]
 
 ROOT = "ilc_pin"
 """Name of this package's subtree under ``/meshcat``."""
