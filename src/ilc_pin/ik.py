@@ -48,6 +48,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import pinocchio as pin
+import scipy.sparse
 from proxsuite import proxqp
 
 from .robot import Robot
@@ -63,6 +64,8 @@ _LM_MIN = 1e-6  # floor of the Levenberg-Marquardt damping: keeps the LS QP well
 _LM_MAX = 1e8  # damping at which no least-squares step lowers the residual any more
 _GRAD_TOL = 1e-11  # projected gradient of 1/2 ||r||^2 at which the residual is stationary
 _SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
+_BATCH_ROUNDS = 8  # batched SQP rounds before the samples still open are finished one by one
+_CHUNK = 64  # samples per batched QP
 
 
 @dataclass(frozen=True)
@@ -153,6 +156,39 @@ class _VectorKinematics:
     def _symmetrise(self, m):
         return np.where(self.keep, m, m.T)
 
+    def curvature_many(self, j6, lam):
+        """:meth:`curvature` of ``k`` samples at once: ``j6`` (k, 6, nq), ``lam`` (k, dim)."""
+        idx, src, sgn = self.q_tables
+        k = len(lam)
+        lam6 = np.zeros((k, 6))
+        lam6[:, : lam.shape[1]] = lam
+        q = np.zeros((k, 36))
+        q[:, idx] = sgn * lam6[:, src]
+        m = j6.transpose(0, 2, 1) @ q.reshape(k, 6, 6) @ j6
+        return self._symmetrise_many(m)
+
+    def _symmetrise_many(self, m):
+        return np.where(self.keep, m, m.transpose(0, 2, 1))
+
+    def targets(self, y_des):
+        return np.asarray(y_des, dtype=float)
+
+    def residuals(self, theta, targets):
+        """:meth:`residual` of each row of ``theta`` (k, nq): arrays (k, dim), (k, dim, nq), (k, 6, nq)."""
+        model, data, frame = self.model, self.data, self.frame
+        joint_jacobians, frame_placement, frame_jacobian = (
+            pin.computeJointJacobians,
+            pin.updateFramePlacement,
+            pin.getFrameJacobian,
+        )
+        pos, j6s = [], []
+        for q in theta:
+            joint_jacobians(model, data, q)
+            pos.append(frame_placement(model, data, frame).translation)
+            j6s.append(frame_jacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED))
+        j6 = np.array(j6s)
+        return np.array(pos)[:, : self.dim] - targets, j6[:, : self.dim], j6
+
 
 class _PoseKinematics(_VectorKinematics):
     """Residual ``log6(T_des^-1 T(q))``, ``Jlog6 J_local`` and the curvature term at ``r = 0``."""
@@ -176,6 +212,31 @@ class _PoseKinematics(_VectorKinematics):
     def _symmetrise(self, m):
         m = np.where(self.keep, m, 0.0)
         return m + m.T
+
+    def _symmetrise_many(self, m):
+        m = np.where(self.keep, m, 0.0)
+        return m + m.transpose(0, 2, 1)
+
+    def targets(self, y_des):
+        return [self.target(y) for y in y_des]
+
+    def residuals(self, theta, targets):
+        model, data, frame = self.model, self.data, self.frame
+        joint_jacobians, frame_placement, frame_jacobian = (
+            pin.computeJointJacobians,
+            pin.updateFramePlacement,
+            pin.getFrameJacobian,
+        )
+        log6, jlog6 = pin.log6, pin.Jlog6
+        rs, jlogs, j6s = [], [], []
+        for q, target in zip(theta, targets, strict=True):
+            joint_jacobians(model, data, q)
+            delta = target.actInv(frame_placement(model, data, frame))
+            rs.append(log6(delta).vector)
+            jlogs.append(jlog6(delta))
+            j6s.append(frame_jacobian(model, data, frame, pin.LOCAL))
+        j6 = np.array(j6s)
+        return np.array(rs), np.array(jlogs) @ j6, j6
 
 
 class _TaskKinematics:
@@ -231,6 +292,80 @@ class _ReusedQP:
             self.ready = True
         qp.solve()
         return qp.results
+
+
+class _SparseBlocks:
+    """``count`` independent equality-constrained QPs in one ProxSuite sparse QP::
+
+        minimise  sum_i 1/2 x_i^T H_i x_i + g_i^T x_i   subject to  A_i x_i = b_i
+
+    stacked block-diagonally (fixed sparsity pattern: ``init`` once, then ``update``), so that
+    one call solves a whole batch of SQP steps.
+    """
+
+    def __init__(self, count: int, n: int, m: int):
+        blocks = np.arange(count)
+        self.shape = (count, n, m)
+        self.h_index = (
+            np.tile(np.arange(n), count * n) + np.repeat(blocks * n, n * n),
+            np.arange(0, count * n * n + 1, n),
+        )
+        self.a_index = (
+            np.tile(np.arange(m), count * n) + np.repeat(blocks * m, n * m),
+            np.arange(0, count * n * m + 1, m),
+        )
+        self.h = scipy.sparse.csc_matrix(
+            (np.zeros(count * n * n), *self.h_index), shape=(count * n, count * n)
+        )
+        self.a = scipy.sparse.csc_matrix(
+            (np.zeros(count * n * m), *self.a_index), shape=(count * m, count * n)
+        )
+        qp = proxqp.sparse.QP(count * n, count * m, 0)
+        qp.settings.compute_preconditioner = False
+        qp.settings.eps_abs = 1e-12
+        qp.settings.eps_rel = 0.0
+        qp.settings.default_mu_eq = 1e-9
+        qp.settings.max_iter = 20
+        qp.settings.verbose = False
+        self.qp = qp
+        self.ready = False
+        self._buffers = (
+            np.empty((count, n, n)),
+            np.empty((count, n)),
+            np.empty((count, m, n)),
+            np.empty((count, m)),
+        )
+        self._used = count
+
+    def buffers(self, k: int):
+        """``(H, g, A, b)`` arrays to fill in rows ``[:k]``; rows ``[k:]`` are trivial blocks
+        (``H = I``, the rest 0: solution 0)."""
+        h, g, a, b = self._buffers
+        if self._used > k:
+            h[k:] = np.eye(h.shape[1])
+            g[k:] = 0.0
+            a[k:] = 0.0
+            b[k:] = 0.0
+        self._used = k
+        return self._buffers
+
+    def solve(self, hess, grad, jac, rhs):
+        """Shapes (count, n, n), (count, n), (count, m, n), (count, m) -> ``x`` (count, n), ``y`` (count, m).
+
+        ProxSuite's overall status is not used: the caller verifies every block's KKT conditions.
+        """
+        count, n, m = self.shape
+        h, a = self.h, self.a  # column-major blocks, filled in place (same sparsity pattern)
+        np.copyto(h.data.reshape(count, n, n), hess.transpose(0, 2, 1))
+        np.copyto(a.data.reshape(count, n, m), jac.transpose(0, 2, 1))
+        args = (h, grad.reshape(-1), a, rhs.reshape(-1), None, None, None)
+        if self.ready:
+            self.qp.update(*args)
+        else:
+            self.qp.init(*args, compute_preconditioner=False)
+            self.ready = True
+        self.qp.solve()
+        return np.array(self.qp.results.x).reshape(count, n), np.array(self.qp.results.y).reshape(count, m)
 
 
 class IKSolver:
@@ -303,6 +438,8 @@ class IKSolver:
         self._qp_ls = _ReusedQP(_dense_qp(n, 0, True, 1e-9))
         self._qp_free = _ReusedQP(_dense_qp(n, m, False, 1e-12, mu_eq=1e-9, max_iter=20))
         self._qp_face: dict[int, _ReusedQP] = {}
+        self._blocks: dict[int, _SparseBlocks] = {}  # by number of blocks (powers of two)
+        self._eye = np.eye(n)
         self.qp_solves = 0
 
     # ------------------------------------------------------------------ helpers
@@ -367,10 +504,10 @@ class IKSolver:
             qp = self._qp_face[free.size] = _ReusedQP(
                 _dense_qp(free.size, len(r), False, 1e-12, mu_eq=1e-9, max_iter=20)
             )
-        res = qp.solve(hess[np.ix_(free, free)], grad[free], jac[:, free], -r)
+        res = qp.solve(hess[free][:, free], grad[free], jac[:, free], -r)
         if res.info.status != _SOLVED:
             return None, None
-        step = np.zeros_like(theta)
+        step = np.zeros(len(theta))
         step[free] = res.x
         if not self._inside(theta, step):
             return None, None
@@ -568,12 +705,315 @@ class IKSolver:
                 res = math.sqrt(float(r @ r))
                 fixed = self._on_bounds(theta)
                 lam = 1e-4
+        return self._result(theta, status, res, it)
+
+    # ------------------------------------------------------------------ many samples
+    def solve_batch(
+        self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None
+    ) -> list[IKResult]:
+        """Solve independent samples ``y_des`` (N, size), each from its own start ``theta0[j]``.
+
+        The same problems and results as ``[solve(y, t) for y, t in zip(y_des, theta0)]`` (to the
+        solver's tolerances), computed in batched SQP rounds: every round solves the SQP steps of
+        all open samples as one block-diagonal ProxSuite sparse QP (equality-constrained, with the
+        joints on a bound held there), and accepts a sample's step only when that block's KKT
+        conditions hold (the step then solves the sample's boxed QP). Samples that need the box,
+        a least-squares phase, BFGS or more than a few rounds are finished by :meth:`solve`.
+        ``theta0``: (N, nq), default the rest posture. ``progress(done, N)`` is called as samples
+        finish.
+        """
+        y_des = np.asarray(y_des, dtype=float)
+        count = len(y_des)
+        start = self.theta_rest if theta0 is None else np.asarray(theta0, dtype=float)
+        theta = self.robot.clip(np.broadcast_to(start, (count, self.robot.nq))).copy()
+        return self._solve_rounds(y_des, theta, np.zeros(count, dtype=int), None, progress, 0)
+
+    def solve_path(
+        self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None
+    ) -> list[IKResult]:
+        """Solve a trajectory ``y_des`` (N, size) warm-started sample to sample, from ``theta0``.
+
+        Sample 0 is solved by :meth:`solve` from ``theta0``. Then a predictor pass runs along the
+        path: for each sample one SQP step (the same ProxSuite QPs as :meth:`solve`) from the
+        previous sample's prediction, which is the tangent continuation of the solution path;
+        the predictions are then corrected for all samples at once as in :meth:`solve_batch`.
+        Each result is a converged solution of its sample (or whatever
+        :meth:`solve` returns from that sample's prediction when the batch cannot finish it).
+        """
+        y_des = np.asarray(y_des, dtype=float)
+        count = len(y_des)
+        first = self.solve(y_des[0], theta0)
+        if progress is not None:
+            progress(1, count)
+        kin = self._kin
+        if count == 1 or not kin.has_hessian or first.status != CONVERGED:
+            results, prev = [first], first.theta
+            for j in range(1, count):
+                results.append(self.solve(y_des[j], prev))
+                prev = results[-1].theta
+                if progress is not None:
+                    progress(j + 1, count)
+            return results
+        lower, upper = self.robot.lower, self.robot.upper
+        theta = first.theta
+        target = kin.target(y_des[0])
+        r, jac, j6 = kin.residual(theta, target)
+        grad = self._two_w * (theta - self.theta_rest)
+        try:
+            lam = -np.linalg.solve(jac @ jac.T, jac @ grad)
+        except np.linalg.LinAlgError:
+            lam = np.zeros(len(r))
+        pred = np.empty((count - 1, self.robot.nq))
+        mult = np.empty((count - 1, len(r)))
+        fixed = self._on_bounds(theta)
+        for j in range(1, count):
+            r, jac, j6 = kin.residual(theta, kin.target(y_des[j]))
+            grad = self._two_w * (theta - self.theta_rest)
+            step, y, boxed = self._sqp_step(self._hess0 + kin.curvature(j6, lam), grad, jac, r, theta, fixed)
+            if step is not None:
+                theta = np.minimum(np.maximum(theta + step, lower), upper)
+                lam = y
+                if boxed:
+                    fixed = self._on_bounds(theta)
+            pred[j - 1] = theta
+            mult[j - 1] = lam
+        results = self._solve_rounds(y_des[1:], pred, np.ones(count - 1, dtype=int), mult, progress, 1)
+        return [first, *results]
+
+    def _solve_rounds(self, y_des, theta, iters, mult, progress, done):
+        """Batched SQP rounds from ``theta`` (N, nq) (modified in place); see :meth:`solve_batch`.
+
+        ``iters``: iterations already spent per sample; ``mult``: multiplier estimates (N, dim)
+        or ``None`` (least-squares multipliers at the start); ``done``: samples already reported
+        to ``progress`` (whose total is ``done + N``). The samples are taken in chunks of
+        :data:`_CHUNK`, so the cost grows linearly with N.
+        """
+        count = len(y_des)
+        total = done + count
+        results: list[IKResult | None] = [None] * count
+        if self._kin.has_hessian and count > 1:
+            for first in range(0, count, _CHUNK):
+                chunk = slice(first, min(first + _CHUNK, count))
+                done = self._rounds(
+                    y_des[chunk],
+                    theta[chunk],
+                    iters[chunk],
+                    None if mult is None else mult[chunk],
+                    results,
+                    first,
+                    progress,
+                    (done, total),
+                )
+        for j in range(count):
+            if results[j] is None:
+                res = self.solve(y_des[j], theta[j])
+                results[j] = replace(res, iterations=res.iterations + int(iters[j]))
+                done += 1
+                if progress is not None:
+                    progress(done, total)
+        return results  # type: ignore[return-value]
+
+    def _rounds(self, y_des, theta, iters, mult, results, offset, progress, counts):
+        """SQP rounds on one chunk; converged samples go to ``results[offset + j]``, the others
+        are left ``None`` (with ``theta`` and ``iters`` where the batch stopped). Returns the
+        number of samples reported to ``progress`` so far."""
+        done, total = counts
+        kin = self._kin
+        lower, upper = self.robot.lower, self.robot.upper
+        rest, two_w, hess0 = self.theta_rest, self._two_w, self._hess0
+        targets = kin.targets(y_des)
+        r, jac, j6 = kin.residuals(theta, targets)
+        res = np.sqrt(np.einsum("ij,ij->i", r, r))
+        lost = self._ls_rounds(theta, iters, targets, r, jac, j6, res)
+        idx = np.flatnonzero(~lost & (res <= self.sqp_switch))  # the open samples: arrays below
+        if idx.size == 0:
+            return done
+        if mult is not None:
+            known = ~(res > self.sqp_switch)[idx]  # multipliers are stale after least-squares steps
+            mult = mult[idx] if known.all() else None
+        th, r, jac, j6, targets = theta[idx], r[idx], jac[idx], j6[idx], _take(targets, idx)
+        grad = two_w * (th - rest)
+        if mult is None:  # least-squares multipliers: grad + J^T lam = 0
+            try:
+                lam = -np.linalg.solve(jac @ jac.transpose(0, 2, 1), (jac @ grad[..., None]))[..., 0]
+            except np.linalg.LinAlgError:
+                return done  # a singular J in the chunk: its samples are finished one by one
+        else:
+            lam = mult
+        hess = hess0 + kin.curvature_many(j6, lam)
+        # the exact Hessian must be convex on null(J) (Finsler: H + rho J^T J > 0), else the
+        # sample is finished one by one (with BFGS)
+        jtj = jac.transpose(0, 2, 1) @ jac
+        rho = 1e3 * (1.0 + np.abs(hess).max(axis=(1, 2))) / np.maximum(np.abs(jtj).max(axis=(1, 2)), 1e-12)
+        keep = np.linalg.eigvalsh(hess + rho[:, None, None] * jtj)[:, 0] > 0.0
+        for _ in range(_BATCH_ROUNDS):
+            if not keep.all():
+                idx, th, r, jac, j6, grad, hess = (a[keep] for a in (idx, th, r, jac, j6, grad, hess))
+                targets = _take(targets, np.flatnonzero(keep))
+            if idx.size == 0:
+                break
+            at_lower, at_upper = th <= lower, th >= upper
+            fixed = at_lower | at_upper
+            held = bool(fixed.any())
+            x, y = self._block_steps(hess, grad, jac, r, fixed if held else None)
+            # each block's KKT conditions with the original H, g, J: the step solves the boxed QP
+            stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
+            r_lin = np.einsum("kij,kj->ki", jac, x) + r
+            new = th + x
+            ok = (
+                (np.abs(r_lin).max(axis=1) <= 1e-9 * np.maximum(1.0, np.abs(r).max(axis=1)))
+                & (np.abs(x).max(axis=1) <= self.trust)
+                & (new >= lower).all(axis=1)
+                & (new <= upper).all(axis=1)
+            )
+            scale = 1e-8 * (1.0 + np.abs(grad).max(axis=1))
+            if held:
+                ok &= np.where(fixed, 0.0, np.abs(stat)).max(axis=1) <= scale
+                ok &= ~((at_lower & (stat < -1e-12)) | (at_upper & (stat > 1e-12))).any(axis=1)
+            else:
+                ok &= np.abs(stat).max(axis=1) <= scale
+            for j in np.flatnonzero(~ok):  # the active set changes: that sample's step alone, boxed
+                step, mult, _ = self._sqp_step(
+                    hess[j], grad[j], jac[j], r[j], th[j], fixed[j] if fixed[j].any() else None
+                )
+                if step is not None:
+                    x[j], y[j], new[j], ok[j] = step, mult, th[j] + step, True
+            if not ok.all():
+                idx, th, new, x, y, targets = (
+                    idx[ok],
+                    th[ok],
+                    new[ok],
+                    x[ok],
+                    y[ok],
+                    _take(targets, np.flatnonzero(ok)),
+                )
+                if idx.size == 0:
+                    break
+            th = np.minimum(np.maximum(new, lower), upper)
+            theta[idx] = th
+            iters[idx] += 1
+            r, jac, j6 = kin.residuals(th, targets)
+            res = np.sqrt(np.einsum("ij,ij->i", r, r))
+            grad = two_w * (th - rest)
+            lagr = grad + np.einsum("kij,ki->kj", jac, y)
+            at_lower, at_upper = th <= lower, th >= upper
+            if at_lower.any() or at_upper.any():
+                lagr = np.where(at_lower, np.minimum(lagr, 0.0), lagr)
+                lagr = np.where(at_upper, np.maximum(lagr, 0.0), lagr)
+            conv = (res <= self.tol) & (
+                (np.abs(x).max(axis=1) <= self.step_tol) | (np.abs(lagr).max(axis=1) <= self.kkt_tol)
+            )
+            if conv.any():
+                for k, result in zip(
+                    idx[conv] + offset, self._results(th[conv], res[conv], iters[idx[conv]]), strict=True
+                ):
+                    results[k] = result
+                    done += 1
+                    if progress is not None:
+                        progress(done, total)
+            keep = ~conv & (res <= self.sqp_switch)
+            hess = hess0 + kin.curvature_many(j6, y)
+        return done
+
+    def _ls_rounds(self, theta, iters, targets, r, jac, j6, res):
+        """The least-squares phase of :meth:`solve` for the samples with ``||r|| > sqp_switch``,
+        batched: Levenberg-Marquardt steps ``(J^T J + lambda I) d = -J^T r`` as one sparse QP,
+        when inside the box and the trust box (the boxed step of :meth:`solve` is then the same
+        step; else that sample's boxed QP), accepted when the residual decreases. Updates the arrays in place;
+        returns the mask of samples left to :meth:`solve` (no decrease)."""
+        lost = np.zeros(len(theta), dtype=bool)
+        lam = np.full(len(theta), 1e-4)
+        lower, upper, n, m = self.robot.lower, self.robot.upper, self.robot.nq, self.task.dim
+        for _ in range(_BATCH_ROUNDS):
+            far = np.flatnonzero(~lost & (res > self.sqp_switch))
+            if far.size == 0:
+                break
+            jf, rf = jac[far], r[far]
+            hess = jf.transpose(0, 2, 1) @ jf + (lam[far] + self.damping)[:, None, None] * self._eye
+            grad = np.einsum("kij,ki->kj", jf, rf)
+            x, _ = self._block_steps(hess, grad, np.zeros((far.size, m, n)), np.zeros((far.size, m)), None)
+            new = theta[far] + x
+            ok = (
+                (
+                    np.abs(np.einsum("kij,kj->ki", hess, x) + grad).max(axis=1)
+                    <= 1e-8 * (1.0 + np.abs(grad).max(axis=1))
+                )
+                & (np.abs(x).max(axis=1) <= self.trust)
+                & (new >= lower).all(axis=1)
+                & (new <= upper).all(axis=1)
+            )
+            for j in np.flatnonzero(~ok):  # the box matters: that sample's boxed step alone
+                k = far[j]
+                lo, hi = self._box(theta[k])
+                d = self._solve_ls(jac[k], r[k], lam[k], lo, hi)
+                new[j] = np.minimum(np.maximum(theta[k] + d, lower), upper)
+            r_new, jac_new, j6_new = self._kin.residuals(new, _take(targets, far))
+            res_new = np.sqrt(np.einsum("ij,ij->i", r_new, r_new))
+            better = res_new < res[far]
+            lost[far[~better]] = True
+            far = far[better]
+            theta[far], r[far], jac[far], j6[far], res[far] = (
+                new[better],
+                r_new[better],
+                jac_new[better],
+                j6_new[better],
+                res_new[better],
+            )
+            iters[far] += 1
+            lam[far] = np.maximum(lam[far] / 3.0, _LM_MIN)
+        return lost
+
+    def _block_steps(self, hess, grad, jac, r, fixed):
+        """The SQP steps ``x`` (k, nq) and multipliers ``y`` (k, dim) of ``k`` samples from one
+        ProxSuite sparse QP; joints in ``fixed`` (k, nq) are held (``x = 0`` there). The QP has
+        a power-of-two number of blocks (the rest trivial), so a handful of sizes are built."""
+        k, n = grad.shape
+        size = 4
+        while size < k:
+            size *= 2
+        blocks = self._blocks.get(size)
+        if blocks is None:
+            blocks = self._blocks[size] = _SparseBlocks(size, n, self.task.dim)
+        h, g, a, b = blocks.buffers(k)
+        if fixed is None:
+            h[:k], g[:k], a[:k] = hess, grad, jac
+        else:
+            free = ~fixed
+            h[:k] = np.where(free[:, :, None] & free[:, None, :], hess, 0.0) + self._eye * fixed[:, None, :]
+            g[:k] = np.where(free, grad, 0.0)
+            a[:k] = np.where(free[:, None, :], jac, 0.0)
+        b[:k] = -r
+        self.qp_solves += 1
+        x, y = blocks.solve(h, g, a, b)
+        return x[:k], y[:k]
+
+    def _results(self, theta: np.ndarray, res: np.ndarray, iterations: np.ndarray) -> list[IKResult]:
+        """Converged results of the rows of ``theta`` (k, nq), built at once."""
+        lower, upper = self.robot.lower, self.robot.upper
+        if not ((theta >= lower).all() and (theta <= upper).all()):  # pragma: no cover
+            raise AssertionError("IK produced joints outside the bounds")  # every iterate is projected
+        near = np.minimum(theta - lower, upper - theta) <= self.active_tol
+        dev = theta - self.theta_rest
+        objective = (dev * dev) @ self.weights
+        rows = zip(theta, res.tolist(), iterations.tolist(), near.tolist(), objective.tolist(), strict=True)
+        return [
+            IKResult(q, CONVERGED, r, i, tuple(j for j, at in enumerate(a) if at), g)
+            for q, r, i, a, g in rows
+        ]
+
+    def _result(self, theta: np.ndarray, status: str, res: float, iterations: int) -> IKResult:
+        lower, upper = self.robot.lower, self.robot.upper
         if not ((theta >= lower).all() and (theta <= upper).all()):  # pragma: no cover
             raise AssertionError("IK produced joints outside the bounds")  # every iterate is projected
         near = np.minimum(theta - lower, upper - theta) <= self.active_tol
         active = tuple(np.flatnonzero(near).tolist()) if near.any() else ()
-        dev = theta - rest
-        return IKResult(theta, status, res, it, active, float(self.weights @ (dev * dev)))
+        dev = theta - self.theta_rest
+        return IKResult(theta, status, res, iterations, active, float(self.weights @ (dev * dev)))
+
+
+def _take(items, index):
+    """``items[index]`` for an array or a list."""
+    return items[index] if isinstance(items, np.ndarray) else [items[k] for k in index]
 
 
 def _bfgs(hess: np.ndarray, s: np.ndarray, yv: np.ndarray) -> np.ndarray:

@@ -255,22 +255,26 @@ def solve_trial(
     """IK of every sample of one trial.
 
     Warm starts: from ``warm[j]`` (the same sample of the previous trial) when given, else from
-    the previous sample's solution (``theta0`` for the first sample).
+    the previous sample's solution (``theta0`` for the first sample). An :class:`IKSolver`
+    solves the whole trial at once (:meth:`IKSolver.solve_batch` with ``warm``,
+    :meth:`IKSolver.solve_path` without); any other object with ``solve(y, theta0)`` is called
+    sample by sample.
     """
     n = len(y_des)
-    theta = np.empty((n, solver.robot.nq))
-    statuses: Counter[str] = Counter()
-    worst = 0.0
-    prev = theta0
-    for j in range(n):
-        start = warm[j] if warm is not None else prev
-        res = solver.solve(y_des[j], start)
-        theta[j] = res.theta
-        prev = res.theta
-        statuses[res.status] += 1
-        worst = max(worst, res.residual)
-        if progress is not None:
-            progress(j + 1, n)
+    batch = getattr(solver, "solve_batch" if warm is not None else "solve_path", None)
+    if batch is not None:
+        results = batch(y_des, warm if warm is not None else theta0, progress=progress)
+    else:
+        results, prev = [], theta0
+        for j in range(n):
+            res = solver.solve(y_des[j], warm[j] if warm is not None else prev)
+            results.append(res)
+            prev = res.theta
+            if progress is not None:
+                progress(j + 1, n)
+    theta = np.array([res.theta for res in results], dtype=float).reshape(n, solver.robot.nq)
+    statuses = Counter(res.status for res in results)
+    worst = max((res.residual for res in results), default=0.0)
     return theta, dict(statuses), worst
 
 
