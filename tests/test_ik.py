@@ -11,9 +11,11 @@ from conftest import URDF
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from ilc_pin.ik import CONVERGED, UNREACHABLE, IKSolver
+from ilc_pin.ik import CONVERGED, UNREACHABLE, IKSolver, _kinematics
 from ilc_pin.robot import load_robot
-from ilc_pin.task import PlanarTask
+from ilc_pin.robots import load_example_robot
+from ilc_pin.task import PlanarTask, PoseTask, PositionTask
+from ilc_pin.trajectory import circle, figure_eight
 
 NOMINAL4 = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
 TASK = PlanarTask()
@@ -163,3 +165,93 @@ def test_active_bounds_are_reported():
 def test_negative_weights_are_refused():
     with pytest.raises(ValueError, match="weights"):
         IKSolver(NOMINAL4, TASK, weights=np.array([1.0, -1, 1, 1]))
+
+
+# ---------------------------------------------------------------------------- speed paths
+PANDA_Q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
+
+
+@pytest.mark.parametrize("task", [PlanarTask(), PositionTask(), PoseTask()], ids=lambda t: t.name)
+def test_fast_residual_and_curvature_match_the_task_and_finite_differences(task):
+    """The solver's own residual equals ``task.residual``; its Lagrangian curvature term
+    ``sum lam_i Hess(r_i)`` equals central differences of ``J^T lam`` (pose: at ``r = 0``)."""
+    kin = _kinematics(NOMINAL4, task)
+    q = np.array([0.3, -0.4, 0.5, 0.2])
+    y_des = task.measure(NOMINAL4, q) if task.name == "pose" else task.measure(NOMINAL4, q + 0.1)
+    r, jac, j6 = kin.residual(q, kin.target(y_des))
+    r_ref, jac_ref = task.residual(NOMINAL4, q, y_des)
+    np.testing.assert_allclose(r, r_ref, atol=1e-14)
+    np.testing.assert_allclose(jac, jac_ref, atol=1e-14)
+    lam = np.linspace(-1.0, 1.3, task.dim)
+    h = 1e-6
+
+    def jt_lam(qq):
+        return task.residual(NOMINAL4, qq, y_des)[1].T @ lam
+
+    fd = np.array([(jt_lam(q + h * e) - jt_lam(q - h * e)) / (2 * h) for e in np.eye(4)]).T
+    np.testing.assert_allclose(kin.curvature(j6, lam), fd, atol=1e-7)
+    np.testing.assert_allclose(kin.curvature_many(j6[None], lam[None])[0], kin.curvature(j6, lam), atol=1e-15)
+
+
+def test_path_and_batch_give_the_one_by_one_solutions():
+    """solve_path == solving sample after sample from the previous solution; solve_batch ==
+    solving each sample from its own start (figure-eight under Eq. 23, joints on limits)."""
+    solver = IKSolver(NOMINAL4, TASK)
+    ref = figure_eight()
+    path = solver.solve_path(ref)
+    prev = None
+    for y, res in zip(ref, path, strict=True):
+        one = SOLVER4.solve(y, prev)
+        prev = one.theta
+        assert res.status == one.status == CONVERGED
+        np.testing.assert_allclose(res.theta, one.theta, atol=1e-8)
+        assert res.residual < 1e-9 and res.active == one.active
+    assert any(res.active for res in path)
+    starts = np.array([res.theta for res in path])
+    moved = ref + np.random.default_rng(1).normal(scale=0.02, size=ref.shape)
+    for y, t0, res in zip(moved, starts, solver.solve_batch(moved, starts), strict=True):
+        one = SOLVER4.solve(y, t0)
+        assert res.status == one.status
+        np.testing.assert_allclose(res.theta, one.theta, atol=1e-8)
+        assert res.objective == pytest.approx(one.objective, abs=1e-9)
+
+
+def test_batch_mixes_far_unreachable_and_reachable_samples():
+    """Far starts (least-squares phase), unreachable targets and starts outside the box in one
+    batch: each result is what solve() gives from the same start, and never outside the box."""
+    targets = np.array([[1.3, 2.9], [5.0, 0.0], [0.5, 3.5], [1.0, 3.2], [0.0, 0.0], [2.0, 2.0]])
+    starts = np.array([[0.0, 0.0, 0.0, 0.0], [1.0, 1.0, 0.2, 0.1], [3.0, -3.0, 1.0, 1.0]] * 2)
+    batch = SOLVER4.solve_batch(targets, starts)
+    for y, t0, res in zip(targets, starts, batch, strict=True):
+        one = SOLVER4.solve(y, t0)
+        assert NOMINAL4.within_bounds(res.theta)
+        assert res.status == one.status
+        assert res.residual == pytest.approx(one.residual, abs=1e-9)
+
+
+def test_panda_pose_path_converges_to_the_one_by_one_solutions():
+    panda = load_example_robot("panda")
+    task = PoseTask()
+    solver = IKSolver(panda, task)
+    pose = task.measure(panda, PANDA_Q)
+    ref = circle(pose[:3], 0.05, 24, "z", pose[3:])
+    prev = PANDA_Q
+    for y, res in zip(ref, solver.solve_path(ref, PANDA_Q), strict=True):
+        one = solver.solve(y, prev)
+        prev = one.theta
+        assert res.status == CONVERGED and res.residual < 1e-9
+        np.testing.assert_allclose(res.theta, one.theta, atol=1e-8)
+
+
+def test_custom_task_without_curvature_uses_bfgs_and_still_converges():
+    """A Task subclass overriding residual gets the BFGS Hessian; results are the same optimum."""
+
+    class Shifted(PlanarTask):
+        def residual(self, robot, q, y_des):
+            return super().residual(robot, q, np.asarray(y_des) + 0.0)
+
+    y_des = np.array([1.3, 2.9])
+    custom = IKSolver(NOMINAL4, Shifted()).solve(y_des, np.zeros(4))
+    exact = SOLVER4.solve(y_des, np.zeros(4))
+    assert custom.status == exact.status == CONVERGED
+    np.testing.assert_allclose(custom.theta, exact.theta, atol=1e-7)

@@ -18,7 +18,8 @@ where ``B`` is the Hessian of the Lagrangian ``g + lambda^T r``, ``mu`` a small 
 from the frame Jacobian (for the pose task, exact at ``r = 0``, see :func:`_pose_hessian_form`),
 so the SQP converges quadratically; for other :class:`~ilc_pin.task.Task` subclasses it is a
 Powell-damped BFGS estimate initialised with ``2 W``. If the exact ``B`` is not convex on the
-null space of ``J`` at the first SQP iterate, that solve falls back to BFGS.
+null space of ``J`` at an SQP iterate (or ProxSuite cannot solve the QP with it), that solve
+continues with BFGS.
 
 The QP is solved by ProxSuite in the cheapest form that is provably the same QP: first without
 the box (equality-constrained; when its solution lies inside the box it is the boxed QP's
@@ -288,7 +289,7 @@ class _ReusedQP:
         if self.ready:
             qp.update(*args)
         else:
-            qp.init(*args)
+            qp.init(*args, compute_preconditioner=False)
             self.ready = True
         qp.solve()
         return qp.results
@@ -634,7 +635,6 @@ class IKSolver:
         res = math.sqrt(float(r @ r))
         fixed = self._on_bounds(theta)
         exact = kin.has_hessian  # cleared when the exact Hessian is not convex on null(J)
-        checked = False
         hess = hess0.copy()  # BFGS estimate (custom tasks, or exact Hessian refused)
         mult = None
         lam = 1e-4
@@ -651,12 +651,14 @@ class IKSolver:
                         except np.linalg.LinAlgError:
                             mult = np.zeros(len(r))
                     hess = hess0 + kin.curvature(j6, mult)
-                    if not checked:
-                        checked = True
-                        if not self._exact_is_convex(hess, jac):
-                            exact = False
-                            hess = hess0.copy()
+                    if not self._exact_is_convex(hess, jac):
+                        exact = False  # from here on BFGS, which is convex by construction
+                        hess = hess0.copy()
                 step, new_mult, boxed = self._sqp_step(hess, grad, jac, r, theta, fixed)
+                if step is None and exact:  # ProxSuite could not solve it: retry with BFGS
+                    exact = False
+                    hess = hess0.copy()
+                    step, new_mult, boxed = self._sqp_step(hess, grad, jac, r, theta, fixed)
             if step is not None:
                 new = np.minimum(np.maximum(theta + step, lower), upper)
                 r_new, jac_new, j6_new = kin.residual(new, target)
@@ -841,11 +843,7 @@ class IKSolver:
         else:
             lam = mult
         hess = hess0 + kin.curvature_many(j6, lam)
-        # the exact Hessian must be convex on null(J) (Finsler: H + rho J^T J > 0), else the
-        # sample is finished one by one (with BFGS)
-        jtj = jac.transpose(0, 2, 1) @ jac
-        rho = 1e3 * (1.0 + np.abs(hess).max(axis=(1, 2))) / np.maximum(np.abs(jtj).max(axis=(1, 2)), 1e-12)
-        keep = np.linalg.eigvalsh(hess + rho[:, None, None] * jtj)[:, 0] > 0.0
+        keep = _convex_on_null_space(hess, jac)
         for _ in range(_BATCH_ROUNDS):
             if not keep.all():
                 idx, th, r, jac, j6, grad, hess = (a[keep] for a in (idx, th, r, jac, j6, grad, hess))
@@ -913,6 +911,7 @@ class IKSolver:
                         progress(done, total)
             keep = ~conv & (res <= self.sqp_switch)
             hess = hess0 + kin.curvature_many(j6, y)
+            keep &= _convex_on_null_space(hess, jac)
         return done
 
     def _ls_rounds(self, theta, iters, targets, r, jac, j6, res):
@@ -1009,6 +1008,14 @@ class IKSolver:
         active = tuple(np.flatnonzero(near).tolist()) if near.any() else ()
         dev = theta - self.theta_rest
         return IKResult(theta, status, res, iterations, active, float(self.weights @ (dev * dev)))
+
+
+def _convex_on_null_space(hess: np.ndarray, jac: np.ndarray) -> np.ndarray:
+    """:meth:`IKSolver._exact_is_convex` of ``k`` samples: (k, nq, nq), (k, dim, nq) -> (k,) bool.
+    A sample that fails is finished by :meth:`IKSolver.solve` (with BFGS)."""
+    jtj = jac.transpose(0, 2, 1) @ jac
+    rho = 1e3 * (1.0 + np.abs(hess).max(axis=(1, 2))) / np.maximum(np.abs(jtj).max(axis=(1, 2)), 1e-12)
+    return np.linalg.eigvalsh(hess + rho[:, None, None] * jtj)[:, 0] > 0.0
 
 
 def _take(items, index):
