@@ -67,6 +67,8 @@ _GRAD_TOL = 1e-11  # projected gradient of 1/2 ||r||^2 at which the residual is 
 _SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
 _BATCH_ROUNDS = 8  # batched SQP rounds before the samples still open are finished one by one
 _CHUNK = 64  # samples per batched QP
+_SNAP = 1e-9  # a joint this close to a bound [rad] is held on it by the first QP guess
+_PUSH_TOL = 1e-10  # a held joint's bound multiplier may point outwards by this much (round-off)
 
 
 @dataclass(frozen=True)
@@ -454,10 +456,11 @@ class IKSolver:
         hi = np.minimum(self._upper - theta, self.trust)
         return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
 
-    def _on_bounds(self, theta: np.ndarray) -> np.ndarray | None:
-        """Mask of the joints exactly on a bound, or ``None`` when there is none."""
-        mask = (theta <= self.robot.lower) | (theta >= self.robot.upper)
-        return mask if mask.any() else None
+    def _on_bounds(self, theta: np.ndarray):
+        """``(at_lower, at_upper)`` masks of the joints within ``_SNAP`` of a bound, or ``None``."""
+        at_lower = theta - self.robot.lower <= _SNAP
+        at_upper = self.robot.upper - theta <= _SNAP
+        return (at_lower, at_upper) if at_lower.any() or at_upper.any() else None
 
     def _inside(self, theta: np.ndarray, step: np.ndarray) -> bool:
         new = theta + step
@@ -467,23 +470,33 @@ class IKSolver:
             and float(np.abs(step).max()) <= self.trust
         )
 
-    def _sqp_step(self, hess, grad, jac, r, theta, fixed):
+    def _sqp_step(self, hess, grad, jac, r, theta, held):
         """``(step, multipliers, boxed)``; ``step`` is ``None`` when the QP fails. ``boxed``:
         the step came from a QP with bounds (so the new iterate may sit on one).
 
-        ``fixed``: mask of the joints on a bound at ``theta`` (or ``None``).
+        ``held``: ``(at_lower, at_upper)`` masks of the joints on a bound at ``theta``, or
+        ``None``. Tried in turn: the QP without the box (when no joint is on a bound); the QP
+        with the joints on a bound, or pushed out by the previous try, held on it (at most two
+        guesses, see :meth:`_face_step`); the boxed QP.
         """
         self.qp_solves += 1
-        if fixed is None:
+        guess = held
+        if held is None:
             res = self._qp_free.solve(hess, grad, jac, -r)
             if res.info.status == _SOLVED:
                 step = res.x
                 if self._inside(theta, step):
                     return step, res.y, False
-        elif (free := np.flatnonzero(~fixed)).size >= len(r):
-            step, mult = self._face_step(hess, grad, jac, r, theta, fixed, free)
+                new = theta + step
+                out = (new < self.robot.lower, new > self.robot.upper)
+                guess = out if out[0].any() or out[1].any() else None
+        for _ in range(2):
+            if guess is None:
+                break
+            step, mult, out = self._face_step(hess, grad, jac, r, theta, *guess)
             if step is not None:
                 return step, mult, True
+            guess = None if out is None else (guess[0] | out[0], guess[1] | out[1])
         self.qp_solves += 1
         lo, hi = self._box(theta)
         res = self._qp_box.solve(hess, grad, jac, -r, None, None, None, lo, hi)
@@ -495,29 +508,41 @@ class IKSolver:
             return None, None, True
         return step, np.array(res.y), True
 
-    def _face_step(self, hess, grad, jac, r, theta, fixed, free):
-        """The QP with the joints in ``fixed`` held on their bounds; accepted only when it is
-        the boxed QP's solution: the free joints stay in the box and every held joint's bound
-        multiplier ``(H d + g + J^T y)_k`` pushes inwards (>= 0 at a lower bound, <= 0 at an
-        upper one)."""
+    def _face_step(self, hess, grad, jac, r, theta, at_lower, at_upper):
+        """The QP with the joints in ``at_lower`` / ``at_upper`` held on that bound (their step
+        is ``c = bound - theta``), the others free and unbounded. It is the boxed QP's solution
+        (and accepted) when the free joints stay in the box and the trust box and every held
+        joint's bound multiplier ``(H d + g + J^T y)_k`` pushes inwards (>= 0 at a lower bound,
+        <= 0 at an upper one): the KKT conditions of the boxed QP. Returns ``(step, y, None)``,
+        or ``(None, None, (below, above))`` with the joints the step pushed out of the box (a
+        next guess), or ``(None, None, None)``."""
+        self.qp_solves += 1
+        lower, upper = self.robot.lower, self.robot.upper
+        free = np.flatnonzero(~(at_lower | at_upper))
+        if free.size < len(r):
+            return None, None, None
         qp = self._qp_face.get(free.size)
         if qp is None:
             qp = self._qp_face[free.size] = _ReusedQP(
                 _dense_qp(free.size, len(r), False, 1e-12, mu_eq=1e-9, max_iter=20)
             )
-        res = qp.solve(hess[free][:, free], grad[free], jac[:, free], -r)
+        held = np.where(at_lower, lower - theta, 0.0) + np.where(at_upper, upper - theta, 0.0)
+        res = qp.solve(hess[free][:, free], (grad + hess @ held)[free], jac[:, free], -(r + jac @ held))
         if res.info.status != _SOLVED:
-            return None, None
-        step = np.zeros(len(theta))
+            return None, None, None
+        step = held
         step[free] = res.x
-        if not self._inside(theta, step):
-            return None, None
+        new = theta + step
+        below, above = new < lower, new > upper
+        if below.any() or above.any():
+            return None, None, (below, above)
+        if float(np.abs(step).max()) > self.trust:
+            return None, None, None
         mult = res.y
-        push = (hess @ step + grad + jac.T @ mult)[fixed]
-        at_lower = theta[fixed] <= self.robot.lower[fixed]
-        if np.any(np.where(at_lower, push < 0.0, push > 0.0)):
-            return None, None
-        return step, mult
+        push = hess @ step + grad + jac.T @ mult
+        if ((at_lower & (push < -_PUSH_TOL)) | (at_upper & (push > _PUSH_TOL))).any():
+            return None, None, None
+        return step, mult, None
 
     def _solve_ls(self, jac, r, lam, lo, hi):
         n = jac.shape[1]
@@ -850,10 +875,10 @@ class IKSolver:
                 targets = _take(targets, np.flatnonzero(keep))
             if idx.size == 0:
                 break
-            at_lower, at_upper = th <= lower, th >= upper
+            at_lower, at_upper = th - lower <= _SNAP, upper - th <= _SNAP
             fixed = at_lower | at_upper
             held = bool(fixed.any())
-            x, y = self._block_steps(hess, grad, jac, r, fixed if held else None)
+            x, y = self._block_steps(hess, grad, jac, r, (at_lower, at_upper) if held else None, th)
             # each block's KKT conditions with the original H, g, J: the step solves the boxed QP
             stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
             r_lin = np.einsum("kij,kj->ki", jac, x) + r
@@ -867,13 +892,12 @@ class IKSolver:
             scale = 1e-8 * (1.0 + np.abs(grad).max(axis=1))
             if held:
                 ok &= np.where(fixed, 0.0, np.abs(stat)).max(axis=1) <= scale
-                ok &= ~((at_lower & (stat < -1e-12)) | (at_upper & (stat > 1e-12))).any(axis=1)
+                ok &= ~((at_lower & (stat < -_PUSH_TOL)) | (at_upper & (stat > _PUSH_TOL))).any(axis=1)
             else:
                 ok &= np.abs(stat).max(axis=1) <= scale
             for j in np.flatnonzero(~ok):  # the active set changes: that sample's step alone, boxed
-                step, mult, _ = self._sqp_step(
-                    hess[j], grad[j], jac[j], r[j], th[j], fixed[j] if fixed[j].any() else None
-                )
+                held_j = (at_lower[j], at_upper[j]) if fixed[j].any() else None
+                step, mult, _ = self._sqp_step(hess[j], grad[j], jac[j], r[j], th[j], held_j)
                 if step is not None:
                     x[j], y[j], new[j], ok[j] = step, mult, th[j] + step, True
             if not ok.all():
@@ -930,7 +954,9 @@ class IKSolver:
             jf, rf = jac[far], r[far]
             hess = jf.transpose(0, 2, 1) @ jf + (lam[far] + self.damping)[:, None, None] * self._eye
             grad = np.einsum("kij,ki->kj", jf, rf)
-            x, _ = self._block_steps(hess, grad, np.zeros((far.size, m, n)), np.zeros((far.size, m)), None)
+            x, _ = self._block_steps(
+                hess, grad, np.zeros((far.size, m, n)), np.zeros((far.size, m)), None, None
+            )
             new = theta[far] + x
             ok = (
                 (
@@ -962,10 +988,11 @@ class IKSolver:
             lam[far] = np.maximum(lam[far] / 3.0, _LM_MIN)
         return lost
 
-    def _block_steps(self, hess, grad, jac, r, fixed):
+    def _block_steps(self, hess, grad, jac, r, held, theta):
         """The SQP steps ``x`` (k, nq) and multipliers ``y`` (k, dim) of ``k`` samples from one
-        ProxSuite sparse QP; joints in ``fixed`` (k, nq) are held (``x = 0`` there). The QP has
-        a power-of-two number of blocks (the rest trivial), so a handful of sizes are built."""
+        ProxSuite sparse QP; ``held``: ``(at_lower, at_upper)`` (k, nq) masks of joints held on
+        that bound (as in :meth:`_face_step`; ``theta`` (k, nq) the iterates), or ``None``. The
+        QP has a power-of-two number of blocks (the rest trivial): a handful of sizes are built."""
         k, n = grad.shape
         size = 4
         while size < k:
@@ -974,17 +1001,26 @@ class IKSolver:
         if blocks is None:
             blocks = self._blocks[size] = _SparseBlocks(size, n, self.task.dim)
         h, g, a, b = blocks.buffers(k)
-        if fixed is None:
+        if held is None:
             h[:k], g[:k], a[:k] = hess, grad, jac
+            b[:k] = -r
         else:
+            lower, upper = self.robot.lower, self.robot.upper
+            at_lower, at_upper = held
+            fixed = at_lower | at_upper
             free = ~fixed
+            theta_bound = np.where(at_lower, lower, upper)
+            c = np.where(fixed, theta_bound - theta, 0.0)
             h[:k] = np.where(free[:, :, None] & free[:, None, :], hess, 0.0) + self._eye * fixed[:, None, :]
-            g[:k] = np.where(free, grad, 0.0)
+            g[:k] = np.where(free, grad + np.einsum("kij,kj->ki", hess, c), 0.0)
             a[:k] = np.where(free[:, None, :], jac, 0.0)
-        b[:k] = -r
+            b[:k] = -(r + np.einsum("kij,kj->ki", jac, c))
         self.qp_solves += 1
         x, y = blocks.solve(h, g, a, b)
-        return x[:k], y[:k]
+        x = x[:k]
+        if held is not None:
+            x = np.where(fixed, c, x)
+        return x, y[:k]
 
     def _results(self, theta: np.ndarray, res: np.ndarray, iterations: np.ndarray) -> list[IKResult]:
         """Converged results of the rows of ``theta`` (k, nq), built at once."""
@@ -1015,7 +1051,12 @@ def _convex_on_null_space(hess: np.ndarray, jac: np.ndarray) -> np.ndarray:
     A sample that fails is finished by :meth:`IKSolver.solve` (with BFGS)."""
     jtj = jac.transpose(0, 2, 1) @ jac
     rho = 1e3 * (1.0 + np.abs(hess).max(axis=(1, 2))) / np.maximum(np.abs(jtj).max(axis=(1, 2)), 1e-12)
-    return np.linalg.eigvalsh(hess + rho[:, None, None] * jtj)[:, 0] > 0.0
+    shifted = hess + rho[:, None, None] * jtj
+    try:
+        np.linalg.cholesky(shifted)  # all of them at once: the usual case
+    except np.linalg.LinAlgError:
+        return np.linalg.eigvalsh(shifted)[:, 0] > 0.0
+    return np.ones(len(hess), dtype=bool)
 
 
 def _take(items, index):
