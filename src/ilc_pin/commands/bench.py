@@ -1,0 +1,68 @@
+"""``ilc-pin bench``: the package's IK against SciPy SLSQP and pink, then the learning loop.
+
+Prints the tables of :func:`ilc_pin.bench.format_report` (progress on stderr) and, with
+``--json FILE``, writes the same numbers as JSON. Needs the ``bench`` extra
+(``pip install 'ilc_pin[bench]'``: scipy, pin-pink) unless ``--solvers`` leaves the peers out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..bench import SOLVERS, format_report, run_benchmark
+from ..errors import ConfigurationError
+from ..files import write_json_atomic
+
+HELP = "time the constrained IK beside SciPy SLSQP and pink (problems A and B), and the learning loop"
+
+
+def _ints(text: str) -> list[int]:
+    try:
+        return [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--repeats", type=int, default=5, help="interleaved repeats (default: %(default)s)")
+    parser.add_argument(
+        "--samples-a", type=int, default=61, help="samples of problem A (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--samples-b", type=int, default=100, help="samples of problem B (default: %(default)s)"
+    )
+    parser.add_argument(
+        "--solvers",
+        default=",".join(SOLVERS),
+        help="comma-separated solvers to time (default: %(default)s)",
+    )
+    parser.add_argument(
+        "--scaling",
+        type=_ints,
+        default=[61, 610, 6100],
+        metavar="N,N,...",
+        help="sample counts of the learning runs on A (default: 61,610,6100)",
+    )
+    parser.add_argument("--no-learning", action="store_true", help="skip the learning-loop part")
+    parser.add_argument("--json", metavar="FILE", help="also write the table as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
+    if not solvers:
+        raise ConfigurationError("--solvers is empty")
+    report = run_benchmark(
+        repeats=args.repeats,
+        samples_a=args.samples_a,
+        samples_b=args.samples_b,
+        solvers=solvers,
+        scaling=args.scaling,
+        learning=not args.no_learning,
+        log=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True),
+    )
+    print(format_report(report))
+    if args.json:
+        write_json_atomic(args.json, report)
+        print(f"wrote {args.json}")
+    return 0
