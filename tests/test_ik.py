@@ -255,3 +255,16 @@ def test_custom_task_without_curvature_uses_bfgs_and_still_converges():
     exact = SOLVER4.solve(y_des, np.zeros(4))
     assert custom.status == exact.status == CONVERGED
     np.testing.assert_allclose(custom.theta, exact.theta, atol=1e-7)
+
+
+def test_path_through_an_unreachable_sample_equals_sample_to_sample_solves():
+    """After a sample that does not converge, solve_path goes on from that sample's result."""
+    ref = figure_eight()[:20].copy()
+    ref[8] = (5.0, 0.0)  # out of reach
+    prev = None
+    for y, res in zip(ref, IKSolver(NOMINAL4, TASK).solve_path(ref), strict=True):
+        one = SOLVER4.solve(y, prev)
+        prev = one.theta
+        assert res.status == one.status
+        np.testing.assert_allclose(res.theta, one.theta, atol=1e-8)
+    assert IKSolver(NOMINAL4, TASK).solve_path(ref)[8].status == UNREACHABLE
