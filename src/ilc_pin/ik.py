@@ -944,8 +944,13 @@ class IKSolver:
                     if progress is not None:
                         progress(done, total)
             keep = ~conv & (res <= self.sqp_switch)
+            if not keep.any():
+                break
+            if not keep.all():  # the Hessians only of the samples still open
+                idx, th, r, jac, j6, grad, y = (a[keep] for a in (idx, th, r, jac, j6, grad, y))
+                targets = _take(targets, np.flatnonzero(keep))
             hess = hess0 + kin.curvature_many(j6, y)
-            keep &= _convex_on_null_space(hess, jac)
+            keep = _convex_on_null_space(hess, jac)
         return done
 
     def _ls_rounds(self, theta, iters, targets, r, jac, j6, res):
