@@ -15,8 +15,8 @@ the step ``d``::
 
 where ``B`` is the Hessian of the Lagrangian ``g + lambda^T r``, ``mu`` a small damping and
 ``Delta`` a trust box. For the built-in tasks ``B`` is exact: ``2 W + sum_i lambda_i Hess(r_i)``
-from the frame Jacobian (for the pose task, exact at ``r = 0``, see :func:`_pose_hessian_form`),
-so the SQP converges quadratically; for other :class:`~ilc_pin.task.Task` subclasses it is a
+from the frame Jacobian (for the pose task, exact at ``r = 0``; see ``_VECTOR_Q`` and
+``_POSE_Q``), so the SQP converges quadratically; for other :class:`~ilc_pin.task.Task` subclasses it is a
 Powell-damped BFGS estimate initialised with ``2 W``. If the exact ``B`` is not convex on the
 null space of ``J`` at an SQP iterate (or ProxSuite cannot solve the QP with it), that solve
 continues with BFGS.
@@ -38,6 +38,14 @@ returns the nearest feasible configuration in the least-squares sense (status
 ``"unreachable"``). One ``proxqp.dense.QP`` per shape is built once and reused with ``update()``
 before every ``solve()`` (see NOTES.md: proxsuite 0.8's re-solve-without-update bug). The
 returned joints are always projected onto the bounds and verified.
+
+Many samples: :meth:`IKSolver.solve_batch` (independent samples, e.g. a trial warm-started from
+the previous one) runs the same SQP for all of them in rounds, each round's steps being one
+block-diagonal ProxSuite sparse QP whose blocks are accepted only when their KKT conditions
+hold; :meth:`IKSolver.solve_path` (sample-to-sample warm starts, a first trial) first predicts
+every sample by one SQP step from the previous prediction, then corrects them in such rounds.
+Anything a round cannot finish is finished by :meth:`IKSolver.solve`, so the results are those
+of one-by-one solves.
 
 This is the only module that imports ProxSuite.
 """
