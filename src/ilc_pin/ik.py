@@ -42,7 +42,8 @@ returned joints are always projected onto the bounds and verified.
 Many samples: :meth:`IKSolver.solve_batch` (independent samples, e.g. a trial warm-started from
 the previous one) runs the same SQP for all of them in rounds, each round's steps being one
 block-diagonal ProxSuite sparse QP whose blocks are accepted only when their KKT conditions
-hold; :meth:`IKSolver.solve_path` (sample-to-sample warm starts, a first trial) first predicts
+hold (the blocks whose active set changed are solved again with the box, as one boxed sparse QP);
+:meth:`IKSolver.solve_path` (sample-to-sample warm starts, a first trial) first predicts
 every sample by one SQP step from the previous prediction, then corrects them in such rounds.
 Anything a round cannot finish is finished by :meth:`IKSolver.solve`, so the results are those
 of one-by-one solves.
@@ -75,8 +76,10 @@ _GRAD_TOL = 1e-11  # projected gradient of 1/2 ||r||^2 at which the residual is 
 _SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
 _BATCH_ROUNDS = 8  # batched SQP rounds before the samples still open are finished one by one
 _CHUNK = 64  # samples per batched QP
+_PATH_STRIDE = 1  # solve_path predicts every this many samples by an SQP step, the rest in between
 _SNAP = 1e-9  # a joint this close to a bound [rad] is held on it by the first QP guess
 _PUSH_TOL = 1e-10  # a held joint's bound multiplier may point outwards by this much (round-off)
+_SNAP_QP = 1e-10  # a step of a boxed sparse QP this close to its box [rad] is put on it
 
 
 @dataclass(frozen=True)
@@ -314,9 +317,10 @@ class _SparseBlocks:
     one call solves a whole batch of SQP steps.
     """
 
-    def __init__(self, count: int, n: int, m: int):
+    def __init__(self, count: int, n: int, m: int, box: bool = False):
         blocks = np.arange(count)
         self.shape = (count, n, m)
+        self.box = box
         self.h_index = (
             np.tile(np.arange(n), count * n) + np.repeat(blocks * n, n * n),
             np.arange(0, count * n * n + 1, n),
@@ -331,12 +335,13 @@ class _SparseBlocks:
         self.a = scipy.sparse.csc_matrix(
             (np.zeros(count * n * m), *self.a_index), shape=(count * m, count * n)
         )
-        qp = proxqp.sparse.QP(count * n, count * m, 0)
+        qp = proxqp.sparse.QP(count * n, count * m, count * n if box else 0)
         qp.settings.compute_preconditioner = False
         qp.settings.eps_abs = 1e-12
         qp.settings.eps_rel = 0.0
         qp.settings.default_mu_eq = 1e-9
-        qp.settings.max_iter = 20
+        qp.settings.max_iter = 100 if box else 20
+        self.c = scipy.sparse.identity(count * n, format="csc") if box else None
         qp.settings.verbose = False
         self.qp = qp
         self.ready = False
@@ -347,6 +352,11 @@ class _SparseBlocks:
             np.empty((count, m)),
         )
         self._used = count
+        self._box_buffers = (np.full((count, n), -1.0), np.full((count, n), 1.0)) if box else None
+
+    def box_buffers(self, k: int):
+        """``(lo, hi)`` arrays to fill in rows ``[:k]`` (the trivial rows keep ``[-1, 1]``)."""
+        return self._box_buffers
 
     def buffers(self, k: int):
         """``(H, g, A, b)`` arrays to fill in rows ``[:k]``; rows ``[k:]`` are trivial blocks
@@ -360,8 +370,9 @@ class _SparseBlocks:
         self._used = k
         return self._buffers
 
-    def solve(self, hess, grad, jac, rhs):
-        """Shapes (count, n, n), (count, n), (count, m, n), (count, m) -> ``x`` (count, n), ``y`` (count, m).
+    def solve(self, hess, grad, jac, rhs, lo=None, hi=None):
+        """Shapes (count, n, n), (count, n), (count, m, n), (count, m) -> ``x`` (count, n), ``y`` (count, m)
+        (and ``z`` (count, n), the box multipliers, for a boxed QP: ``lo <= x <= hi``, (count, n)).
 
         ProxSuite's overall status is not used: the caller verifies every block's KKT conditions.
         """
@@ -369,14 +380,21 @@ class _SparseBlocks:
         h, a = self.h, self.a  # column-major blocks, filled in place (same sparsity pattern)
         np.copyto(h.data.reshape(count, n, n), hess.transpose(0, 2, 1))
         np.copyto(a.data.reshape(count, n, m), jac.transpose(0, 2, 1))
-        args = (h, grad.reshape(-1), a, rhs.reshape(-1), None, None, None)
+        if self.box:
+            args = (h, grad.reshape(-1), a, rhs.reshape(-1), self.c, lo.reshape(-1), hi.reshape(-1))
+        else:
+            args = (h, grad.reshape(-1), a, rhs.reshape(-1), None, None, None)
         if self.ready:
             self.qp.update(*args)
         else:
             self.qp.init(*args, compute_preconditioner=False)
             self.ready = True
         self.qp.solve()
-        return np.array(self.qp.results.x).reshape(count, n), np.array(self.qp.results.y).reshape(count, m)
+        results = self.qp.results
+        x, y = np.array(results.x).reshape(count, n), np.array(results.y).reshape(count, m)
+        if self.box:
+            return x, y, np.array(results.z).reshape(count, n)
+        return x, y
 
 
 class IKSolver:
@@ -395,7 +413,9 @@ class IKSolver:
         trust: half-width ``Delta`` of the trust box on each step [rad or m].
         damping: ``mu``, regularisation added to the QP Hessian.
         sqp_switch: the SQP (cost-minimising) step is tried once ``||r|| <= sqp_switch``;
-            above it the least-squares step drives the residual down first.
+            above it the least-squares step drives the residual down first. 0.3 (it was 0.1): a
+            learning trial's corrections of ~0.2 m are then SQP steps in the trust box (measured
+            on A: the same optima to 1e-10 rad; trial 2 takes 4 SQP rounds, no least-squares step).
         active_tol: distance to a bound under which a joint counts as active.
         restarts: retry from :attr:`restart_seeds` when a solve ends in a least-squares local
             minimum above ``tol``.
@@ -414,7 +434,7 @@ class IKSolver:
         max_iter: int = 200,
         trust: float = 0.5,
         damping: float = 1e-9,
-        sqp_switch: float = 0.1,
+        sqp_switch: float = 0.3,
         active_tol: float = 1e-7,
         restarts: bool = True,
     ):
@@ -449,7 +469,7 @@ class IKSolver:
         self._qp_ls = _ReusedQP(_dense_qp(n, 0, True, 1e-9))
         self._qp_free = _ReusedQP(_dense_qp(n, m, False, 1e-12, mu_eq=1e-9, max_iter=20))
         self._qp_face: dict[int, _ReusedQP] = {}
-        self._blocks: dict[int, _SparseBlocks] = {}  # by number of blocks (powers of two)
+        self._blocks: dict[tuple[int, bool], _SparseBlocks] = {}  # by (blocks (powers of two), boxed)
         self._eye = np.eye(n)
         self.qp_solves = 0
 
@@ -752,8 +772,10 @@ class IKSolver:
         solver's tolerances), computed in batched SQP rounds: every round solves the SQP steps of
         all open samples as one block-diagonal ProxSuite sparse QP (equality-constrained, with the
         joints on a bound held there), and accepts a sample's step only when that block's KKT
-        conditions hold (the step then solves the sample's boxed QP). Samples that need the box,
-        a least-squares phase, BFGS or more than a few rounds are finished by :meth:`solve`.
+        conditions hold (the step then solves the sample's boxed QP); the samples whose active set
+        changes are solved again in one boxed sparse QP (joint and trust box as inequalities),
+        accepted on the same KKT test. Samples that need a least-squares phase the batch cannot
+        take, BFGS or more than a few rounds are finished by :meth:`solve`.
         ``theta0``: (N, nq), default the rest posture. ``progress(done, N)`` is called as samples
         finish.
         """
@@ -799,10 +821,16 @@ class IKSolver:
             lam = -np.linalg.solve(jac @ jac.T, jac @ grad)
         except np.linalg.LinAlgError:
             lam = np.zeros(len(r))
-        pred = np.empty((count - 1, self.robot.nq))
-        mult = np.empty((count - 1, len(r)))
+        # the predictor runs on every _PATH_STRIDE-th sample (and the last); the samples between
+        # two predictions start from the straight line between them in joint space (inside the box)
+        coarse = list(range(0, count, _PATH_STRIDE))
+        if coarse[-1] != count - 1:
+            coarse.append(count - 1)
+        pred = np.empty((count, self.robot.nq))
+        mult = np.empty((count, len(r)))
+        pred[0], mult[0] = theta, lam
         fixed = self._on_bounds(theta)
-        for j in range(1, count):
+        for j in coarse[1:]:
             r, jac, j6 = kin.residual(theta, kin.target(y_des[j]))
             grad = self._two_w * (theta - self.theta_rest)
             step, y, boxed = self._sqp_step(self._hess0 + kin.curvature(j6, lam), grad, jac, r, theta, fixed)
@@ -811,11 +839,19 @@ class IKSolver:
                 lam = y
                 if boxed:
                     fixed = self._on_bounds(theta)
-            pred[j - 1] = theta
-            mult[j - 1] = lam
+            pred[j] = theta
+            mult[j] = lam
+        iters = np.zeros(count, dtype=int)
+        iters[coarse] = 1
+        for a, b in zip(coarse, coarse[1:], strict=False):
+            if b > a + 1:
+                t = (np.arange(a + 1, b) - a)[:, None] / (b - a)
+                pred[a + 1 : b] = (1 - t) * pred[a] + t * pred[b]
+                mult[a + 1 : b] = (1 - t) * mult[a] + t * mult[b]
+        pred, mult, iters = pred[1:], mult[1:], iters[1:]
         results = [
             first,
-            *self._solve_rounds(y_des[1:], pred, np.ones(count - 1, dtype=int), mult, progress, 1),
+            *self._solve_rounds(y_des[1:], pred, iters, mult, progress, 1),
         ]
         # after a sample that does not converge, the warm starts of a sample-to-sample pass
         # differ from the predictions: from there on, the samples are solved one by one
@@ -913,7 +949,17 @@ class IKSolver:
                 ok &= ~((at_lower & (stat < -_PUSH_TOL)) | (at_upper & (stat > _PUSH_TOL))).any(axis=1)
             else:
                 ok &= np.abs(stat).max(axis=1) <= scale
-            for j in np.flatnonzero(~ok):  # the active set changes: that sample's step alone, boxed
+            if not ok.all():  # the active set changes: those samples' boxed QPs, again as one
+                bad = np.flatnonzero(~ok)
+                xb, yb, good = self._boxed_steps(hess[bad], grad[bad], jac[bad], r[bad], th[bad])
+                good_idx = bad[good]
+                x[good_idx], y[good_idx], new[good_idx], ok[good_idx] = (
+                    xb[good],
+                    yb[good],
+                    th[good_idx] + xb[good],
+                    True,
+                )
+            for j in np.flatnonzero(~ok):  # still open: that sample's step alone
                 held_j = (at_lower[j], at_upper[j]) if fixed[j].any() else None
                 step, mult, _ = self._sqp_step(hess[j], grad[j], jac[j], r[j], th[j], held_j)
                 if step is not None:
@@ -1011,18 +1057,62 @@ class IKSolver:
             lam[far] = np.maximum(lam[far] / 3.0, _LM_MIN)
         return lost
 
+    def _boxes(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`_box` of every row of ``theta`` (k, nq)."""
+        lo = np.maximum(self._lower - theta, -self.trust)
+        hi = np.minimum(self._upper - theta, self.trust)
+        return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+
+    def _boxed_steps(self, hess, grad, jac, r, theta):
+        """The boxed SQP QPs of :meth:`_sqp_step` (joint bounds and trust box) of ``k`` samples as
+        one ProxSuite sparse QP: ``(x (k, nq), y (k, dim), ok (k,))``, ``ok`` where the block's
+        KKT conditions hold with the original ``H, g, J``: ``J x = -r``, ``lo <= x <= hi`` and
+        ``s = H x + g + J^T y`` zero on the free joints, ``>= 0`` on those at their lower limit,
+        ``<= 0`` at the upper one (the box multipliers), so that ``x`` is the boxed QP's
+        minimiser (the QP is convex on the feasible set)."""
+        k, n = grad.shape
+        blocks = self._sparse(k, box=True)
+        lo, hi = self._boxes(theta)
+        h, g, a, b = blocks.buffers(k)
+        h[:k], g[:k], a[:k] = hess, grad, jac
+        b[:k] = -r
+        blo, bhi = blocks.box_buffers(k)
+        blo[:k], bhi[:k] = lo, hi
+        self.qp_solves += 1
+        x, y, _ = blocks.solve(h, g, a, b, blo, bhi)
+        x, y = x[:k], y[:k]
+        x = np.minimum(np.maximum(x, lo), hi)
+        at_lo, at_hi = x - lo <= _SNAP_QP, hi - x <= _SNAP_QP
+        x = np.where(at_lo, lo, np.where(at_hi, hi, x))
+        stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
+        r_lin = np.einsum("kij,kj->ki", jac, x) + r
+        scale = 1e-8 * (1.0 + np.abs(grad).max(axis=1))
+        free = ~(at_lo | at_hi)
+        ok = (
+            (np.abs(r_lin).max(axis=1) <= 1e-9 * np.maximum(1.0, np.abs(r).max(axis=1)))
+            & (np.where(free, np.abs(stat), 0.0).max(axis=1) <= scale)
+            & ~((at_lo & (stat < -_PUSH_TOL)) | (at_hi & (stat > _PUSH_TOL))).any(axis=1)
+            & np.isfinite(x).all(axis=1)
+        )
+        return x, y, ok
+
+    def _sparse(self, k: int, box: bool = False) -> _SparseBlocks:
+        """The sparse block QP for ``k`` samples (a power-of-two number of blocks, the rest trivial)."""
+        size = 4
+        while size < k:
+            size *= 2
+        blocks = self._blocks.get((size, box))
+        if blocks is None:
+            blocks = self._blocks[(size, box)] = _SparseBlocks(size, self.robot.nq, self.task.dim, box)
+        return blocks
+
     def _block_steps(self, hess, grad, jac, r, held, theta):
         """The SQP steps ``x`` (k, nq) and multipliers ``y`` (k, dim) of ``k`` samples from one
         ProxSuite sparse QP; ``held``: ``(at_lower, at_upper)`` (k, nq) masks of joints held on
         that bound (as in :meth:`_face_step`; ``theta`` (k, nq) the iterates), or ``None``. The
         QP has a power-of-two number of blocks (the rest trivial): a handful of sizes are built."""
-        k, n = grad.shape
-        size = 4
-        while size < k:
-            size *= 2
-        blocks = self._blocks.get(size)
-        if blocks is None:
-            blocks = self._blocks[size] = _SparseBlocks(size, n, self.task.dim)
+        k = len(grad)
+        blocks = self._sparse(k)
         h, g, a, b = blocks.buffers(k)
         if held is None:
             h[:k], g[:k], a[:k] = hess, grad, jac
