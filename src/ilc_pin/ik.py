@@ -471,6 +471,7 @@ class IKSolver:
         self._qp_face: dict[int, _ReusedQP] = {}
         self._blocks: dict[tuple[int, bool], _SparseBlocks] = {}  # by (blocks (powers of two), boxed)
         self._eye = np.eye(n)
+        self._active_sets: dict[int, tuple[int, ...]] = {}  # bit mask of active joints -> indices
         self.qp_solves = 0
 
     # ------------------------------------------------------------------ helpers
@@ -933,23 +934,27 @@ class IKSolver:
             fixed = at_lower | at_upper
             held = bool(fixed.any())
             x, y = self._block_steps(hess, grad, jac, r, (at_lower, at_upper) if held else None, th)
-            # each block's KKT conditions with the original H, g, J: the step solves the boxed QP
-            stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
-            r_lin = np.einsum("kij,kj->ki", jac, x) + r
             new = th + x
-            ok = (
-                (np.abs(r_lin).max(axis=1) <= 1e-9 * np.maximum(1.0, np.abs(r).max(axis=1)))
-                & (np.abs(x).max(axis=1) <= self.trust)
-                & (new >= lower).all(axis=1)
-                & (new <= upper).all(axis=1)
-            )
-            scale = 1e-8 * (1.0 + np.abs(grad).max(axis=1))
-            if held:
-                ok &= np.where(fixed, 0.0, np.abs(stat)).max(axis=1) <= scale
-                ok &= ~((at_lower & (stat < -_PUSH_TOL)) | (at_upper & (stat > _PUSH_TOL))).any(axis=1)
-            else:
-                ok &= np.abs(stat).max(axis=1) <= scale
-            if not ok.all():  # the active set changes: those samples' boxed QPs, again as one
+            ok = self._blocks_ok(hess, grad, jac, r, th, x, y, (at_lower, at_upper) if held else None)
+            if not ok.all():  # the active set changes: the joints the step pushed out held too
+                bad = np.flatnonzero(~ok)
+                below, above = new[bad] < lower, new[bad] > upper
+                guess = (at_lower[bad] | below, at_upper[bad] | above)
+                face = (below | above).any(axis=1) & (np.abs(x[bad]).max(axis=1) <= self.trust)
+                face &= (~(guess[0] | guess[1])).sum(axis=1) >= r.shape[1]
+                if face.any():
+                    bad, guess = bad[face], (guess[0][face], guess[1][face])
+                    hb, gb, jb, rb, tb = hess[bad], grad[bad], jac[bad], r[bad], th[bad]
+                    xb, yb = self._block_steps(hb, gb, jb, rb, guess, tb)
+                    good = self._blocks_ok(hb, gb, jb, rb, tb, xb, yb, guess)
+                    good_idx = bad[good]
+                    x[good_idx], y[good_idx], new[good_idx], ok[good_idx] = (
+                        xb[good],
+                        yb[good],
+                        tb[good] + xb[good],
+                        True,
+                    )
+            if not ok.all():  # still open: those samples' boxed QPs, again as one
                 bad = np.flatnonzero(~ok)
                 xb, yb, good = self._boxed_steps(hess[bad], grad[bad], jac[bad], r[bad], th[bad])
                 good_idx = bad[good]
@@ -965,12 +970,14 @@ class IKSolver:
                 if step is not None:
                     x[j], y[j], new[j], ok[j] = step, mult, th[j] + step, True
             if not ok.all():
-                idx, th, new, x, y, targets = (
+                idx, th, new, x, y, jac, j6, targets = (
                     idx[ok],
                     th[ok],
                     new[ok],
                     x[ok],
                     y[ok],
+                    jac[ok],
+                    j6[ok],
                     _take(targets, np.flatnonzero(ok)),
                 )
                 if idx.size == 0:
@@ -1057,6 +1064,28 @@ class IKSolver:
             lam[far] = np.maximum(lam[far] / 3.0, _LM_MIN)
         return lost
 
+    def _blocks_ok(self, hess, grad, jac, r, theta, x, y, held) -> np.ndarray:
+        """(k,) mask of the steps ``x`` (multipliers ``y``) from :meth:`_block_steps` that solve
+        their sample's boxed QP: ``J x = -r``, inside the joint and trust box, ``H x + g + J^T y``
+        zero on the free joints and pushing every held joint inwards (the KKT conditions, with the
+        original ``H, g, J``)."""
+        lower, upper = self.robot.lower, self.robot.upper
+        stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
+        r_lin = np.einsum("kij,kj->ki", jac, x) + r
+        new = theta + x
+        ok = (
+            (np.abs(r_lin).max(axis=1) <= 1e-9 * np.maximum(1.0, np.abs(r).max(axis=1)))
+            & (np.abs(x).max(axis=1) <= self.trust)
+            & (new >= lower).all(axis=1)
+            & (new <= upper).all(axis=1)
+        )
+        scale = 1e-8 * (1.0 + np.abs(grad).max(axis=1))
+        if held is None:
+            return ok & (np.abs(stat).max(axis=1) <= scale)
+        at_lower, at_upper = held
+        ok &= np.where(at_lower | at_upper, 0.0, np.abs(stat)).max(axis=1) <= scale
+        return ok & ~((at_lower & (stat < -_PUSH_TOL)) | (at_upper & (stat > _PUSH_TOL))).any(axis=1)
+
     def _boxes(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_box` of every row of ``theta`` (k, nq)."""
         lo = np.maximum(self._lower - theta, -self.trust)
@@ -1141,13 +1170,14 @@ class IKSolver:
         if not ((theta >= lower).all() and (theta <= upper).all()):  # pragma: no cover
             raise AssertionError("IK produced joints outside the bounds")  # every iterate is projected
         near = np.minimum(theta - lower, upper - theta) <= self.active_tol
+        codes = (near @ (1 << np.arange(theta.shape[1]))).tolist()  # active set as a bit mask
+        sets = self._active_sets
+        for code in set(codes).difference(sets):
+            sets[code] = tuple(j for j in range(theta.shape[1]) if code >> j & 1)
         dev = theta - self.theta_rest
         objective = (dev * dev) @ self.weights
-        rows = zip(theta, res.tolist(), iterations.tolist(), near.tolist(), objective.tolist(), strict=True)
-        return [
-            IKResult(q, CONVERGED, r, i, tuple(j for j, at in enumerate(a) if at), g)
-            for q, r, i, a, g in rows
-        ]
+        rows = zip(theta, res.tolist(), iterations.tolist(), codes, objective.tolist(), strict=True)
+        return [IKResult(q, CONVERGED, r, i, sets[c], g) for q, r, i, c, g in rows]
 
     def _result(self, theta: np.ndarray, status: str, res: float, iterations: int) -> IKResult:
         lower, upper = self.robot.lower, self.robot.upper
