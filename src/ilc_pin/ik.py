@@ -42,9 +42,11 @@ returned joints are always projected onto the bounds and verified.
 Many samples: :meth:`IKSolver.solve_batch` (independent samples, e.g. a trial warm-started from
 the previous one) runs the same SQP for all of them in rounds, each round's steps being one
 block-diagonal ProxSuite sparse QP whose blocks are accepted only when their KKT conditions
-hold (the blocks whose active set changed are solved again with the box, as one boxed sparse QP);
+hold (the blocks whose step left the box are solved again with the joints it pushed out held
+on their bounds, then with the box, each time as one sparse QP);
 :meth:`IKSolver.solve_path` (sample-to-sample warm starts, a first trial) first predicts
-every sample by one SQP step from the previous prediction, then corrects them in such rounds.
+every third sample by one SQP step from the previous prediction (the samples in between on the
+line between two predictions), then corrects them in such rounds.
 Anything a round cannot finish is finished by :meth:`IKSolver.solve`, so the results are those
 of one-by-one solves.
 
@@ -76,7 +78,7 @@ _GRAD_TOL = 1e-11  # projected gradient of 1/2 ||r||^2 at which the residual is 
 _SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
 _BATCH_ROUNDS = 8  # batched SQP rounds before the samples still open are finished one by one
 _CHUNK = 64  # samples per batched QP
-_PATH_STRIDE = 1  # solve_path predicts every this many samples by an SQP step, the rest in between
+_PATH_STRIDE = 3  # solve_path predicts every this many samples by an SQP step, the rest in between
 _SNAP = 1e-9  # a joint this close to a bound [rad] is held on it by the first QP guess
 _PUSH_TOL = 1e-10  # a held joint's bound multiplier may point outwards by this much (round-off)
 _SNAP_QP = 1e-10  # a step of a boxed sparse QP this close to its box [rad] is put on it
@@ -792,9 +794,13 @@ class IKSolver:
         """Solve a trajectory ``y_des`` (N, size) warm-started sample to sample, from ``theta0``.
 
         Sample 0 is solved by :meth:`solve` from ``theta0``. Then a predictor pass runs along the
-        path: for each sample one SQP step (the same ProxSuite QPs as :meth:`solve`) from the
-        previous sample's prediction, which is the tangent continuation of the solution path;
-        the predictions are then corrected for all samples at once as in :meth:`solve_batch`.
+        path: for every third sample (:data:`_PATH_STRIDE`, and the last) one SQP step (the same
+        ProxSuite QPs as :meth:`solve`) from the previous prediction, which is the tangent
+        continuation of the solution path; the samples in between start on the straight line
+        between two predictions in joint space (inside the box, which is convex). The
+        predictions are then corrected for all samples at once as in :meth:`solve_batch`
+        (measured on A: 21 predictor steps and 3 rounds instead of 60 and 3; 10-25 % faster on A
+        and B).
         From the first sample that does not converge on, the samples are solved one by one from
         the previous solution, so the results are those of sample-to-sample solves (measured: the
         same to 1e-8 rad on the figure-eight, Panda, UR5 and TALOS arm paths).
