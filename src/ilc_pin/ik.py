@@ -994,14 +994,14 @@ class IKSolver:
             r, jac, j6 = kin.residuals(th, targets)
             res = np.sqrt(np.einsum("ij,ij->i", r, r))
             grad = two_w * (th - rest)
-            lagr = grad + np.einsum("kij,ki->kj", jac, y)
-            at_lower, at_upper = th <= lower, th >= upper
-            if at_lower.any() or at_upper.any():
-                lagr = np.where(at_lower, np.minimum(lagr, 0.0), lagr)
-                lagr = np.where(at_upper, np.maximum(lagr, 0.0), lagr)
-            conv = (res <= self.tol) & (
-                (np.abs(x).max(axis=1) <= self.step_tol) | (np.abs(lagr).max(axis=1) <= self.kkt_tol)
-            )
+            conv = res <= self.tol
+            if conv.any():  # the stationarity test only once some residual is small enough
+                lagr = grad + np.einsum("kij,ki->kj", jac, y)
+                at_lower, at_upper = th <= lower, th >= upper
+                if at_lower.any() or at_upper.any():
+                    lagr = np.where(at_lower, np.minimum(lagr, 0.0), lagr)
+                    lagr = np.where(at_upper, np.maximum(lagr, 0.0), lagr)
+                conv &= (np.abs(x).max(axis=1) <= self.step_tol) | (np.abs(lagr).max(axis=1) <= self.kkt_tol)
             if conv.any():
                 for k, result in zip(
                     idx[conv] + offset, self._results(th[conv], res[conv], iters[idx[conv]]), strict=True
