@@ -34,7 +34,10 @@ def test_bench_runs_on_a_tiny_size_and_writes_its_table(tmp_path, capsys):
             assert row["iterations_median"] >= 1
             if solver != "ilc_pin":
                 assert row["speedup_of_ilc_pin"] == pytest.approx(row["median_us"] / ours["median_us"])
-        assert "slsqp" in printed and "pink" in printed
+            if not solver.startswith("ilc_pin"):  # the same ratio against solve() sample by sample
+                one = rows["ilc_pin.solve"]["median_us"]
+                assert row["speedup_of_ilc_pin_solve"] == pytest.approx(row["median_us"] / one)
+        assert "slsqp" in printed and "pink" in printed and "x solve()" in printed
     learning = report["learning"]
     assert [row["samples"] for row in learning] == [6, 9]
     for row in learning:

@@ -12,8 +12,10 @@ solution (as in the first trial of an ILC run), all from the same start for samp
 optimum of sample 0 (computed once, untimed). Solvers (:data:`SOLVERS`):
 
 * ``ilc_pin`` - :meth:`ilc_pin.ik.IKSolver.solve_path`, what :func:`ilc_pin.ilc.solve_trial`
-  runs for a trial (its per-sample cost is the trajectory's time divided by N);
-* ``ilc_pin.solve`` - :meth:`~ilc_pin.ik.IKSolver.solve` called sample by sample;
+  runs for a trial: its per-sample cost is the amortised cost of the whole trial (the
+  trajectory's time divided by N; its median is that mean);
+* ``ilc_pin.solve`` - :meth:`~ilc_pin.ik.IKSolver.solve` called sample by sample (a per-call
+  time, like the peers'; ``x solve()`` in the report is the peers' ratio to it);
 * ``slsqp`` - SciPy's SLSQP on the paper's problem (Eqs. 9-13): cost ``sum (theta - 1e-3)^2``
   with its gradient, the task equality written with Pinocchio (finite-difference Jacobian, as
   the paper gives none), the joint bounds; ``ftol = 1e-12`` so that it reaches 1e-9;
@@ -357,6 +359,11 @@ def bench_problems(problems: Sequence[Problem], solvers: Sequence[str], repeats:
                 if s != "ilc_pin":
                     row["speedup_of_ilc_pin"] = row["median_us"] / base["median_us"]
                     row["speedup_of_ilc_pin_mean"] = row["mean_us"] / base["mean_us"]
+        if "ilc_pin.solve" in rows:  # the same ratios for solve() called sample by sample
+            one = rows["ilc_pin.solve"]
+            for s, row in rows.items():
+                if not s.startswith("ilc_pin"):
+                    row["speedup_of_ilc_pin_solve"] = row["median_us"] / one["median_us"]
         out[p.name] = {"label": p.label, "samples": len(p.samples), "nq": p.robot.nq, "solvers": rows}
     return out
 
@@ -480,18 +487,24 @@ def format_report(report: dict) -> str:
         lines.append(prob["label"])
         lines.append(
             f"  {'solver':<14} {'median':>8} {'p90':>8} {'mean':>8} {'iters':>5} {'max resid':>10} "
-            f"{'<1e-9':>6} {'obj gap':>10} {'viol':>5} {'x faster':>8}"
+            f"{'<1e-9':>6} {'obj gap':>10} {'viol':>5} {'x faster':>8} {'x solve()':>9}"
         )
         for solver, row in prob["solvers"].items():
             gap = row.get("objective_gap_max")
             speed = row.get("speedup_of_ilc_pin")
+            speed_one = row.get("speedup_of_ilc_pin_solve")
             lines.append(
                 f"  {solver:<14} {row['median_us']:>8.1f} {row['p90_us']:>8.1f} {row['mean_us']:>8.1f} "
                 f"{row['iterations_median']:>5.1f} {row['residual_max']:>10.1e} {row['reached_1e-9']:>6.0%} "
                 f"{'ref' if gap is None else f'{gap:+.1e}':>10} {row['violations']:>5} "
-                f"{'-' if speed is None else f'{speed:.1f}':>8}"
+                f"{'-' if speed is None else f'{speed:.1f}':>8} "
+                f"{'-' if speed_one is None else f'{speed_one:.1f}':>9}"
             )
-        lines.append("  (times in us per sample; 'x faster' = this solver's median / ilc_pin's median)")
+        lines += [
+            "  (us per sample. ilc_pin: the amortised cost of a whole trial, solve_path's time / N, so",
+            "  median = mean; ilc_pin.solve: solve() called sample by sample; peers: per call.",
+            "  'x faster' = this solver's median / ilc_pin's; 'x solve()' = / ilc_pin.solve's)",
+        ]
         lines.append("")
     if "learning" in report:
         lines.append("Learning on A (worn arm, gain 0.9, tol 1e-8): IK time per trial [ms]")
@@ -506,5 +519,6 @@ def format_report(report: dict) -> str:
                 f"{row['warm_trial_one_by_one_ms_median']:>8.2f} {row['run_ms']:>9.1f} "
                 f"{row['ik_us_per_sample_amortised']:>12.1f} {row['violations']:>5}"
             )
-        lines.append("  (warm = median over trials 2.. of a trial warm-started from the previous one)")
+        lines.append("  (warm = median over trials 2.. of a trial warm-started from the previous one;")
+        lines.append("  IK us/sample = the run's IK time, all trials, / (samples x trials))")
     return "\n".join(lines)
