@@ -268,3 +268,59 @@ def test_path_through_an_unreachable_sample_equals_sample_to_sample_solves():
         assert res.status == one.status
         np.testing.assert_allclose(res.theta, one.theta, atol=1e-8)
     assert IKSolver(NOMINAL4, TASK).solve_path(ref)[8].status == UNREACHABLE
+
+
+def test_batched_boxed_qp_is_the_dense_boxed_qp():
+    """The boxed sparse QP of a batch round (joint and trust box as inequality rows): every block
+    it accepts is the minimiser that the dense boxed QP of solve() finds, inside the box, with
+    some steps on its faces."""
+    solver = IKSolver(NOMINAL4, TASK)
+    rng = np.random.default_rng(3)
+    lower, upper = NOMINAL4.lower, NOMINAL4.upper
+    theta = rng.uniform(lower, upper, size=(24, 4))
+    theta[::3, 2] = upper[2]  # some joints start on a bound
+    targets = np.array([NOMINAL4.placement(q).translation[:2] for q in theta])
+    targets += rng.normal(scale=0.05, size=targets.shape)
+    r, jac, _ = solver._kin.residuals(theta, targets)
+    grad = solver._two_w * (theta - solver.theta_rest)
+    hess = np.repeat(solver._hess0[None], len(theta), axis=0)  # strictly convex: one minimiser
+    dense = []
+    for j in range(len(theta)):
+        lo, hi = solver._box(theta[j])
+        res = solver._qp_box.solve(hess[j], grad[j], jac[j], -r[j], None, None, None, lo, hi)
+        dense.append(np.clip(res.x, lo, hi))
+    dense = np.array(dense)
+    # the linearised target met inside the box (an infeasible block stalls the whole sparse QP)
+    feasible = np.abs(np.einsum("kij,kj->ki", jac, dense) + r).max(axis=1) < 1e-9
+    assert feasible.sum() >= 8
+    k = np.flatnonzero(feasible)
+    x, _, ok = solver._boxed_steps(hess[k], grad[k], jac[k], r[k], theta[k])
+    assert ok.sum() >= len(k) // 2
+    on_face = 0
+    for i in np.flatnonzero(ok):
+        lo, hi = solver._box(theta[k[i]])
+        assert np.all(x[i] >= lo) and np.all(x[i] <= hi)
+        np.testing.assert_allclose(jac[k[i]] @ x[i], -r[k[i]], atol=1e-9)
+        np.testing.assert_allclose(x[i], dense[k[i]], atol=1e-7)
+        on_face += bool(np.any(np.isclose(x[i], lo, atol=1e-9) | np.isclose(x[i], hi, atol=1e-9)))
+    assert on_face >= 2
+
+
+def test_batch_with_trial_sized_corrections_gives_the_one_by_one_solutions():
+    """Corrections of ~0.2 m from the converged path (the size of a learning trial 2 on the worn
+    arm) under Eq. 23: SQP steps from the start (``sqp_switch``), steps leaving the box re-solved
+    in the batch; each result is solve()'s from the same start, inside the box."""
+    ref = figure_eight()
+    starts = np.array([res.theta for res in SOLVER4.solve_path(ref)])
+    moved = ref + np.random.default_rng(7).normal(scale=0.12, size=ref.shape)
+    batch = IKSolver(NOMINAL4, TASK).solve_batch(moved, starts)
+    converged = 0
+    for y, t0, res in zip(moved, starts, batch, strict=True):
+        one = SOLVER4.solve(y, t0)
+        assert NOMINAL4.within_bounds(res.theta)
+        assert res.status == one.status
+        if one.status == CONVERGED:
+            converged += 1
+            np.testing.assert_allclose(res.theta, one.theta, atol=1e-8)
+            assert res.objective == pytest.approx(one.objective, abs=1e-9)
+    assert converged >= len(ref) // 2
