@@ -74,7 +74,10 @@ ITERATION_CAP = "iteration_cap"
 _BOUND = 1e9  # stands in for an infinite joint bound inside the QP box
 _LM_MIN = 1e-6  # floor of the Levenberg-Marquardt damping: keeps the LS QP well conditioned
 _LM_MAX = 1e8  # damping at which no least-squares step lowers the residual any more
-_GRAD_TOL = 1e-11  # projected gradient of 1/2 ||r||^2 at which the residual is stationary
+_GRAD_TOL = 1e-11  # projected gradient of 1/2 ||r||^2 at which the residual is stationary ...
+_GRAD_TOL_REL = 1e-8  # ... or this times ||r||: the residual is then within ~1e-14 relative of
+# its local minimum (sub-optimality ~ |g|^2 / (2 H ||r||)), and Levenberg-Marquardt's linear
+# convergence at a large residual would spend ~100 more iterations on digits that do not exist
 _SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
 _BATCH_ROUNDS = 8  # batched SQP rounds before the samples still open are finished one by one
 _CHUNK = 64  # samples per batched QP
@@ -575,9 +578,29 @@ class IKSolver:
             return None, None, None
         return step, mult, None
 
-    def _solve_ls(self, jac, r, lam, lo, hi):
+    def _solve_ls(self, jac, r, lam, lo, hi, curvature=None):
+        """Damped least-squares step in the box: ``(J^T J + C + lambda I) d = -J^T r``.
+
+        ``C = sum_i r_i Hess(r_i)`` (exact, when given) makes it a damped Newton step on
+        ``1/2 ||r||^2``; it is used only while ``J^T J + C`` is positive definite, otherwise
+        the step is Gauss-Newton's. Gauss-Newton alone converges only linearly at a large
+        residual, the case of an unreachable target (measured: ~230 iterations per sample of
+        the printed Eq. 24 figure, some ending at the iteration cap).
+        """
         n = jac.shape[1]
         hess = jac.T @ jac + (lam + self.damping) * np.eye(n)
+        if curvature is not None:
+            # only the joints free to move in both directions: a joint on a bound stays there
+            # or leaves it, and its curvature must not make the QP non-convex
+            free = (lo < 0.0) & (hi > 0.0)
+            newton = hess.copy()
+            newton[np.ix_(free, free)] += curvature[np.ix_(free, free)]
+            try:
+                np.linalg.cholesky(newton)
+            except np.linalg.LinAlgError:
+                pass
+            else:
+                hess = newton
         res = self._qp_ls.solve(hess, jac.T @ r, None, None, None, None, None, lo, hi)
         self.qp_solves += 1
         return np.clip(res.x, lo, hi)
@@ -739,7 +762,16 @@ class IKSolver:
             # least-squares (Levenberg-Marquardt) step: reduce the residual inside the box
             mult = None
             lo, hi = self._box(theta)
-            d = self._solve_ls(jac, r, lam, lo, hi)
+            # a joint on a bound that the residual's gradient pushes outwards stays on it: the
+            # Gauss-Newton model, blind to the large-residual curvature, would otherwise keep
+            # proposing to leave it, be refused, and inflate lambda (measured: ~65 iterations
+            # per unreachable sample instead of ~15)
+            g_ls = jac.T @ r
+            hold_low = (theta - lower <= self.active_tol) & (g_ls > 0.0)
+            hold_up = (upper - theta <= self.active_tol) & (g_ls < 0.0)
+            hi = np.where(hold_low, 0.0, hi)
+            lo = np.where(hold_up, 0.0, lo)
+            d = self._solve_ls(jac, r, lam, lo, hi, kin.curvature(j6, r) if kin.has_hessian else None)
             new = robot.clip(theta + d)
             r_new, jac_new, j6_new = kin.residual(new, target)
             res_new = math.sqrt(float(r_new @ r_new))
@@ -752,7 +784,7 @@ class IKSolver:
             if res <= tol:
                 continue
             grad = self._projected_gradient(theta, jac.T @ r)
-            if float(np.max(np.abs(grad))) <= _GRAD_TOL or lam >= _LM_MAX:
+            if float(np.max(np.abs(grad))) <= max(_GRAD_TOL, _GRAD_TOL_REL * res) or lam >= _LM_MAX:
                 # first-order stationary for 1/2 ||r||^2 on the box: a minimum or a saddle?
                 escaped = self._escape_saddle(theta, res, y_des)
                 if escaped is None:
