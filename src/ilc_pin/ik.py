@@ -29,7 +29,14 @@ of the boxed QP), and otherwise with the full box. When the QP is infeasible (th
 target cannot be met inside the bounds and the trust box) or the residual is still large, a
 damped least-squares (Levenberg-Marquardt) step inside the same box is taken instead::
 
-    minimise    1/2 d^T (J^T J + lambda I) d + (J^T r)^T d,  same box.
+    minimise    1/2 d^T (J^T J + C + lambda I) d + (J^T r)^T d,  same box,
+
+with ``C = sum_i r_i Hess(r_i)`` (a damped Newton step on ``1/2 ||r||^2``) where that keeps the
+QP convex, ``C = 0`` (Gauss-Newton) otherwise, and the joints that the gradient of
+``1/2 ||r||^2`` pushes onto their bound held there. A point where these steps stall is checked
+for a saddle of the residual (negative curvature along the free joints, escaped along it: the
+paper's Fig. 1(b) start is one), and :meth:`IKSolver.solve` retries from the rest posture and the
+box centre before it reports a target as unreachable.
 
 Convergence: ``||r|| <= tol`` and either a step below ``step_tol`` or a first-order KKT point
 (the projected gradient of the Lagrangian below ``kkt_tol``). If the least-squares steps stall
