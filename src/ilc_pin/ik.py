@@ -159,6 +159,11 @@ class _VectorKinematics:
         self.keep = np.triu(np.ones((n, n), dtype=bool))  # entries (j <= k) computed directly
         self._q = np.zeros((6, 6))
         self._lam = np.zeros(6)
+        # Q.flat as a linear map of the multipliers: Q.flat = lambda @ q_map (one entry per column)
+        idx, src, sgn = self.q_tables
+        used = src < dim
+        self.q_map = np.zeros((dim, 36))
+        self.q_map[src[used], idx[used]] = sgn[used]
 
     def target(self, y_des):
         return np.asarray(y_des, dtype=float)
@@ -184,13 +189,8 @@ class _VectorKinematics:
 
     def curvature_many(self, j6, lam):
         """:meth:`curvature` of ``k`` samples at once: ``j6`` (k, 6, nq), ``lam`` (k, dim)."""
-        idx, src, sgn = self.q_tables
-        k = len(lam)
-        lam6 = np.zeros((k, 6))
-        lam6[:, : lam.shape[1]] = lam
-        q = np.zeros((k, 36))
-        q[:, idx] = sgn * lam6[:, src]
-        m = j6.transpose(0, 2, 1) @ q.reshape(k, 6, 6) @ j6
+        q = (lam @ self.q_map).reshape(len(lam), 6, 6)  # exact: one nonzero term per entry
+        m = j6.transpose(0, 2, 1) @ q @ j6
         return self._symmetrise_many(m)
 
     def _symmetrise_many(self, m):
@@ -357,6 +357,7 @@ class _SparseBlocks:
         qp.settings.verbose = False
         self.qp = qp
         self.ready = False
+        self.solved = False  # ProxSuite's status of the last solve was PROXQP_SOLVED
         self._buffers = (
             np.empty((count, n, n)),
             np.empty((count, n)),
@@ -403,6 +404,7 @@ class _SparseBlocks:
             self.ready = True
         self.qp.solve()
         results = self.qp.results
+        self.solved = results.info.status == _SOLVED
         x, y = np.array(results.x).reshape(count, n), np.array(results.y).reshape(count, m)
         if self.box:
             return x, y, np.array(results.z).reshape(count, n)
@@ -517,8 +519,9 @@ class IKSolver:
 
         ``held``: ``(at_lower, at_upper)`` masks of the joints on a bound at ``theta``, or
         ``None``. Tried in turn: the QP without the box (when no joint is on a bound); the QP
-        with the joints on a bound, or pushed out by the previous try, held on it (at most two
-        guesses, see :meth:`_face_step`); the boxed QP.
+        with the joints on a bound, or pushed out by the previous try, held on it, less those
+        the previous try's multipliers pull off their bound (at most two guesses, see
+        :meth:`_face_step`); the boxed QP.
         """
         self.qp_solves += 1
         guess = held
@@ -537,7 +540,7 @@ class IKSolver:
             step, mult, out = self._face_step(hess, grad, jac, r, theta, *guess)
             if step is not None:
                 return step, mult, True
-            guess = None if out is None else (guess[0] | out[0], guess[1] | out[1])
+            guess = out
         self.qp_solves += 1
         lo, hi = self._box(theta)
         res = self._qp_box.solve(hess, grad, jac, -r, None, None, None, lo, hi)
@@ -555,8 +558,9 @@ class IKSolver:
         (and accepted) when the free joints stay in the box and the trust box and every held
         joint's bound multiplier ``(H d + g + J^T y)_k`` pushes inwards (>= 0 at a lower bound,
         <= 0 at an upper one): the KKT conditions of the boxed QP. Returns ``(step, y, None)``,
-        or ``(None, None, (below, above))`` with the joints the step pushed out of the box (a
-        next guess), or ``(None, None, None)``."""
+        or ``(None, None, (at_lower, at_upper))``, the next guess: these masks with the joints the
+        step pushed out of the box added, or else with the held joints whose multiplier pulls
+        them off their bound released; or ``(None, None, None)``."""
         self.qp_solves += 1
         lower, upper = self.robot.lower, self.robot.upper
         free = np.flatnonzero(~(at_lower | at_upper))
@@ -576,13 +580,14 @@ class IKSolver:
         new = theta + step
         below, above = new < lower, new > upper
         if below.any() or above.any():
-            return None, None, (below, above)
+            return None, None, (at_lower | below, at_upper | above)
         if float(np.abs(step).max()) > self.trust:
             return None, None, None
         mult = res.y
         push = hess @ step + grad + jac.T @ mult
-        if ((at_lower & (push < -_PUSH_TOL)) | (at_upper & (push > _PUSH_TOL))).any():
-            return None, None, None
+        off_lower, off_upper = at_lower & (push < -_PUSH_TOL), at_upper & (push > _PUSH_TOL)
+        if off_lower.any() or off_upper.any():
+            return None, None, (at_lower & ~off_lower, at_upper & ~off_upper)
         return step, mult, None
 
     def _solve_ls(self, jac, r, lam, lo, hi, curvature=None):
@@ -951,14 +956,18 @@ class IKSolver:
         targets = kin.targets(y_des)
         r, jac, j6 = kin.residuals(theta, targets)
         res = np.sqrt(np.einsum("ij,ij->i", r, r))
-        lost = self._ls_rounds(theta, iters, targets, r, jac, j6, res)
-        idx = np.flatnonzero(~lost & (res <= self.sqp_switch))  # the open samples: arrays below
-        if idx.size == 0:
-            return done
-        if mult is not None:
-            known = ~(res > self.sqp_switch)[idx]  # multipliers are stale after least-squares steps
-            mult = mult[idx] if known.all() else None
-        th, r, jac, j6, targets = theta[idx], r[idx], jac[idx], j6[idx], _take(targets, idx)
+        far = res > self.sqp_switch
+        if far.any():
+            lost = self._ls_rounds(theta, iters, targets, r, jac, j6, res)
+            idx = np.flatnonzero(~lost & (res <= self.sqp_switch))  # the open samples: arrays below
+            if idx.size == 0:
+                return done
+            if mult is not None:
+                known = ~(res > self.sqp_switch)[idx]  # multipliers are stale after least-squares steps
+                mult = mult[idx] if known.all() else None
+            th, r, jac, j6, targets = theta[idx], r[idx], jac[idx], j6[idx], _take(targets, idx)
+        else:  # every sample starts in the SQP phase (th is never modified in place)
+            idx, th = np.arange(len(theta)), theta.copy()
         grad = two_w * (th - rest)
         if mult is None:  # least-squares multipliers: grad + J^T lam = 0
             try:
@@ -978,20 +987,25 @@ class IKSolver:
             at_lower, at_upper = th - lower <= _SNAP, upper - th <= _SNAP
             fixed = at_lower | at_upper
             held = bool(fixed.any())
-            x, y = self._block_steps(hess, grad, jac, r, (at_lower, at_upper) if held else None, th)
+            x, y, solved = self._block_steps(hess, grad, jac, r, (at_lower, at_upper) if held else None, th)
             new = th + x
-            ok = self._blocks_ok(hess, grad, jac, r, th, x, y, (at_lower, at_upper) if held else None)
+            ok = self._blocks_ok(hess, grad, jac, r, th, x, y, (at_lower, at_upper) if held else None, solved)
             if not ok.all():  # the active set changes: the joints the step pushed out held too
                 bad = np.flatnonzero(~ok)
                 below, above = new[bad] < lower, new[bad] > upper
-                guess = (at_lower[bad] | below, at_upper[bad] | above)
-                face = (below | above).any(axis=1) & (np.abs(x[bad]).max(axis=1) <= self.trust)
+                # ... and the held joints whose bound multiplier pulls them off the bound released
+                xb, hb = x[bad], hess[bad]
+                stat = np.einsum("kij,kj->ki", hb, xb) + grad[bad] + np.einsum("kij,ki->kj", jac[bad], y[bad])
+                off_lower, off_upper = at_lower[bad] & (stat < -_PUSH_TOL), at_upper[bad] & (stat > _PUSH_TOL)
+                guess = ((at_lower[bad] & ~off_lower) | below, (at_upper[bad] & ~off_upper) | above)
+                face = (below | above | off_lower | off_upper).any(axis=1)
+                face &= np.abs(xb).max(axis=1) <= self.trust
                 face &= (~(guess[0] | guess[1])).sum(axis=1) >= r.shape[1]
                 if face.any():
                     bad, guess = bad[face], (guess[0][face], guess[1][face])
                     hb, gb, jb, rb, tb = hess[bad], grad[bad], jac[bad], r[bad], th[bad]
-                    xb, yb = self._block_steps(hb, gb, jb, rb, guess, tb)
-                    good = self._blocks_ok(hb, gb, jb, rb, tb, xb, yb, guess)
+                    xb, yb, solved = self._block_steps(hb, gb, jb, rb, guess, tb)
+                    good = self._blocks_ok(hb, gb, jb, rb, tb, xb, yb, guess, solved)
                     good_idx = bad[good]
                     x[good_idx], y[good_idx], new[good_idx], ok[good_idx] = (
                         xb[good],
@@ -1075,7 +1089,7 @@ class IKSolver:
             jf, rf = jac[far], r[far]
             hess = jf.transpose(0, 2, 1) @ jf + (lam[far] + self.damping)[:, None, None] * self._eye
             grad = np.einsum("kij,ki->kj", jf, rf)
-            x, _ = self._block_steps(
+            x, _, _ = self._block_steps(
                 hess, grad, np.zeros((far.size, m, n)), np.zeros((far.size, m)), None, None
             )
             new = theta[far] + x
@@ -1109,27 +1123,37 @@ class IKSolver:
             lam[far] = np.maximum(lam[far] / 3.0, _LM_MIN)
         return lost
 
-    def _blocks_ok(self, hess, grad, jac, r, theta, x, y, held) -> np.ndarray:
+    def _blocks_ok(self, hess, grad, jac, r, theta, x, y, held, solved=False) -> np.ndarray:
         """(k,) mask of the steps ``x`` (multipliers ``y``) from :meth:`_block_steps` that solve
         their sample's boxed QP: ``J x = -r``, inside the joint and trust box, ``H x + g + J^T y``
         zero on the free joints and pushing every held joint inwards (the KKT conditions, with the
-        original ``H, g, J``)."""
+        original ``H, g, J``).
+
+        ``solved``: ProxSuite reported ``PROXQP_SOLVED`` for the whole sparse QP. With
+        ``eps_abs = 1e-12``, ``eps_rel = 0`` and no preconditioner that status means the unscaled
+        residuals ``||A x - b||_inf`` and ``||H x + g + A^T y||_inf`` of the block-diagonal QP are
+        <= 1e-12, i.e. in every block ``|J x + r| <= 1e-12`` and the free joints' ``|H x + g + J^T y|
+        <= 1e-12`` (the held joints' rows of :meth:`_block_steps` only move the terms of their
+        fixed steps to the right-hand side), below the thresholds tested here (1e-9 and 1e-8
+        relative): those two tests are then skipped, the box and the held joints' signs are not."""
         lower, upper = self.robot.lower, self.robot.upper
-        stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
-        r_lin = np.einsum("kij,kj->ki", jac, x) + r
         new = theta + x
-        ok = (
-            (np.abs(r_lin).max(axis=1) <= 1e-9 * np.maximum(1.0, np.abs(r).max(axis=1)))
-            & (np.abs(x).max(axis=1) <= self.trust)
-            & (new >= lower).all(axis=1)
-            & (new <= upper).all(axis=1)
-        )
-        scale = 1e-8 * (1.0 + np.abs(grad).max(axis=1))
+        ok = ((new >= lower) & (new <= upper) & (np.abs(x) <= self.trust)).all(axis=1)
         if held is None:
-            return ok & (np.abs(stat).max(axis=1) <= scale)
-        at_lower, at_upper = held
-        ok &= np.where(at_lower | at_upper, 0.0, np.abs(stat)).max(axis=1) <= scale
-        return ok & ~((at_lower & (stat < -_PUSH_TOL)) | (at_upper & (stat > _PUSH_TOL))).any(axis=1)
+            if solved:
+                return ok
+            stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
+            free_stat = np.abs(stat)
+        else:
+            stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
+            at_lower, at_upper = held
+            ok &= ~((at_lower & (stat < -_PUSH_TOL)) | (at_upper & (stat > _PUSH_TOL))).any(axis=1)
+            if solved:
+                return ok
+            free_stat = np.where(at_lower | at_upper, 0.0, np.abs(stat))
+        r_lin = np.einsum("kij,kj->ki", jac, x) + r
+        ok &= np.abs(r_lin).max(axis=1) <= 1e-9 * np.maximum(1.0, np.abs(r).max(axis=1))
+        return ok & (free_stat.max(axis=1) <= 1e-8 * (1.0 + np.abs(grad).max(axis=1)))
 
     def _boxes(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_box` of every row of ``theta`` (k, nq)."""
@@ -1207,7 +1231,7 @@ class IKSolver:
         x = x[:k]
         if held is not None:
             x = np.where(fixed, c, x)
-        return x, y[:k]
+        return x, y[:k], blocks.solved
 
     def _results(self, theta: np.ndarray, res: np.ndarray, iterations: np.ndarray) -> list[IKResult]:
         """Converged results of the rows of ``theta`` (k, nq), built at once."""
