@@ -157,8 +157,6 @@ class _VectorKinematics:
         self.dim = dim
         n = robot.nq
         self.keep = np.triu(np.ones((n, n), dtype=bool))  # entries (j <= k) computed directly
-        self._q = np.zeros((6, 6))
-        self._lam = np.zeros(6)
         # Q.flat as a linear map of the multipliers: Q.flat = lambda @ q_map (one entry per column)
         idx, src, sgn = self.q_tables
         used = src < dim
@@ -178,10 +176,7 @@ class _VectorKinematics:
 
     def curvature(self, j6, lam):
         """``sum_i lam_i Hess(r_i)``, shape (nq, nq)."""
-        idx, src, sgn = self.q_tables
-        self._lam[: len(lam)] = lam
-        self._q.flat[idx] = sgn * self._lam[src]
-        m = j6.T @ self._q @ j6
+        m = j6.T @ (lam @ self.q_map).reshape(6, 6) @ j6  # see curvature_many
         return self._symmetrise(m)
 
     def _symmetrise(self, m):
@@ -358,10 +353,11 @@ class _SparseBlocks:
         self.qp = qp
         self.ready = False
         self.solved = False  # ProxSuite's status of the last solve was PROXQP_SOLVED
+        # H and A are filled in place: their buffers are (transposed) views of the CSC data
         self._buffers = (
-            np.empty((count, n, n)),
+            self.h.data.reshape(count, n, n).transpose(0, 2, 1),
             np.empty((count, n)),
-            np.empty((count, m, n)),
+            self.a.data.reshape(count, n, m).transpose(0, 2, 1),
             np.empty((count, m)),
         )
         self._used = count
@@ -391,8 +387,10 @@ class _SparseBlocks:
         """
         count, n, m = self.shape
         h, a = self.h, self.a  # column-major blocks, filled in place (same sparsity pattern)
-        np.copyto(h.data.reshape(count, n, n), hess.transpose(0, 2, 1))
-        np.copyto(a.data.reshape(count, n, m), jac.transpose(0, 2, 1))
+        if hess is not self._buffers[0]:
+            np.copyto(self._buffers[0], hess)
+        if jac is not self._buffers[2]:
+            np.copyto(self._buffers[2], jac)
         if self.box:
             args = (h, grad.reshape(-1), a, rhs.reshape(-1), self.c, lo.reshape(-1), hi.reshape(-1))
         else:
@@ -978,13 +976,14 @@ class IKSolver:
             lam = mult
         hess = hess0 + kin.curvature_many(j6, lam)
         keep = _convex_on_null_space(hess, jac)
+        snap_lower, snap_upper = lower + _SNAP, upper - _SNAP  # joints held on a bound: _on_bounds
         for _ in range(_BATCH_ROUNDS):
             if not keep.all():
                 idx, th, r, jac, j6, grad, hess = (a[keep] for a in (idx, th, r, jac, j6, grad, hess))
                 targets = _take(targets, np.flatnonzero(keep))
             if idx.size == 0:
                 break
-            at_lower, at_upper = th - lower <= _SNAP, upper - th <= _SNAP
+            at_lower, at_upper = th <= snap_lower, th >= snap_upper
             fixed = at_lower | at_upper
             held = bool(fixed.any())
             x, y, solved = self._block_steps(hess, grad, jac, r, (at_lower, at_upper) if held else None, th)
@@ -1056,13 +1055,14 @@ class IKSolver:
                     lagr = np.where(at_upper, np.maximum(lagr, 0.0), lagr)
                 conv &= (np.abs(x).max(axis=1) <= self.step_tol) | (np.abs(lagr).max(axis=1) <= self.kkt_tol)
             if conv.any():
-                for k, result in zip(
-                    idx[conv] + offset, self._results(th[conv], res[conv], iters[idx[conv]]), strict=True
-                ):
+                finished = self._results(th[conv], res[conv], iters[idx[conv]])
+                for k, result in zip((idx[conv] + offset).tolist(), finished, strict=True):
                     results[k] = result
-                    done += 1
                     if progress is not None:
+                        done += 1
                         progress(done, total)
+                if progress is None:
+                    done += len(finished)
             keep = ~conv & (res <= self.sqp_switch)
             if not keep.any():
                 break
@@ -1220,9 +1220,8 @@ class IKSolver:
             at_lower, at_upper = held
             fixed = at_lower | at_upper
             free = ~fixed
-            theta_bound = np.where(at_lower, lower, upper)
-            c = np.where(fixed, theta_bound - theta, 0.0)
-            h[:k] = np.where(free[:, :, None] & free[:, None, :], hess, 0.0) + self._eye * fixed[:, None, :]
+            c = np.where(fixed, np.where(at_lower, lower, upper) - theta, 0.0)
+            h[:k] = np.where(free[:, :, None] & free[:, None, :], hess, self._eye * fixed[:, None, :])
             g[:k] = np.where(free, grad + np.einsum("kij,kj->ki", hess, c), 0.0)
             a[:k] = np.where(free[:, None, :], jac, 0.0)
             b[:k] = -(r + np.einsum("kij,kj->ki", jac, c))
@@ -1262,7 +1261,9 @@ def _convex_on_null_space(hess: np.ndarray, jac: np.ndarray) -> np.ndarray:
     """:meth:`IKSolver._exact_is_convex` of ``k`` samples: (k, nq, nq), (k, dim, nq) -> (k,) bool.
     A sample that fails is finished by :meth:`IKSolver.solve` (with BFGS)."""
     jtj = jac.transpose(0, 2, 1) @ jac
-    rho = 1e3 * (1.0 + np.abs(hess).max(axis=(1, 2))) / np.maximum(np.abs(jtj).max(axis=(1, 2)), 1e-12)
+    # the largest entry of the positive semi-definite J^T J is on its diagonal: max_j ||J e_j||^2
+    jtj_max = np.einsum("kij,kij->kj", jac, jac).max(axis=1)
+    rho = 1e3 * (1.0 + np.abs(hess).max(axis=(1, 2))) / np.maximum(jtj_max, 1e-12)
     shifted = hess + rho[:, None, None] * jtj
     try:
         np.linalg.cholesky(shifted)  # all of them at once: the usual case
