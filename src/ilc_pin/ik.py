@@ -762,10 +762,20 @@ class IKSolver:
                     if float(np.abs(s).max()) <= step_tol:
                         status = CONVERGED
                         break
-                    lagr = two_w * (theta - rest) + jac.T @ mult
+                    grad = two_w * (theta - rest)
+                    lagr = grad + jac.T @ mult
                     if fixed is not None:
                         lagr = self._projected_gradient(theta, lagr)
                     if float(np.abs(lagr).max()) <= kkt_tol:
+                        status = CONVERGED
+                        break
+                    # the QP's multipliers belong to the previous iterate: a second certificate
+                    if fixed is None:
+                        at_lower = at_upper = np.zeros(len(theta), dtype=bool)
+                    else:
+                        at_lower = theta - lower <= self.active_tol
+                        at_upper = upper - theta <= self.active_tol
+                    if _ls_stationarity(grad[None], jac[None], at_lower[None], at_upper[None])[0] <= kkt_tol:
                         status = CONVERGED
                         break
                 continue
@@ -1054,6 +1064,10 @@ class IKSolver:
                     lagr = np.where(at_lower, np.minimum(lagr, 0.0), lagr)
                     lagr = np.where(at_upper, np.maximum(lagr, 0.0), lagr)
                 conv &= (np.abs(x).max(axis=1) <= self.step_tol) | (np.abs(lagr).max(axis=1) <= self.kkt_tol)
+                again = np.flatnonzero((res <= self.tol) & ~conv)  # as in solve(): second certificate
+                if again.size:
+                    kkt = _ls_stationarity(grad[again], jac[again], at_lower[again], at_upper[again])
+                    conv[again] = kkt <= self.kkt_tol
             if conv.any():
                 finished = self._results(th[conv], res[conv], iters[idx[conv]])
                 for k, result in zip((idx[conv] + offset).tolist(), finished, strict=True):
@@ -1270,6 +1284,25 @@ def _convex_on_null_space(hess: np.ndarray, jac: np.ndarray) -> np.ndarray:
     except np.linalg.LinAlgError:
         return np.linalg.eigvalsh(shifted)[:, 0] > 0.0
     return np.ones(len(hess), dtype=bool)
+
+
+def _ls_stationarity(grad: np.ndarray, jac: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray):
+    """``max |P(grad + J^T lam)|`` (k,) with the least-squares multipliers of the free joints,
+    ``lam = -(J_f J_f^T)^-1 J_f grad_f`` (``J_f``: ``J`` with the columns of the joints at a bound
+    zeroed), and ``P`` the projection of :meth:`IKSolver._projected_gradient` (a joint at its
+    lower bound may have a positive component, its multiplier, at the upper one a negative one).
+    A first-order KKT certificate of ``min g s.t. r = 0, box`` at a point with ``r = 0`` that
+    does not depend on the previous iterate's multipliers. ``inf`` where ``J_f J_f^T`` is singular.
+    Shapes (k, nq), (k, dim, nq), (k, nq), (k, nq)."""
+    jf = np.where((at_lower | at_upper)[:, None, :], 0.0, jac)
+    try:
+        lam = -np.linalg.solve(jf @ jf.transpose(0, 2, 1), jf @ grad[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        return np.full(len(grad), np.inf)
+    lagr = grad + np.einsum("kij,ki->kj", jac, lam)
+    lagr = np.where(at_lower, np.minimum(lagr, 0.0), lagr)
+    lagr = np.where(at_upper, np.maximum(lagr, 0.0), lagr)
+    return np.abs(lagr).max(axis=1)
 
 
 def _take(items, index):
