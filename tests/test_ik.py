@@ -324,3 +324,57 @@ def test_batch_with_trial_sized_corrections_gives_the_one_by_one_solutions():
             np.testing.assert_allclose(res.theta, one.theta, atol=1e-8)
             assert res.objective == pytest.approx(one.objective, abs=1e-9)
     assert converged >= len(ref) // 2
+
+
+def test_face_step_releases_a_held_joint_its_multiplier_pulls_off_the_bound():
+    """A joint held on its upper bound whose bound multiplier has the wrong sign (the cost pulls
+    it inwards) is released by the next guess, and the SQP step is then the dense boxed QP's
+    minimiser, with that joint moving off the bound."""
+    solver = IKSolver(NOMINAL4, TASK)
+    lower, upper = NOMINAL4.lower, NOMINAL4.upper
+    theta = 0.5 * (lower + upper)
+    theta[2] = upper[2]
+    target = NOMINAL4.placement(theta).translation[:2] + np.array([0.02, -0.01])
+    r, jac = TASK.residual(NOMINAL4, theta, target)
+    grad = solver._two_w * (theta - solver.theta_rest)
+    hess = solver._hess0.copy()
+    at_lower, at_upper = np.zeros(4, dtype=bool), np.arange(4) == 2
+    step, mult, guess = solver._face_step(hess, grad, jac, r, theta.copy(), at_lower, at_upper)
+    assert step is None and mult is None
+    assert not guess[0].any() and not guess[1].any()  # joint 2 released, none added
+    step, _, _ = solver._sqp_step(hess, grad, jac, r, theta, (at_lower, at_upper))
+    lo, hi = solver._box(theta)
+    dense = np.clip(solver._qp_box.solve(hess, grad, jac, -r, None, None, None, lo, hi).x, lo, hi)
+    np.testing.assert_allclose(step, dense, atol=1e-7)
+    np.testing.assert_allclose(jac @ step, -r, atol=1e-9)
+    assert step[2] < -1e-3
+
+
+def test_least_squares_multipliers_certify_kkt_points_only():
+    """_ls_stationarity: <= kkt_tol at solve()'s optima (with and without an active bound), and
+    of the size of the reduced gradient at a feasible point moved along the null space of J."""
+    from ilc_pin.ik import _ls_stationarity
+
+    lower, upper = NOMINAL4.lower, NOMINAL4.upper
+    results = SOLVER4.solve_path(figure_eight())
+    with_bound = 0
+    for y, res in zip(figure_eight(), results, strict=True):
+        assert res.converged
+        _, jac = TASK.residual(NOMINAL4, res.theta, y)
+        grad = SOLVER4._two_w * (res.theta - SOLVER4.theta_rest)
+        at_lower = res.theta - lower <= SOLVER4.active_tol
+        at_upper = upper - res.theta <= SOLVER4.active_tol
+        with_bound += bool(at_lower.any() or at_upper.any())
+        kkt = _ls_stationarity(grad[None], jac[None], at_lower[None], at_upper[None])[0]
+        assert kkt <= 1e-8
+        assert _kkt_residual(SOLVER4, res.theta, y) <= 1e-7
+    assert with_bound >= 5
+    # off the optimum along the constraint manifold (to first order): clearly not stationary
+    y, theta = figure_eight()[10], results[10].theta
+    _, jac = TASK.residual(NOMINAL4, theta, y)
+    null = np.linalg.svd(jac)[2][-1]
+    moved = theta + 0.05 * null
+    _, jac_m = TASK.residual(NOMINAL4, moved, y)
+    grad_m = SOLVER4._two_w * (moved - SOLVER4.theta_rest)
+    none = np.zeros((1, 4), dtype=bool)
+    assert _ls_stationarity(grad_m[None], jac_m[None], none, none)[0] > 1e-3
