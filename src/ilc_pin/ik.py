@@ -902,11 +902,14 @@ class IKSolver:
             mult[j] = lam
         iters = np.zeros(count, dtype=int)
         iters[coarse] = 1
-        for a, b in zip(coarse, coarse[1:], strict=False):
-            if b > a + 1:
-                t = (np.arange(a + 1, b) - a)[:, None] / (b - a)
-                pred[a + 1 : b] = (1 - t) * pred[a] + t * pred[b]
-                mult[a + 1 : b] = (1 - t) * mult[a] + t * mult[b]
+        # every sample between two predictions a < j < b at once: t = (j - a) / (b - a)
+        between = np.setdiff1d(np.arange(count), coarse)
+        if between.size:
+            nodes, at = np.asarray(coarse), np.searchsorted(coarse, between)
+            before, after = nodes[at - 1], nodes[at]  # a, b
+            t = ((between - before) / (after - before))[:, None]
+            pred[between] = (1 - t) * pred[before] + t * pred[after]
+            mult[between] = (1 - t) * mult[before] + t * mult[after]
         pred, mult, iters = pred[1:], mult[1:], iters[1:]
         results = [
             first,
