@@ -39,10 +39,11 @@ paper's Fig. 1(b) start is one), and :meth:`IKSolver.solve` retries from the res
 box centre before it reports a target as unreachable.
 
 Convergence: ``||r|| <= tol`` and either a step below ``step_tol`` or a first-order KKT point
-(the projected gradient of the Lagrangian below ``kkt_tol``). If the least-squares steps stall
-with a residual above tolerance, the target is unreachable under the bounds and the solver
-returns the nearest feasible configuration in the least-squares sense (status
-``"unreachable"``). One ``proxqp.dense.QP`` per shape is built once and reused with ``update()``
+(the projected gradient of the Lagrangian below ``kkt_tol``, with the QP's multipliers or,
+those being the previous iterate's, the free joints' least-squares multipliers). If the
+least-squares steps stall with a residual above tolerance, the target is unreachable under the
+bounds and the solver returns the nearest feasible configuration in the least-squares sense
+(status ``"unreachable"``). One ``proxqp.dense.QP`` per shape is built once and reused with ``update()``
 before every ``solve()`` (see NOTES.md: proxsuite 0.8's re-solve-without-update bug). The
 returned joints are always projected onto the bounds and verified.
 
