@@ -52,9 +52,7 @@ def example_robot_dir() -> Path:
     try:
         dist = md.distribution("example-robot-data")
     except md.PackageNotFoundError:
-        raise RobotLoadError(
-            "example-robot-data", "not installed (pip install example-robot-data)"
-        ) from None
+        raise RobotLoadError("example-robot-data", "not installed (pip install example-robot-data)") from None
     for f in dist.files or ():
         parts = Path(str(f)).parts
         if "robots" in parts and parts[-1].endswith(".urdf"):
