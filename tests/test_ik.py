@@ -378,3 +378,16 @@ def test_least_squares_multipliers_certify_kkt_points_only():
     grad_m = SOLVER4._two_w * (moved - SOLVER4.theta_rest)
     none = np.zeros((1, 4), dtype=bool)
     assert _ls_stationarity(grad_m[None], jac_m[None], none, none)[0] > 1e-3
+
+
+def test_unreachable_sample_ends_at_its_least_squares_minimum_quickly():
+    """A sample of the printed Eq. 24 figure (out of reach under Eq. 23): joints the residual
+    pushes onto a bound stay there, so the least-squares phase reaches its stationary point in
+    a few dozen steps instead of inflating Levenberg-Marquardt's damping (68 before) or
+    running into the iteration cap."""
+    solver = IKSolver(NOMINAL4, TASK, restarts=False)
+    target = figure_eight(scale=1.0, center=(0.0, 0.0))[10]
+    res = solver.solve(target, None)
+    assert res.status == UNREACHABLE
+    assert res.iterations <= 50
+    assert _is_local_ls_minimum(NOMINAL4, target, res.theta, res.residual)

@@ -32,7 +32,8 @@ damped least-squares (Levenberg-Marquardt) step inside the same box is taken ins
     minimise    1/2 d^T (J^T J + C + lambda I) d + (J^T r)^T d,  same box,
 
 with ``C = sum_i r_i Hess(r_i)`` (a damped Newton step on ``1/2 ||r||^2``) where that keeps the
-QP convex, ``C = 0`` (Gauss-Newton) otherwise, and the joints that the gradient of
+QP convex and the task's curvature is exact at any residual (``xy``, ``position``), ``C = 0``
+(Gauss-Newton) otherwise, and the joints that the gradient of
 ``1/2 ||r||^2`` pushes onto their bound held there. A point where these steps stall is checked
 for a saddle of the residual (negative curvature along the free joints, escaped along it: the
 paper's Fig. 1(b) start is one), and :meth:`IKSolver.solve` retries from the rest posture and the
@@ -151,6 +152,7 @@ class _VectorKinematics:
     """Residual ``p[rows](q) - y``, its Jacobian and the exact Lagrangian curvature term."""
 
     has_hessian = True
+    curvature_exact = True  # curvature() is sum lam_i Hess(r_i) at any residual
     q_tables = _VECTOR_Q
 
     def __init__(self, robot: Robot, dim: int):
@@ -216,6 +218,7 @@ class _PoseKinematics(_VectorKinematics):
     """Residual ``log6(T_des^-1 T(q))``, ``Jlog6 J_local`` and the curvature term at ``r = 0``."""
 
     q_tables = _POSE_Q
+    curvature_exact = False  # exact at r = 0 only: not a Newton term for a large residual
 
     def __init__(self, robot: Robot):
         super().__init__(robot, 6)
@@ -792,7 +795,8 @@ class IKSolver:
             hold_up = (upper - theta <= self.active_tol) & (g_ls < 0.0)
             hi = np.where(hold_low, 0.0, hi)
             lo = np.where(hold_up, 0.0, lo)
-            d = self._solve_ls(jac, r, lam, lo, hi, kin.curvature(j6, r) if kin.has_hessian else None)
+            newton = kin.has_hessian and kin.curvature_exact
+            d = self._solve_ls(jac, r, lam, lo, hi, kin.curvature(j6, r) if newton else None)
             new = robot.clip(theta + d)
             r_new, jac_new, j6_new = kin.residual(new, target)
             res_new = math.sqrt(float(r_new @ r_new))
