@@ -488,7 +488,6 @@ class IKSolver:
         self._blocks: dict[tuple[int, bool], _SparseBlocks] = {}  # by (blocks (powers of two), boxed)
         self._eye = np.eye(n)
         self._active_sets: dict[int, tuple[int, ...]] = {}  # bit mask of active joints -> indices
-        self.qp_solves = 0
 
     # ------------------------------------------------------------------ helpers
     def objective(self, theta: np.ndarray) -> float:
@@ -525,7 +524,6 @@ class IKSolver:
         the previous try's multipliers pull off their bound (at most two guesses, see
         :meth:`_face_step`); the boxed QP.
         """
-        self.qp_solves += 1
         guess = held
         if held is None:
             res = self._qp_free.solve(hess, grad, jac, -r)
@@ -543,7 +541,6 @@ class IKSolver:
             if step is not None:
                 return step, mult, True
             guess = out
-        self.qp_solves += 1
         lo, hi = self._box(theta)
         res = self._qp_box.solve(hess, grad, jac, -r, None, None, None, lo, hi)
         if res.info.status != _SOLVED:
@@ -563,7 +560,6 @@ class IKSolver:
         or ``(None, None, (at_lower, at_upper))``, the next guess: these masks with the joints the
         step pushed out of the box added, or else with the held joints whose multiplier pulls
         them off their bound released; or ``(None, None, None)``."""
-        self.qp_solves += 1
         lower, upper = self.robot.lower, self.robot.upper
         free = np.flatnonzero(~(at_lower | at_upper))
         if free.size < len(r):
@@ -616,7 +612,6 @@ class IKSolver:
             else:
                 hess = newton
         res = self._qp_ls.solve(hess, jac.T @ r, None, None, None, None, None, lo, hi)
-        self.qp_solves += 1
         return np.clip(res.x, lo, hi)
 
     def _exact_is_convex(self, hess: np.ndarray, jac: np.ndarray) -> bool:
@@ -1198,7 +1193,6 @@ class IKSolver:
         b[:k] = -r
         blo, bhi = blocks.box_buffers(k)
         blo[:k], bhi[:k] = lo, hi
-        self.qp_solves += 1
         x, y, _ = blocks.solve(h, g, a, b, blo, bhi)
         x, y = x[:k], y[:k]
         x = np.minimum(np.maximum(x, lo), hi)
@@ -1247,7 +1241,6 @@ class IKSolver:
             g[:k] = np.where(free, grad + np.einsum("kij,kj->ki", hess, c), 0.0)
             a[:k] = np.where(free[:, None, :], jac, 0.0)
             b[:k] = -(r + np.einsum("kij,kj->ki", jac, c))
-        self.qp_solves += 1
         x, y = blocks.solve(h, g, a, b)
         x = x[:k]
         if held is not None:

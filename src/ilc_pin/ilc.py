@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -164,7 +164,6 @@ class ILCResult:
     metric: str
     tol: float
     next_gamma: np.ndarray | None = None
-    extra: dict = field(default_factory=dict)
 
     @property
     def converged(self) -> bool:
