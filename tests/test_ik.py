@@ -351,9 +351,9 @@ def test_face_step_releases_a_held_joint_its_multiplier_pulls_off_the_bound():
 
 
 def test_least_squares_multipliers_certify_kkt_points_only():
-    """_ls_stationarity: <= kkt_tol at solve()'s optima (with and without an active bound), and
+    """kernels.ls_stationarity: <= kkt_tol at solve()'s optima (with and without an active bound), and
     of the size of the reduced gradient at a feasible point moved along the null space of J."""
-    from ilc_pin.ik import _ls_stationarity
+    from ilc_pin.kernels import ls_stationarity
 
     lower, upper = NOMINAL4.lower, NOMINAL4.upper
     results = SOLVER4.solve_path(figure_eight())
@@ -365,7 +365,7 @@ def test_least_squares_multipliers_certify_kkt_points_only():
         at_lower = res.theta - lower <= SOLVER4.active_tol
         at_upper = upper - res.theta <= SOLVER4.active_tol
         with_bound += bool(at_lower.any() or at_upper.any())
-        kkt = _ls_stationarity(grad[None], jac[None], at_lower[None], at_upper[None])[0]
+        kkt = ls_stationarity(grad[None], jac[None], at_lower[None], at_upper[None])[0]
         assert kkt <= 1e-8
         assert _kkt_residual(SOLVER4, res.theta, y) <= 1e-7
     assert with_bound >= 5
@@ -377,7 +377,7 @@ def test_least_squares_multipliers_certify_kkt_points_only():
     _, jac_m = TASK.residual(NOMINAL4, moved, y)
     grad_m = SOLVER4._two_w * (moved - SOLVER4.theta_rest)
     none = np.zeros((1, 4), dtype=bool)
-    assert _ls_stationarity(grad_m[None], jac_m[None], none, none)[0] > 1e-3
+    assert ls_stationarity(grad_m[None], jac_m[None], none, none)[0] > 1e-3
 
 
 def test_unreachable_sample_ends_at_its_least_squares_minimum_quickly():

@@ -72,6 +72,7 @@ import pinocchio as pin
 import scipy.sparse
 from proxsuite import proxqp
 
+from . import kernels
 from .robot import Robot
 from .task import PoseTask, Task, _VectorTask, pose_to_se3
 
@@ -154,12 +155,13 @@ class _VectorKinematics:
     has_hessian = True
     curvature_exact = True  # curvature() is sum lam_i Hess(r_i) at any residual
     q_tables = _VECTOR_Q
+    strict_upper = False  # M = J6^T Q J6: its upper triangle, mirrored (kernels.lagrangian_hessians)
 
     def __init__(self, robot: Robot, dim: int):
         self.model, self.data, self.frame = robot.model, robot.data, robot.frame_id
         self.dim = dim
         n = robot.nq
-        self.keep = np.triu(np.ones((n, n), dtype=bool))  # entries (j <= k) computed directly
+        self._zero = np.zeros((n, n))
         # Q.flat as a linear map of the multipliers: Q.flat = lambda @ q_map (one entry per column)
         idx, src, sgn = self.q_tables
         used = src < dim
@@ -179,20 +181,16 @@ class _VectorKinematics:
 
     def curvature(self, j6, lam):
         """``sum_i lam_i Hess(r_i)``, shape (nq, nq)."""
-        m = j6.T @ (lam @ self.q_map).reshape(6, 6) @ j6  # see curvature_many
-        return self._symmetrise(m)
+        return self.curvature_many(j6[None], np.asarray(lam, dtype=float)[None])[0]
 
-    def _symmetrise(self, m):
-        return np.where(self.keep, m, m.T)
-
-    def curvature_many(self, j6, lam):
-        """:meth:`curvature` of ``k`` samples at once: ``j6`` (k, 6, nq), ``lam`` (k, dim)."""
-        q = (lam @ self.q_map).reshape(len(lam), 6, 6)  # exact: one nonzero term per entry
-        m = j6.transpose(0, 2, 1) @ q @ j6
-        return self._symmetrise_many(m)
-
-    def _symmetrise_many(self, m):
-        return np.where(self.keep, m, m.transpose(0, 2, 1))
+    def curvature_many(self, j6, lam, base=None):
+        """``base + curvature`` of ``k`` samples at once: ``j6`` (k, 6, nq), ``lam`` (k, dim),
+        ``base`` (nq, nq) (default 0) -> (k, nq, nq); ``J6^T Q(lam) J6`` symmetrised
+        (:func:`ilc_pin.kernels.lagrangian_hessians`)."""
+        n = j6.shape[2]
+        out = np.empty((len(lam), n, n))
+        base = self._zero if base is None else base
+        return kernels.lagrangian_hessians(base, j6, lam, self.q_map, self.strict_upper, out)
 
     def targets(self, y_des):
         return np.asarray(y_des, dtype=float)
@@ -219,10 +217,10 @@ class _PoseKinematics(_VectorKinematics):
 
     q_tables = _POSE_Q
     curvature_exact = False  # exact at r = 0 only: not a Newton term for a large residual
+    strict_upper = True  # 1/2 sum_{i<j} [J_i, J_j]: the strict upper triangle, plus its transpose
 
     def __init__(self, robot: Robot):
         super().__init__(robot, 6)
-        self.keep = np.triu(np.ones((robot.nq, robot.nq), dtype=bool), 1)
 
     def target(self, y_des):
         return y_des if isinstance(y_des, pin.SE3) else pose_to_se3(y_des)
@@ -233,14 +231,6 @@ class _PoseKinematics(_VectorKinematics):
         delta = target.actInv(pin.updateFramePlacement(model, data, frame))
         j6 = pin.getFrameJacobian(model, data, frame, pin.LOCAL)
         return pin.log6(delta).vector, pin.Jlog6(delta) @ j6, j6
-
-    def _symmetrise(self, m):
-        m = np.where(self.keep, m, 0.0)
-        return m + m.T
-
-    def _symmetrise_many(self, m):
-        m = np.where(self.keep, m, 0.0)
-        return m + m.transpose(0, 2, 1)
 
     def targets(self, y_des):
         return [self.target(y) for y in y_des]
@@ -617,13 +607,7 @@ class IKSolver:
     def _exact_is_convex(self, hess: np.ndarray, jac: np.ndarray) -> bool:
         """``hess + rho J^T J`` positive definite for a large ``rho``: by Finsler's lemma, the
         exact Hessian is then convex on the null space of ``J`` (the SQP step is a minimiser)."""
-        jtj = jac.T @ jac
-        rho = 1e3 * (1.0 + float(np.abs(hess).max())) / max(float(np.abs(jtj).max()), 1e-12)
-        try:
-            np.linalg.cholesky(hess + rho * jtj)
-        except np.linalg.LinAlgError:
-            return False
-        return True
+        return bool(kernels.convex_on_null_space(hess[None], jac[None])[0])
 
     def _escape_saddle(self, theta: np.ndarray, res: float, y_des: np.ndarray) -> np.ndarray | None:
         """A configuration with a smaller residual along a negative-curvature direction.
@@ -774,7 +758,10 @@ class IKSolver:
                     else:
                         at_lower = theta - lower <= self.active_tol
                         at_upper = upper - theta <= self.active_tol
-                    if _ls_stationarity(grad[None], jac[None], at_lower[None], at_upper[None])[0] <= kkt_tol:
+                    if (
+                        kernels.ls_stationarity(grad[None], jac[None], at_lower[None], at_upper[None])[0]
+                        <= kkt_tol
+                    ):
                         status = CONVERGED
                         break
                 continue
@@ -987,8 +974,8 @@ class IKSolver:
                 return done  # a singular J in the chunk: its samples are finished one by one
         else:
             lam = mult
-        hess = hess0 + kin.curvature_many(j6, lam)
-        keep = _convex_on_null_space(hess, jac)
+        hess = kin.curvature_many(j6, lam, hess0)
+        keep = kernels.convex_on_null_space(hess, jac)
         snap_lower, snap_upper = lower + _SNAP, upper - _SNAP  # joints held on a bound: _on_bounds
         for _ in range(_BATCH_ROUNDS):
             if not keep.all():
@@ -997,11 +984,9 @@ class IKSolver:
             if idx.size == 0:
                 break
             at_lower, at_upper = th <= snap_lower, th >= snap_upper
-            fixed = at_lower | at_upper
-            held = bool(fixed.any())
-            x, y, solved = self._block_steps(hess, grad, jac, r, (at_lower, at_upper) if held else None, th)
+            x, y, solved = self._block_steps(hess, grad, jac, r, (at_lower, at_upper), th)
             new = th + x
-            ok = self._blocks_ok(hess, grad, jac, r, th, x, y, (at_lower, at_upper) if held else None, solved)
+            ok = self._blocks_ok(hess, grad, jac, r, th, x, y, (at_lower, at_upper), solved)
             if not ok.all():  # the active set changes: the joints the step pushed out held too
                 bad = np.flatnonzero(~ok)
                 below, above = new[bad] < lower, new[bad] > upper
@@ -1036,7 +1021,7 @@ class IKSolver:
                     True,
                 )
             for j in np.flatnonzero(~ok):  # still open: that sample's step alone
-                held_j = (at_lower[j], at_upper[j]) if fixed[j].any() else None
+                held_j = (at_lower[j], at_upper[j]) if at_lower[j].any() or at_upper[j].any() else None
                 step, mult, _ = self._sqp_step(hess[j], grad[j], jac[j], r[j], th[j], held_j)
                 if step is not None:
                     x[j], y[j], new[j], ok[j] = step, mult, th[j] + step, True
@@ -1057,20 +1042,10 @@ class IKSolver:
             theta[idx] = th
             iters[idx] += 1
             r, jac, j6 = kin.residuals(th, targets)
-            res = np.sqrt(np.einsum("ij,ij->i", r, r))
-            grad = two_w * (th - rest)
-            conv = res <= self.tol
-            if conv.any():  # the stationarity test only once some residual is small enough
-                lagr = grad + np.einsum("kij,ki->kj", jac, y)
-                at_lower, at_upper = th <= lower, th >= upper
-                if at_lower.any() or at_upper.any():
-                    lagr = np.where(at_lower, np.minimum(lagr, 0.0), lagr)
-                    lagr = np.where(at_upper, np.maximum(lagr, 0.0), lagr)
-                conv &= (np.abs(x).max(axis=1) <= self.step_tol) | (np.abs(lagr).max(axis=1) <= self.kkt_tol)
-                again = np.flatnonzero((res <= self.tol) & ~conv)  # as in solve(): second certificate
-                if again.size:
-                    kkt = _ls_stationarity(grad[again], jac[again], at_lower[again], at_upper[again])
-                    conv[again] = kkt <= self.kkt_tol
+            res, grad = np.empty(len(th)), np.empty_like(th)  # written by the kernel
+            conv = kernels.converged(
+                th, r, jac, y, x, rest, two_w, lower, upper, self.tol, self.step_tol, self.kkt_tol, res, grad
+            )
             if conv.any():
                 finished = self._results(th[conv], res[conv], iters[idx[conv]])
                 for k, result in zip((idx[conv] + offset).tolist(), finished, strict=True):
@@ -1086,8 +1061,8 @@ class IKSolver:
             if not keep.all():  # the Hessians only of the samples still open
                 idx, th, r, jac, j6, grad, y = (a[keep] for a in (idx, th, r, jac, j6, grad, y))
                 targets = _take(targets, np.flatnonzero(keep))
-            hess = hess0 + kin.curvature_many(j6, y)
-            keep = _convex_on_null_space(hess, jac)
+            hess = kin.curvature_many(j6, y, hess0)
+            keep = kernels.convex_on_null_space(hess, jac)
         return done
 
     def _ls_rounds(self, theta, iters, targets, r, jac, j6, res):
@@ -1153,24 +1128,12 @@ class IKSolver:
         <= 1e-12`` (the held joints' rows of :meth:`_block_steps` only move the terms of their
         fixed steps to the right-hand side), below the thresholds tested here (1e-9 and 1e-8
         relative): those two tests are then skipped, the box and the held joints' signs are not."""
-        lower, upper = self.robot.lower, self.robot.upper
-        new = theta + x
-        ok = ((new >= lower) & (new <= upper) & (np.abs(x) <= self.trust)).all(axis=1)
         if held is None:
-            if solved:
-                return ok
-            stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
-            free_stat = np.abs(stat)
-        else:
-            stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)
-            at_lower, at_upper = held
-            ok &= ~((at_lower & (stat < -_PUSH_TOL)) | (at_upper & (stat > _PUSH_TOL))).any(axis=1)
-            if solved:
-                return ok
-            free_stat = np.where(at_lower | at_upper, 0.0, np.abs(stat))
-        r_lin = np.einsum("kij,kj->ki", jac, x) + r
-        ok &= np.abs(r_lin).max(axis=1) <= 1e-9 * np.maximum(1.0, np.abs(r).max(axis=1))
-        return ok & (free_stat.max(axis=1) <= 1e-8 * (1.0 + np.abs(grad).max(axis=1)))
+            held = (np.zeros(x.shape, dtype=bool),) * 2
+        lower, upper = self.robot.lower, self.robot.upper
+        return kernels.blocks_ok(
+            hess, grad, jac, r, theta, x, y, *held, lower, upper, self.trust, bool(solved), _PUSH_TOL
+        )
 
     def _boxes(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`_box` of every row of ``theta`` (k, nq)."""
@@ -1231,21 +1194,15 @@ class IKSolver:
         if held is None:
             h[:k], g[:k], a[:k] = hess, grad, jac
             b[:k] = -r
-        else:
-            lower, upper = self.robot.lower, self.robot.upper
-            at_lower, at_upper = held
-            fixed = at_lower | at_upper
-            free = ~fixed
-            c = np.where(fixed, np.where(at_lower, lower, upper) - theta, 0.0)
-            h[:k] = np.where(free[:, :, None] & free[:, None, :], hess, self._eye * fixed[:, None, :])
-            g[:k] = np.where(free, grad + np.einsum("kij,kj->ki", hess, c), 0.0)
-            a[:k] = np.where(free[:, None, :], jac, 0.0)
-            b[:k] = -(r + np.einsum("kij,kj->ki", jac, c))
+            x, y = blocks.solve(h, g, a, b)
+            return x[:k], y[:k], blocks.solved
+        at_lower, at_upper = held
+        c = np.empty_like(grad)
+        kernels.held_blocks(
+            hess, grad, jac, r, theta, self.robot.lower, self.robot.upper, at_lower, at_upper, h, g, a, b, c
+        )
         x, y = blocks.solve(h, g, a, b)
-        x = x[:k]
-        if held is not None:
-            x = np.where(fixed, c, x)
-        return x, y[:k], blocks.solved
+        return np.where(at_lower | at_upper, c, x[:k]), y[:k], blocks.solved
 
     def _results(self, theta: np.ndarray, res: np.ndarray, iterations: np.ndarray) -> list[IKResult]:
         """Converged results of the rows of ``theta`` (k, nq), built at once."""
@@ -1270,40 +1227,6 @@ class IKSolver:
         active = tuple(np.flatnonzero(near).tolist()) if near.any() else ()
         dev = theta - self.theta_rest
         return IKResult(theta, status, res, iterations, active, float(self.weights @ (dev * dev)))
-
-
-def _convex_on_null_space(hess: np.ndarray, jac: np.ndarray) -> np.ndarray:
-    """:meth:`IKSolver._exact_is_convex` of ``k`` samples: (k, nq, nq), (k, dim, nq) -> (k,) bool.
-    A sample that fails is finished by :meth:`IKSolver.solve` (with BFGS)."""
-    jtj = jac.transpose(0, 2, 1) @ jac
-    # the largest entry of the positive semi-definite J^T J is on its diagonal: max_j ||J e_j||^2
-    jtj_max = np.einsum("kij,kij->kj", jac, jac).max(axis=1)
-    rho = 1e3 * (1.0 + np.abs(hess).max(axis=(1, 2))) / np.maximum(jtj_max, 1e-12)
-    shifted = hess + rho[:, None, None] * jtj
-    try:
-        np.linalg.cholesky(shifted)  # all of them at once: the usual case
-    except np.linalg.LinAlgError:
-        return np.linalg.eigvalsh(shifted)[:, 0] > 0.0
-    return np.ones(len(hess), dtype=bool)
-
-
-def _ls_stationarity(grad: np.ndarray, jac: np.ndarray, at_lower: np.ndarray, at_upper: np.ndarray):
-    """``max |P(grad + J^T lam)|`` (k,) with the least-squares multipliers of the free joints,
-    ``lam = -(J_f J_f^T)^-1 J_f grad_f`` (``J_f``: ``J`` with the columns of the joints at a bound
-    zeroed), and ``P`` the projection of :meth:`IKSolver._projected_gradient` (a joint at its
-    lower bound may have a positive component, its multiplier, at the upper one a negative one).
-    A first-order KKT certificate of ``min g s.t. r = 0, box`` at a point with ``r = 0`` that
-    does not depend on the previous iterate's multipliers. ``inf`` where ``J_f J_f^T`` is singular.
-    Shapes (k, nq), (k, dim, nq), (k, nq), (k, nq)."""
-    jf = np.where((at_lower | at_upper)[:, None, :], 0.0, jac)
-    try:
-        lam = -np.linalg.solve(jf @ jf.transpose(0, 2, 1), jf @ grad[..., None])[..., 0]
-    except np.linalg.LinAlgError:
-        return np.full(len(grad), np.inf)
-    lagr = grad + np.einsum("kij,ki->kj", jac, lam)
-    lagr = np.where(at_lower, np.minimum(lagr, 0.0), lagr)
-    lagr = np.where(at_upper, np.maximum(lagr, 0.0), lagr)
-    return np.abs(lagr).max(axis=1)
 
 
 def _take(items, index):

@@ -1,0 +1,328 @@
+"""Compiled (numba) loops of the batched SQP in :mod:`ilc_pin.ik`: arrays in, arrays out.
+
+A round of :meth:`ilc_pin.ik.IKSolver.solve_batch` does a few dozen small array operations on
+``k`` samples of ``nq <= ~10`` joints between its Pinocchio pass and its ProxSuite QP. In numpy
+each costs 2-5 us whatever ``k``, so that glue cost as much as the QP itself (README,
+Performance). Here each step of a round is one loop over the samples, compiled once by numba
+(``cache=True``: the machine code is kept in ``__pycache__`` and reloaded by later processes).
+
+No kernel decides anything the numpy code did not: each is the same formula as the
+``IKSolver`` method or module function named in its docstring (the tests compare them), and
+every QP is still solved by ProxSuite. Shapes: ``k`` samples, ``n`` joints, ``m`` task rows.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = [
+    "blocks_ok",
+    "converged",
+    "convex_on_null_space",
+    "held_blocks",
+    "lagrangian_hessians",
+    "ls_stationarity",
+]
+
+
+@njit(cache=True)
+def lagrangian_hessians(hess0, j6, lam, q_map, strict_upper, out):
+    """``out[s] = hess0 + sym(J6_s^T Q(lam_s) J6_s)``, the exact Hessian of the Lagrangian.
+
+    ``Q(lam).flat = lam @ q_map`` (6x6); ``sym`` takes the upper triangle of ``M = J6^T Q J6``
+    and mirrors it (diagonal included: the position tasks' ``_VectorKinematics.curvature``), or,
+    with ``strict_upper``, its strict upper triangle plus the transpose (the pose task's).
+    Shapes: (n, n), (k, 6, n), (k, m), (m, 36), -, (k, n, n) written.
+    """
+    k, six, n = j6.shape
+    m = lam.shape[1]
+    q = np.empty(36)
+    qj = np.empty((6, n))
+    for s in range(k):
+        for e in range(36):
+            acc = 0.0
+            for i in range(m):
+                acc += lam[s, i] * q_map[i, e]
+            q[e] = acc
+        for a in range(6):  # Q J6
+            for c in range(n):
+                acc = 0.0
+                for b in range(6):
+                    acc += q[6 * a + b] * j6[s, b, c]
+                qj[a, c] = acc
+        for i in range(n):
+            for j in range(i, n):
+                acc = 0.0
+                for a in range(6):
+                    acc += j6[s, a, i] * qj[a, j]
+                if strict_upper and i == j:  # (M_upper + M_upper^T): 0 on the diagonal
+                    acc = 0.0
+                out[s, i, j] = hess0[i, j] + acc
+                if j != i:
+                    out[s, j, i] = hess0[j, i] + acc
+    return out
+
+
+@njit(cache=True)
+def convex_on_null_space(hess, jac):
+    """``IKSolver._exact_is_convex`` of ``k`` samples: ``hess + rho J^T J`` positive definite (Cholesky
+    pivots > 0) with ``rho = 1e3 (1 + max|hess|) / max(max_j ||J e_j||^2, 1e-12)``, per sample
+    (Finsler's lemma: then ``hess`` is convex on the null space of ``J``). (k, n, n), (k, m, n)
+    -> (k,) bool."""
+    k, n, _ = hess.shape
+    m = jac.shape[1]
+    ok = np.ones(k, dtype=np.bool_)
+    a = np.empty((n, n))
+    jtj = np.empty((n, n))
+    for s in range(k):
+        hmax = 0.0
+        for i in range(n):
+            for j in range(n):
+                v = abs(hess[s, i, j])
+                if v > hmax:
+                    hmax = v
+        jmax = 0.0
+        for i in range(n):
+            for j in range(n):
+                acc = 0.0
+                for r in range(m):
+                    acc += jac[s, r, i] * jac[s, r, j]
+                jtj[i, j] = acc
+            if jtj[i, i] > jmax:
+                jmax = jtj[i, i]
+        rho = 1e3 * (1.0 + hmax) / max(jmax, 1e-12)
+        for i in range(n):
+            for j in range(n):
+                a[i, j] = hess[s, i, j] + rho * jtj[i, j]
+        # Cholesky, lower triangle in place
+        for j in range(n):
+            d = a[j, j]
+            for p in range(j):
+                d -= a[j, p] * a[j, p]
+            if not d > 0.0:
+                ok[s] = False
+                break
+            d = np.sqrt(d)
+            a[j, j] = d
+            for i in range(j + 1, n):
+                v = a[i, j]
+                for p in range(j):
+                    v -= a[i, p] * a[j, p]
+                a[i, j] = v / d
+    return ok
+
+
+@njit(cache=True)
+def held_blocks(
+    hess, grad, jac, r, theta, lower, upper, at_lower, at_upper, h_out, g_out, a_out, b_out, c_out
+):
+    """The QP blocks of ``IKSolver._block_steps`` with the joints in ``at_lower`` / ``at_upper``
+    held on that bound: their step ``c = bound - theta`` moved to the right-hand side, their rows
+    and columns of ``H`` replaced by the identity's, their columns of ``J`` zeroed::
+
+        H_f = H (free, free), g_f = (g + H c)_free, A_f = J (:, free), b = -(r + J c)
+
+    (no joint held: ``H, g, J, -r``). Writes rows ``[:k]`` of the outputs (``h_out`` may be a
+    strided view of the CSC data); ``c_out`` (k, n) gets ``c`` (0 on the free joints)."""
+    k, n = grad.shape
+    m = r.shape[1]
+    for s in range(k):
+        for j in range(n):
+            if at_lower[s, j]:
+                c_out[s, j] = lower[j] - theta[s, j]
+            elif at_upper[s, j]:
+                c_out[s, j] = upper[j] - theta[s, j]
+            else:
+                c_out[s, j] = 0.0
+        for i in range(n):
+            fixed_i = at_lower[s, i] or at_upper[s, i]
+            hc = 0.0
+            for j in range(n):
+                hc += hess[s, i, j] * c_out[s, j]
+                fixed_j = at_lower[s, j] or at_upper[s, j]
+                if fixed_i or fixed_j:
+                    h_out[s, i, j] = 1.0 if (i == j) else 0.0
+                else:
+                    h_out[s, i, j] = hess[s, i, j]
+            g_out[s, i] = 0.0 if fixed_i else grad[s, i] + hc
+        for i in range(m):
+            jc = 0.0
+            for j in range(n):
+                jc += jac[s, i, j] * c_out[s, j]
+                a_out[s, i, j] = 0.0 if (at_lower[s, j] or at_upper[s, j]) else jac[s, i, j]
+            b_out[s, i] = -(r[s, i] + jc)
+
+
+@njit(cache=True)
+def blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper, trust, solved, push_tol):
+    """``IKSolver._blocks_ok``: (k,) mask of the steps ``x`` that solve their sample's boxed QP.
+
+    ``theta + x`` inside the joint box, ``|x| <= trust``, ``s = H x + g + J^T y`` pushing every
+    held joint inwards (``s >= -push_tol`` at a lower bound, ``<= push_tol`` at an upper one);
+    unless ``solved`` (ProxSuite's ``PROXQP_SOLVED`` bounds both by 1e-12), also
+    ``|J x + r| <= 1e-9 max(1, max|r|)`` and ``|s| <= 1e-8 (1 + max|g|)`` on the free joints."""
+    k, n = grad.shape
+    m = r.shape[1]
+    ok = np.ones(k, dtype=np.bool_)
+    for s in range(k):
+        good = True
+        gmax = 0.0
+        free_stat = 0.0
+        for i in range(n):
+            new = theta[s, i] + x[s, i]
+            if new < lower[i] or new > upper[i] or abs(x[s, i]) > trust:
+                good = False
+                break
+            st = grad[s, i]
+            for j in range(n):
+                st += hess[s, i, j] * x[s, j]
+            for p in range(m):
+                st += jac[s, p, i] * y[s, p]
+            if at_lower[s, i]:
+                if st < -push_tol:
+                    good = False
+                    break
+            elif at_upper[s, i]:
+                if st > push_tol:
+                    good = False
+                    break
+            elif abs(st) > free_stat:
+                free_stat = abs(st)
+            if abs(grad[s, i]) > gmax:
+                gmax = abs(grad[s, i])
+        if good and not solved:
+            rmax = 0.0
+            lin = 0.0
+            for p in range(m):
+                v = r[s, p]
+                if abs(v) > rmax:
+                    rmax = abs(v)
+                for j in range(n):
+                    v += jac[s, p, j] * x[s, j]
+                if abs(v) > lin:
+                    lin = abs(v)
+            good = lin <= 1e-9 * max(1.0, rmax) and free_stat <= 1e-8 * (1.0 + gmax)
+        ok[s] = good
+    return ok
+
+
+@njit(cache=True)
+def _ls_stationarity_one(grad, jac, at_lower, at_upper):
+    """:func:`ls_stationarity` of one sample: (n,), (m, n), (n,), (n,) -> float
+    (``inf`` when ``J_f J_f^T`` is singular: a zero pivot in its Cholesky factorisation)."""
+    m, n = jac.shape
+    a = np.empty((m, m))
+    rhs = np.empty(m)
+    for p in range(m):
+        acc = 0.0
+        for j in range(n):
+            if not (at_lower[j] or at_upper[j]):
+                acc += jac[p, j] * grad[j]
+        rhs[p] = -acc
+        for q in range(m):
+            acc = 0.0
+            for j in range(n):
+                if not (at_lower[j] or at_upper[j]):
+                    acc += jac[p, j] * jac[q, j]
+            a[p, q] = acc
+    for j in range(m):  # Cholesky of the symmetric positive semi-definite J_f J_f^T
+        d = a[j, j]
+        for p in range(j):
+            d -= a[j, p] * a[j, p]
+        if not d > 1e-300:
+            return np.inf
+        d = np.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, m):
+            v = a[i, j]
+            for p in range(j):
+                v -= a[i, p] * a[j, p]
+            a[i, j] = v / d
+    lam = np.empty(m)
+    for i in range(m):  # L z = rhs
+        v = rhs[i]
+        for p in range(i):
+            v -= a[i, p] * lam[p]
+        lam[i] = v / a[i, i]
+    for i in range(m - 1, -1, -1):  # L^T lam = z
+        v = lam[i]
+        for p in range(i + 1, m):
+            v -= a[p, i] * lam[p]
+        lam[i] = v / a[i, i]
+    worst = 0.0
+    for j in range(n):
+        v = grad[j]
+        for p in range(m):
+            v += jac[p, j] * lam[p]
+        if at_lower[j] and v > 0.0:
+            v = 0.0
+        if at_upper[j] and v < 0.0:
+            v = 0.0
+        if abs(v) > worst:
+            worst = abs(v)
+    return worst
+
+
+@njit(cache=True)
+def converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt_tol, res_out, grad_out):
+    """The convergence test of a batched round (``IKSolver._rounds``), per sample:
+    ``||r|| <= tol`` and either ``max|x| <= step_tol`` or the projected Lagrangian gradient
+    ``P(g + J^T y)`` (``P``: at a lower bound only negative components count, at an upper one
+    only positive ones) at most ``kkt_tol``, or else the same with the free joints'
+    least-squares multipliers (:func:`ls_stationarity`). Writes ``||r||`` to ``res_out`` (k,) and
+    the cost gradient ``2 W (theta - rest)`` to ``grad_out`` (k, n); returns (k,) bool."""
+    k, n = theta.shape
+    m = r.shape[1]
+    conv = np.zeros(k, dtype=np.bool_)
+    at_lo = np.empty(n, dtype=np.bool_)
+    at_hi = np.empty(n, dtype=np.bool_)
+    for s in range(k):
+        acc = 0.0
+        for p in range(m):
+            acc += r[s, p] * r[s, p]
+        res = np.sqrt(acc)
+        res_out[s] = res
+        xmax = 0.0
+        for j in range(n):
+            grad_out[s, j] = two_w[j] * (theta[s, j] - rest[j])
+            if abs(x[s, j]) > xmax:
+                xmax = abs(x[s, j])
+        if not res <= tol:
+            continue
+        if xmax <= step_tol:
+            conv[s] = True
+            continue
+        worst = 0.0
+        for j in range(n):
+            at_lo[j] = theta[s, j] <= lower[j]
+            at_hi[j] = theta[s, j] >= upper[j]
+            v = grad_out[s, j]
+            for p in range(m):
+                v += jac[s, p, j] * y[s, p]
+            if at_lo[j] and v > 0.0:
+                v = 0.0
+            if at_hi[j] and v < 0.0:
+                v = 0.0
+            if abs(v) > worst:
+                worst = abs(v)
+        if worst <= kkt_tol:
+            conv[s] = True
+        else:
+            conv[s] = _ls_stationarity_one(grad_out[s], jac[s], at_lo, at_hi) <= kkt_tol
+    return conv
+
+
+@njit(cache=True)
+def ls_stationarity(grad, jac, at_lower, at_upper):
+    """``max |P(g + J^T lam)|`` per sample, with the free joints' least-squares multipliers
+    ``lam = -(J_f J_f^T)^-1 J_f g`` (``J_f``: ``J`` with the columns of the joints at a bound
+    zeroed) and ``P`` the projection of ``IKSolver._projected_gradient`` (at a lower bound only
+    negative components count, at an upper one only positive ones): a first-order KKT
+    certificate of ``min g s.t. r = 0, box`` at a point with ``r = 0`` that does not depend on
+    the previous iterate's multipliers; ``inf`` where ``J_f J_f^T`` is singular.
+    Shapes (k, n), (k, m, n), (k, n), (k, n) -> (k,)."""
+    out = np.empty(grad.shape[0])
+    for s in range(grad.shape[0]):
+        out[s] = _ls_stationarity_one(grad[s], jac[s], at_lower[s], at_upper[s])
+    return out

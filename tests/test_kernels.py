@@ -1,0 +1,151 @@
+"""The compiled kernels against plain numpy statements of the same formulas, on random data."""
+
+import numpy as np
+import pytest
+
+from ilc_pin import kernels
+
+RNG = np.random.default_rng(7)
+K, N, M = 23, 5, 2
+
+
+def _spd(k, n, shift=0.5):
+    a = RNG.normal(size=(k, n, n))
+    return a @ a.transpose(0, 2, 1) + shift * np.eye(n)
+
+
+def test_convex_on_null_space_is_positive_curvature_on_the_null_space_of_j():
+    jac = RNG.normal(size=(K, M, N))
+    hess = RNG.normal(size=(K, N, N))
+    hess = hess + hess.transpose(0, 2, 1)
+    got = kernels.convex_on_null_space(hess, jac)
+    for s in range(K):
+        null = np.linalg.svd(jac[s])[2][M:].T  # (N, N - M) basis of null(J)
+        reduced = np.linalg.eigvalsh(null.T @ hess[s] @ null)
+        assert got[s] == (reduced.min() > 1e-6), (s, reduced)
+    assert 0 < got.sum() < K  # both outcomes occur in this draw
+
+
+def test_lagrangian_hessians_symmetrise_j6t_q_j6():
+    j6 = RNG.normal(size=(K, 6, N))
+    lam = RNG.normal(size=(K, M))
+    q_map = RNG.normal(size=(M, 36))
+    base = RNG.normal(size=(N, N))
+    for strict in (False, True):
+        out = kernels.lagrangian_hessians(base, j6, lam, q_map, strict, np.empty((K, N, N)))
+        for s in range(K):
+            mat = j6[s].T @ (lam[s] @ q_map).reshape(6, 6) @ j6[s]
+            upper = np.triu(mat, 1 if strict else 0)
+            sym = upper + np.triu(mat, 1).T
+            np.testing.assert_allclose(out[s], base + sym, atol=1e-12)
+
+
+def test_held_blocks_move_the_held_steps_to_the_right_hand_side():
+    hess, grad, jac, r = (
+        _spd(K, N),
+        RNG.normal(size=(K, N)),
+        RNG.normal(size=(K, M, N)),
+        RNG.normal(size=(K, M)),
+    )
+    lower, upper = -np.ones(N), np.ones(N)
+    theta = RNG.uniform(-1, 1, size=(K, N))
+    at_lower = RNG.random((K, N)) < 0.25
+    at_upper = ~at_lower & (RNG.random((K, N)) < 0.25)
+    theta[at_lower] = -1.0
+    theta[at_upper] = 1.0
+    h, g, a, b, c = (
+        np.empty((K, N, N)),
+        np.empty((K, N)),
+        np.empty((K, M, N)),
+        np.empty((K, M)),
+        np.empty((K, N)),
+    )
+    kernels.held_blocks(hess, grad, jac, r, theta, lower, upper, at_lower, at_upper, h, g, a, b, c)
+    for s in range(K):
+        fixed = at_lower[s] | at_upper[s]
+        free = ~fixed
+        cs = np.where(at_lower[s], lower - theta[s], np.where(at_upper[s], upper - theta[s], 0.0))
+        np.testing.assert_array_equal(c[s], cs)
+        hs = np.where(np.outer(free, free), hess[s], np.diag(fixed.astype(float)))
+        np.testing.assert_allclose(h[s], hs, atol=0)
+        np.testing.assert_allclose(g[s], np.where(free, grad[s] + hess[s] @ cs, 0.0), atol=1e-13)
+        np.testing.assert_allclose(a[s], np.where(free[None, :], jac[s], 0.0), atol=0)
+        np.testing.assert_allclose(b[s], -(r[s] + jac[s] @ cs), atol=1e-13)
+
+
+def _kkt_step(hess, grad, jac, r):
+    n, m = len(grad), len(r)
+    kkt = np.block([[hess, jac.T], [jac, np.zeros((m, m))]])
+    sol = np.linalg.solve(kkt, -np.concatenate([grad, r]))
+    return sol[:n], sol[n:]
+
+
+@pytest.mark.parametrize("solved", [False, True])
+def test_blocks_ok_accepts_kkt_steps_and_refuses_broken_ones(solved):
+    hess, grad, jac = _spd(K, N), RNG.normal(size=(K, N)), RNG.normal(size=(K, M, N))
+    r = 1e-2 * RNG.normal(size=(K, M))
+    theta = np.zeros((K, N))
+    x, y = np.empty((K, N)), np.empty((K, M))
+    for s in range(K):
+        x[s], y[s] = _kkt_step(hess[s], grad[s], jac[s], r[s])
+    lower, upper = np.full(N, -10.0), np.full(N, 10.0)
+    none = np.zeros((K, N), dtype=bool)
+    args = (lower, upper, 20.0, solved, 1e-10)
+    assert kernels.blocks_ok(hess, grad, jac, r, theta, x, y, none, none, *args).all()
+    # out of the box, or beyond the trust box: refused whatever the status
+    assert not kernels.blocks_ok(hess, grad, jac, r, theta + 10.0 - x + 1e-6, x, y, none, none, *args).any()
+    big = np.abs(x).max() * 0.5
+    tight = kernels.blocks_ok(hess, grad, jac, r, theta, x, y, none, none, lower, upper, big, solved, 1e-10)
+    np.testing.assert_array_equal(tight, np.abs(x).max(axis=1) <= big)
+    # a held joint whose bound multiplier points outwards is refused; pointing inwards is fine
+    stat = np.einsum("kij,kj->ki", hess, x) + grad + np.einsum("kij,ki->kj", jac, y)  # ~0
+    held = np.zeros((K, N), dtype=bool)
+    held[:, 0] = True
+    grad_out = grad.copy()
+    grad_out[:, 0] += 1e-3 - stat[:, 0]  # s_0 = +1e-3: pushes a lower bound inwards, an upper outwards
+    lo = kernels.blocks_ok(hess, grad_out, jac, r, theta, x, y, held, none, *args)
+    hi = kernels.blocks_ok(hess, grad_out, jac, r, theta, x, y, none, held, *args)
+    assert lo.all() and not hi.any()
+    if not solved:  # the equality and the free stationarity are checked unless ProxSuite vouched
+        assert not kernels.blocks_ok(hess, grad, jac, r + 1e-6, theta, x, y, none, none, *args).any()
+        assert not kernels.blocks_ok(hess, grad + 1e-6, jac, r, theta, x, y, none, none, *args).any()
+
+
+def test_converged_and_ls_stationarity_match_numpy():
+    k, n, m = 40, 4, 2
+    theta = RNG.uniform(-1, 1, size=(k, n))
+    jac = RNG.normal(size=(k, m, n))
+    rest, two_w = np.full(n, 1e-3), np.full(n, 2.0)
+    lower, upper = np.full(n, -1.0), np.full(n, 1.0)
+    theta[::5, 1] = -1.0
+    grad = two_w * (theta - rest)
+    # multipliers that make half the samples stationary on their free joints
+    y = np.array([-np.linalg.lstsq(jac[s].T, grad[s], rcond=None)[0] for s in range(k)])
+    y[1::2] += 0.3
+    r = np.where(np.arange(k)[:, None] % 3 == 0, 1e-3, 1e-12) * np.ones((k, m))
+    x = np.where(np.arange(k)[:, None] % 4 == 0, 1e-12, 1e-3) * np.ones((k, n))
+    res, g_out = np.empty(k), np.empty((k, n))
+    conv = kernels.converged(theta, r, jac, y, x, rest, two_w, lower, upper, 1e-10, 1e-9, 1e-9, res, g_out)
+    np.testing.assert_allclose(res, np.linalg.norm(r, axis=1))
+    np.testing.assert_allclose(g_out, grad)
+    at_lo, at_hi = theta <= lower, theta >= upper
+    for s in range(k):
+        lagr = grad[s] + jac[s].T @ y[s]
+        lagr = np.where(at_lo[s], np.minimum(lagr, 0), np.where(at_hi[s], np.maximum(lagr, 0), lagr))
+        jf = np.where((at_lo[s] | at_hi[s])[None, :], 0.0, jac[s])
+        lam = -np.linalg.solve(jf @ jf.T, jf @ grad[s])
+        lagr2 = grad[s] + jac[s].T @ lam
+        lagr2 = np.where(at_lo[s], np.minimum(lagr2, 0), np.where(at_hi[s], np.maximum(lagr2, 0), lagr2))
+        stat2 = np.abs(lagr2).max()
+        ls = kernels.ls_stationarity(grad[s][None], jac[s][None], at_lo[s][None], at_hi[s][None])[0]
+        assert ls == pytest.approx(stat2, abs=1e-12)
+        want = res[s] <= 1e-10 and (np.abs(x[s]).max() <= 1e-9 or np.abs(lagr).max() <= 1e-9 or stat2 <= 1e-9)
+        assert conv[s] == want, s
+    assert 0 < conv.sum() < k
+
+
+def test_ls_stationarity_is_infinite_when_the_free_jacobian_is_singular():
+    jac = np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]])
+    held = np.array([[False, True, False]])  # the only column with the second row held
+    out = kernels.ls_stationarity(np.ones((1, 3)), jac, held, np.zeros((1, 3), dtype=bool))
+    assert out[0] == np.inf
