@@ -155,7 +155,11 @@ def test_progress_callback_counts_samples():
         IKSolver(NOM4, TASK), KinematicPlant(WORN4, TASK), figure_eight(), 0.9, tol=1.0, max_trials=1,
         progress=lambda done, n: calls.append((done, n)),
     )  # fmt: skip
-    assert calls == [(j, 61) for j in range(1, 62)]
+    # called as samples finish: batched rounds report several at once
+    done = [d for d, _ in calls]
+    assert {n for _, n in calls} == {61}
+    assert done[0] == 1 and done[-1] == 61
+    assert all(b > a for a, b in zip(done, done[1:], strict=False))
 
 
 def test_se3_learning_applies_the_correction_on_the_group():

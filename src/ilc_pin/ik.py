@@ -65,6 +65,7 @@ This is the only module that imports ProxSuite.
 from __future__ import annotations
 
 import math
+from collections import Counter
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -76,7 +77,7 @@ from . import kernels
 from .robot import Robot
 from .task import PoseTask, Task, _VectorTask, pose_to_se3
 
-__all__ = ["CONVERGED", "IKResult", "IKSolver", "ITERATION_CAP", "UNREACHABLE"]
+__all__ = ["CONVERGED", "IKBatch", "IKResult", "IKSolver", "ITERATION_CAP", "UNREACHABLE"]
 
 CONVERGED = "converged"
 UNREACHABLE = "unreachable"
@@ -121,6 +122,60 @@ class IKResult:
     @property
     def converged(self) -> bool:
         return self.status == CONVERGED
+
+
+_STATUS_NAMES = (None, CONVERGED, UNREACHABLE, ITERATION_CAP)  # by the codes of the batch arrays
+_STATUS_CODES = {name: code for code, name in enumerate(_STATUS_NAMES) if name}
+
+
+@dataclass(frozen=True, eq=False)
+class IKBatch:
+    """Outcomes of many solves (:meth:`IKSolver.solve_batch`, :meth:`IKSolver.solve_path`) as
+    arrays, one row per sample; also a sequence of :class:`IKResult` (``batch[j]``, ``len``,
+    iteration), built on demand.
+
+    Attributes:
+        theta: (N, nq) joint values, always within the robot's bounds [rad or m].
+        status: the N statuses (as :attr:`IKResult.status`).
+        residual: (N,) ``||F_hat(theta) (-) y_des||_2`` [task units].
+        iterations: (N,) outer iterations.
+        active: (N, nq) bool, the joints within ``active_tol`` of a bound.
+        objective: (N,) ``g(theta)`` of Eq. 9 [rad^2].
+    """
+
+    theta: np.ndarray
+    status: tuple[str, ...]
+    residual: np.ndarray
+    iterations: np.ndarray
+    active: np.ndarray
+    objective: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.status)
+
+    def __getitem__(self, j):
+        if isinstance(j, slice):
+            return [self[i] for i in range(len(self))[j]]
+        return IKResult(
+            self.theta[j],
+            self.status[j],
+            float(self.residual[j]),
+            int(self.iterations[j]),
+            tuple(np.flatnonzero(self.active[j]).tolist()),
+            float(self.objective[j]),
+        )
+
+    def __iter__(self):
+        return (self[j] for j in range(len(self)))
+
+    @property
+    def converged(self) -> np.ndarray:
+        """(N,) bool: the samples whose status is ``converged``."""
+        return np.array([st == CONVERGED for st in self.status], dtype=bool)
+
+    def counts(self) -> dict[str, int]:
+        """How many samples ended with each status."""
+        return dict(Counter(self.status))
 
 
 # ---------------------------------------------------------------------------- kinematics
@@ -477,7 +532,6 @@ class IKSolver:
         self._qp_face: dict[int, _ReusedQP] = {}
         self._blocks: dict[tuple[int, bool], _SparseBlocks] = {}  # by (blocks (powers of two), boxed)
         self._eye = np.eye(n)
-        self._active_sets: dict[int, tuple[int, ...]] = {}  # bit mask of active joints -> indices
 
     # ------------------------------------------------------------------ helpers
     def objective(self, theta: np.ndarray) -> float:
@@ -805,9 +859,7 @@ class IKSolver:
         return self._result(theta, status, res, it)
 
     # ------------------------------------------------------------------ many samples
-    def solve_batch(
-        self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None
-    ) -> list[IKResult]:
+    def solve_batch(self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None) -> IKBatch:
         """Solve independent samples ``y_des`` (N, size), each from its own start ``theta0[j]``.
 
         The same problems and results as ``[solve(y, t) for y, t in zip(y_des, theta0)]`` (to the
@@ -825,11 +877,9 @@ class IKSolver:
         count = len(y_des)
         start = self.theta_rest if theta0 is None else np.asarray(theta0, dtype=float)
         theta = self.robot.clip(np.broadcast_to(start, (count, self.robot.nq))).copy()
-        return self._solve_rounds(y_des, theta, np.zeros(count, dtype=int), None, progress, 0)
+        return self._batch(*self._solve_rounds(y_des, theta, np.zeros(count, dtype=int), None, progress, 0))
 
-    def solve_path(
-        self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None
-    ) -> list[IKResult]:
+    def solve_path(self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None) -> IKBatch:
         """Solve a trajectory ``y_des`` (N, size) warm-started sample to sample, from ``theta0``.
 
         Sample 0 is solved by :meth:`solve` from ``theta0``. Then a predictor pass runs along the
@@ -850,16 +900,43 @@ class IKSolver:
         if progress is not None:
             progress(1, count)
         kin = self._kin
-        if count == 1 or not kin.has_hessian or first.status != CONVERGED:
-            results, prev = [first], first.theta
-            for j in range(1, count):
-                results.append(self.solve(y_des[j], prev))
-                prev = results[-1].theta
-                if progress is not None:
-                    progress(j + 1, count)
-            return results
+        n = self.robot.nq
+        out_theta, out_res = np.empty((count, n)), np.empty(count)
+        out_iters, out_codes = np.empty(count, dtype=int), np.zeros(count, dtype=np.int8)
+        out_theta[0], out_res[0], out_iters[0], out_codes[0] = (
+            first.theta,
+            first.residual,
+            first.iterations,
+            _STATUS_CODES[first.status],
+        )
+        bad, sequential = 1, True
+        if count > 1 and kin.has_hessian and first.status == CONVERGED:
+            sequential = False
+            pred, mult, iters = self._predict_path(y_des, first.theta)
+            rest = self._solve_rounds(y_des[1:], pred, iters, mult, progress, 1)
+            out_theta[1:], out_res[1:], out_iters[1:], out_codes[1:] = rest
+            # after a sample that does not converge, the warm starts of a sample-to-sample pass
+            # differ from the predictions: from there on, the samples are solved one by one
+            open_ = np.flatnonzero(out_codes != _STATUS_CODES[CONVERGED])
+            bad = int(open_[0]) if open_.size else count
+        for j in range(bad, count):
+            res = self.solve(y_des[j], out_theta[j - 1])
+            out_theta[j], out_res[j], out_iters[j], out_codes[j] = (
+                res.theta,
+                res.residual,
+                res.iterations,
+                _STATUS_CODES[res.status],
+            )
+            if progress is not None and sequential:
+                progress(j + 1, count)
+        return self._batch(out_theta, out_res, out_iters, out_codes)
+
+    def _predict_path(self, y_des: np.ndarray, theta: np.ndarray):
+        """The predictions of :meth:`solve_path` for samples ``1..N-1`` from sample 0's solution
+        ``theta``: ``(theta (N-1, nq), multipliers (N-1, dim), iterations spent (N-1,))``."""
+        count = len(y_des)
+        kin = self._kin
         lower, upper = self.robot.lower, self.robot.upper
-        theta = first.theta
         target = kin.target(y_des[0])
         r, jac, j6 = kin.residual(theta, target)
         grad = self._two_w * (theta - self.theta_rest)
@@ -875,16 +952,22 @@ class IKSolver:
         pred = np.empty((count, self.robot.nq))
         mult = np.empty((count, len(r)))
         pred[0], mult[0] = theta, lam
-        fixed = self._on_bounds(theta)
+        two_w, rest, hess0, trust = self._two_w, self.theta_rest, self._hess0, self.trust
+        step, y = np.empty(self.robot.nq), np.empty(len(r))
         for j in coarse[1:]:
             r, jac, j6 = kin.residual(theta, kin.target(y_des[j]))
-            grad = self._two_w * (theta - self.theta_rest)
-            step, y, boxed = self._sqp_step(self._hess0 + kin.curvature(j6, lam), grad, jac, r, theta, fixed)
-            if step is not None:
+            grad = two_w * (theta - rest)
+            hess = kin.curvature_many(j6[None], lam[None], hess0)[0]
+            # the SQP step's KKT system in compiled code (a warm start only: the rounds below
+            # solve every sample's QPs with ProxSuite); when it cannot tell, ProxSuite's QPs
+            if kernels.face_step(hess, grad, jac, r, theta, lower, upper, trust, _SNAP, _PUSH_TOL, step, y):
                 theta = np.minimum(np.maximum(theta + step, lower), upper)
-                lam = y
-                if boxed:
-                    fixed = self._on_bounds(theta)
+                lam = y.copy()
+            else:
+                found, found_y, _ = self._sqp_step(hess, grad, jac, r, theta, self._on_bounds(theta))
+                if found is not None:
+                    theta = np.minimum(np.maximum(theta + found, lower), upper)
+                    lam = np.asarray(found_y, dtype=float)
             pred[j] = theta
             mult[j] = lam
         iters = np.zeros(count, dtype=int)
@@ -897,18 +980,7 @@ class IKSolver:
             t = ((between - before) / (after - before))[:, None]
             pred[between] = (1 - t) * pred[before] + t * pred[after]
             mult[between] = (1 - t) * mult[before] + t * mult[after]
-        pred, mult, iters = pred[1:], mult[1:], iters[1:]
-        results = [
-            first,
-            *self._solve_rounds(y_des[1:], pred, iters, mult, progress, 1),
-        ]
-        # after a sample that does not converge, the warm starts of a sample-to-sample pass
-        # differ from the predictions: from there on, the samples are solved one by one
-        bad = next((j for j, res in enumerate(results) if res.status != CONVERGED), None)
-        if bad is not None:
-            for j in range(bad, count):
-                results[j] = self.solve(y_des[j], results[j - 1].theta)
-        return results
+        return pred[1:], mult[1:], iters[1:]
 
     def _solve_rounds(self, y_des, theta, iters, mult, progress, done):
         """Batched SQP rounds from ``theta`` (N, nq) (modified in place); see :meth:`solve_batch`.
@@ -920,7 +992,7 @@ class IKSolver:
         """
         count = len(y_des)
         total = done + count
-        results: list[IKResult | None] = [None] * count
+        out = (np.empty_like(theta), np.empty(count), iters, np.zeros(count, dtype=np.int8))
         if self._kin.has_hessian and count > 1:
             for first in range(0, count, _CHUNK):
                 chunk = slice(first, min(first + _CHUNK, count))
@@ -929,24 +1001,26 @@ class IKSolver:
                     theta[chunk],
                     iters[chunk],
                     None if mult is None else mult[chunk],
-                    results,
+                    out,
                     first,
                     progress,
                     (done, total),
                 )
-        for j in range(count):
-            if results[j] is None:
-                res = self.solve(y_des[j], theta[j])
-                results[j] = replace(res, iterations=res.iterations + int(iters[j]))
-                done += 1
-                if progress is not None:
-                    progress(done, total)
-        return results  # type: ignore[return-value]
+        out_theta, out_res, _, out_codes = out
+        for j in np.flatnonzero(out_codes == 0).tolist():
+            res = self.solve(y_des[j], theta[j])
+            out_theta[j], out_res[j], out_codes[j] = res.theta, res.residual, _STATUS_CODES[res.status]
+            iters[j] += res.iterations
+            done += 1
+            if progress is not None:
+                progress(done, total)
+        return out
 
-    def _rounds(self, y_des, theta, iters, mult, results, offset, progress, counts):
-        """SQP rounds on one chunk; converged samples go to ``results[offset + j]``, the others
-        are left ``None`` (with ``theta`` and ``iters`` where the batch stopped). Returns the
-        number of samples reported to ``progress`` so far."""
+    def _rounds(self, y_des, theta, iters, mult, out, offset, progress, counts):
+        """SQP rounds on one chunk; converged samples go to row ``offset + j`` of the arrays
+        ``out = (theta, residual, iterations, status code)`` (code 1), the others are left with
+        code 0 (with ``theta`` and ``iters`` where the batch stopped). Returns the number of
+        samples reported to ``progress`` so far."""
         done, total = counts
         kin = self._kin
         lower, upper = self.robot.lower, self.robot.upper
@@ -1047,14 +1121,11 @@ class IKSolver:
                 th, r, jac, y, x, rest, two_w, lower, upper, self.tol, self.step_tol, self.kkt_tol, res, grad
             )
             if conv.any():
-                finished = self._results(th[conv], res[conv], iters[idx[conv]])
-                for k, result in zip((idx[conv] + offset).tolist(), finished, strict=True):
-                    results[k] = result
-                    if progress is not None:
-                        done += 1
-                        progress(done, total)
-                if progress is None:
-                    done += len(finished)
+                rows = idx[conv] + offset
+                out[0][rows], out[1][rows], out[3][rows] = th[conv], res[conv], _STATUS_CODES[CONVERGED]
+                done += len(rows)
+                if progress is not None:
+                    progress(done, total)
             keep = ~conv & (res <= self.sqp_switch)
             if not keep.any():
                 break
@@ -1204,20 +1275,20 @@ class IKSolver:
         x, y = blocks.solve(h, g, a, b)
         return np.where(at_lower | at_upper, c, x[:k]), y[:k], blocks.solved
 
-    def _results(self, theta: np.ndarray, res: np.ndarray, iterations: np.ndarray) -> list[IKResult]:
-        """Converged results of the rows of ``theta`` (k, nq), built at once."""
+    def _batch(self, theta, res, iterations, codes) -> IKBatch:
+        """The :class:`IKBatch` of the rows of ``theta`` (N, nq), built at once."""
         lower, upper = self.robot.lower, self.robot.upper
         if not ((theta >= lower).all() and (theta <= upper).all()):  # pragma: no cover
             raise AssertionError("IK produced joints outside the bounds")  # every iterate is projected
-        near = np.minimum(theta - lower, upper - theta) <= self.active_tol
-        codes = (near @ (1 << np.arange(theta.shape[1]))).tolist()  # active set as a bit mask
-        sets = self._active_sets
-        for code in set(codes).difference(sets):
-            sets[code] = tuple(j for j in range(theta.shape[1]) if code >> j & 1)
         dev = theta - self.theta_rest
-        objective = (dev * dev) @ self.weights
-        rows = zip(theta, res.tolist(), iterations.tolist(), codes, objective.tolist(), strict=True)
-        return [IKResult(q, CONVERGED, r, i, sets[c], g) for q, r, i, c, g in rows]
+        return IKBatch(
+            theta,
+            tuple(_STATUS_NAMES[c] for c in codes.tolist()),
+            res,
+            np.asarray(iterations, dtype=int),
+            np.minimum(theta - lower, upper - theta) <= self.active_tol,
+            (dev * dev) @ self.weights,
+        )
 
     def _result(self, theta: np.ndarray, status: str, res: float, iterations: int) -> IKResult:
         lower, upper = self.robot.lower, self.robot.upper

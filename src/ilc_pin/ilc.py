@@ -262,15 +262,15 @@ def solve_trial(
     n = len(y_des)
     batch = getattr(solver, "solve_batch" if warm is not None else "solve_path", None)
     if batch is not None:
-        results = batch(y_des, warm if warm is not None else theta0, progress=progress)
-    else:
-        results, prev = [], theta0
-        for j in range(n):
-            res = solver.solve(y_des[j], warm[j] if warm is not None else prev)
-            results.append(res)
-            prev = res.theta
-            if progress is not None:
-                progress(j + 1, n)
+        out = batch(y_des, warm if warm is not None else theta0, progress=progress)
+        return out.theta, out.counts(), float(out.residual.max(initial=0.0))
+    results, prev = [], theta0
+    for j in range(n):
+        res = solver.solve(y_des[j], warm[j] if warm is not None else prev)
+        results.append(res)
+        prev = res.theta
+        if progress is not None:
+            progress(j + 1, n)
     theta = np.array([res.theta for res in results], dtype=float).reshape(n, solver.robot.nq)
     statuses = Counter(res.status for res in results)
     worst = max((res.residual for res in results), default=0.0)

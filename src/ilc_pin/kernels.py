@@ -20,6 +20,7 @@ __all__ = [
     "blocks_ok",
     "converged",
     "convex_on_null_space",
+    "face_step",
     "held_blocks",
     "lagrangian_hessians",
     "ls_stationarity",
@@ -326,3 +327,132 @@ def ls_stationarity(grad, jac, at_lower, at_upper):
     for s in range(grad.shape[0]):
         out[s] = _ls_stationarity_one(grad[s], jac[s], at_lower[s], at_upper[s])
     return out
+
+
+@njit(cache=True)
+def _solve_dense(a, b):
+    """``a x = b`` by Gaussian elimination with partial pivoting (``a``, ``b`` overwritten);
+    returns ``False`` when a pivot is zero or not finite (singular ``a``)."""
+    n = a.shape[0]
+    for col in range(n):
+        piv = col
+        big = abs(a[col, col])
+        for i in range(col + 1, n):
+            if abs(a[i, col]) > big:
+                big = abs(a[i, col])
+                piv = i
+        if not big > 1e-300 or not np.isfinite(big):
+            return False
+        if piv != col:
+            for j in range(n):
+                a[col, j], a[piv, j] = a[piv, j], a[col, j]
+            b[col], b[piv] = b[piv], b[col]
+        for i in range(col + 1, n):
+            f = a[i, col] / a[col, col]
+            if f != 0.0:
+                for j in range(col, n):
+                    a[i, j] -= f * a[col, j]
+                b[i] -= f * b[col]
+    for i in range(n - 1, -1, -1):
+        v = b[i]
+        for j in range(i + 1, n):
+            v -= a[i, j] * b[j]
+        b[i] = v / a[i, i]
+    return True
+
+
+@njit(cache=True)
+def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult):
+    """A predictor step of ``IKSolver.solve_path``: the SQP step with the joints on a bound held
+    there, by the equality-constrained QP's KKT system on the free joints ``F``::
+
+        [H_FF  J_F^T] [d_F]   [-(g + H c)_F]
+        [J_F     0  ] [ y ] = [-(r + J c)  ],   d = c on the held joints (c = bound - theta),
+
+    starting with the joints within ``snap`` of a bound held; a step that leaves the box holds
+    the joints it pushed out too, and a held joint whose bound multiplier ``(H d + g + J^T y)_k``
+    pulls it off its bound (beyond ``push_tol``) is released; at most three tries. Writes ``step``
+    (n,) and ``mult`` (m,); returns ``True`` when the step is inside the joint and trust box with
+    every held joint's multiplier pushing inwards, i.e. it solves the boxed QP, ``False`` when
+    no try does (the caller then asks ProxSuite). Only a warm start for the batched corrector:
+    every result of the solver is a ProxSuite QP step verified there."""
+    n = grad.shape[0]
+    m = r.shape[0]
+    at_lo = np.empty(n, dtype=np.bool_)
+    at_hi = np.empty(n, dtype=np.bool_)
+    for j in range(n):
+        at_lo[j] = theta[j] - lower[j] <= snap
+        at_hi[j] = upper[j] - theta[j] <= snap
+    free = np.empty(n, dtype=np.int64)
+    c = np.empty(n)
+    for _ in range(3):
+        f = 0
+        for j in range(n):
+            if at_lo[j]:
+                c[j] = lower[j] - theta[j]
+            elif at_hi[j]:
+                c[j] = upper[j] - theta[j]
+            else:
+                c[j] = 0.0
+                free[f] = j
+                f += 1
+        if f < m:
+            return False
+        size = f + m
+        a = np.zeros((size, size))
+        b = np.empty(size)
+        for p in range(f):
+            i = free[p]
+            v = grad[i]
+            for j in range(n):
+                v += hess[i, j] * c[j]
+            b[p] = -v
+            for q in range(f):
+                a[p, q] = hess[i, free[q]]
+            for q in range(m):
+                a[p, f + q] = jac[q, i]
+                a[f + q, p] = jac[q, i]
+        for q in range(m):
+            v = r[q]
+            for j in range(n):
+                v += jac[q, j] * c[j]
+            b[f + q] = -v
+        if not _solve_dense(a, b):
+            return False
+        for j in range(n):
+            step[j] = c[j]
+        for p in range(f):
+            step[free[p]] = b[p]
+        for q in range(m):
+            mult[q] = b[f + q]
+        out = False
+        for j in range(n):
+            new = theta[j] + step[j]
+            if new < lower[j]:
+                at_lo[j] = True
+                out = True
+            elif new > upper[j]:
+                at_hi[j] = True
+                out = True
+        if out:
+            continue
+        for j in range(n):
+            if abs(step[j]) > trust:
+                return False
+        off = False
+        for j in range(n):
+            if at_lo[j] or at_hi[j]:
+                v = grad[j]
+                for i in range(n):
+                    v += hess[j, i] * step[i]
+                for q in range(m):
+                    v += jac[q, j] * mult[q]
+                if at_lo[j] and v < -push_tol:
+                    at_lo[j] = False
+                    off = True
+                elif at_hi[j] and v > push_tol:
+                    at_hi[j] = False
+                    off = True
+        if not off:
+            return True
+    return False
