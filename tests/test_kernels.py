@@ -149,3 +149,37 @@ def test_ls_stationarity_is_infinite_when_the_free_jacobian_is_singular():
     held = np.array([[False, True, False]])  # the only column with the second row held
     out = kernels.ls_stationarity(np.ones((1, 3)), jac, held, np.zeros((1, 3), dtype=bool))
     assert out[0] == np.inf
+
+
+def test_face_guesses_hold_the_pushed_out_joints_and_release_the_pulled_off_ones():
+    k, n, m = 60, 4, 2
+    hess, grad, jac = _spd(k, n), RNG.normal(size=(k, n)), RNG.normal(size=(k, m, n))
+    y = RNG.normal(size=(k, m))
+    lower, upper = -np.ones(n), np.ones(n)
+    theta = RNG.uniform(-1, 1, size=(k, n))
+    at_lower = RNG.random((k, n)) < 0.3
+    at_upper = ~at_lower & (RNG.random((k, n)) < 0.3)
+    theta[at_lower], theta[at_upper] = -1.0, 1.0
+    x = RNG.normal(scale=0.4, size=(k, n))
+    rows = np.arange(0, k, 2)
+    trust, push = 0.8, 1e-10
+    g_lo, g_hi, face = kernels.face_guesses(
+        hess, grad, jac, theta, x, y, at_lower, at_upper, lower, upper, trust, push, rows
+    )
+    # the same in numpy
+    new = theta[rows] + x[rows]
+    below, above = new < lower, new > upper
+    stat = (
+        np.einsum("kij,kj->ki", hess[rows], x[rows])
+        + grad[rows]
+        + np.einsum("kij,ki->kj", jac[rows], y[rows])
+    )
+    off_lo, off_hi = at_lower[rows] & (stat < -push), at_upper[rows] & (stat > push)
+    want_lo, want_hi = (at_lower[rows] & ~off_lo) | below, (at_upper[rows] & ~off_hi) | above
+    want = (below | above | off_lo | off_hi).any(axis=1)
+    want &= np.abs(x[rows]).max(axis=1) <= trust
+    want &= (~(want_lo | want_hi)).sum(axis=1) >= m
+    np.testing.assert_array_equal(g_lo, want_lo)
+    np.testing.assert_array_equal(g_hi, want_hi)
+    np.testing.assert_array_equal(face, want)
+    assert 0 < face.sum() < len(rows)

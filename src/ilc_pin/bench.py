@@ -30,7 +30,8 @@ of every repeat, the mean (amortised) time per sample, iterations (median), the 
 residual, the share of samples below 1e-9, the objective reached against SLSQP's
 (``max_j g_solver(j) - g_slsqp(j)`` [rad^2]: positive means worse than SLSQP), joint-limit
 violations (sample-joint pairs outside the bounds), and the speed-up of ``ilc_pin`` over each
-peer (ratio of medians). Repeats are interleaved (every repeat runs every solver on both
+peer (ratio of medians). Every solver runs once untimed first (imports, compiled kernels, QP
+structures). Repeats are interleaved (every repeat runs every solver on both
 problems, in a rotating order), so that the ratios come from the same machine state.
 
 Then the learning loop on A (worn arm as the plant, gain 0.9, tol 1e-8, at most 12 trials):
@@ -334,6 +335,9 @@ def _summary(times: list[np.ndarray], iters: np.ndarray, quality: dict, referenc
 def bench_problems(problems: Sequence[Problem], solvers: Sequence[str], repeats: int, log=None) -> dict:
     """Time every solver on every problem, ``repeats`` times, interleaved (rotating order)."""
     runners = {p.name: _runners(p, solvers) for p in problems}
+    for p in problems:  # warm-up, untimed: imports, compiled kernels, QP structures, caches
+        for name in solvers:
+            runners[p.name][name]()
     times = {p.name: {s: [] for s in solvers} for p in problems}
     last: dict = {p.name: {} for p in problems}
     for rep in range(repeats):
@@ -406,6 +410,7 @@ def bench_learning(
     def learn():
         return run_ilc(IKSolver(nominal, task), plant, ref, gain, tol=tol, max_trials=max_trials)
 
+    learn()  # warm-up, untimed
     run_s, result = _median_time(learn, repeats)
     trials = result.trials  # type: ignore[attr-defined]
     solver = IKSolver(nominal, task)

@@ -973,7 +973,9 @@ class IKSolver:
         iters = np.zeros(count, dtype=int)
         iters[coarse] = 1
         # every sample between two predictions a < j < b at once: t = (j - a) / (b - a)
-        between = np.setdiff1d(np.arange(count), coarse)
+        is_coarse = np.zeros(count, dtype=bool)
+        is_coarse[coarse] = True
+        between = np.flatnonzero(~is_coarse)
         if between.size:
             nodes, at = np.asarray(coarse), np.searchsorted(coarse, between)
             before, after = nodes[at - 1], nodes[at]  # a, b
@@ -1063,15 +1065,10 @@ class IKSolver:
             ok = self._blocks_ok(hess, grad, jac, r, th, x, y, (at_lower, at_upper), solved)
             if not ok.all():  # the active set changes: the joints the step pushed out held too
                 bad = np.flatnonzero(~ok)
-                below, above = new[bad] < lower, new[bad] > upper
                 # ... and the held joints whose bound multiplier pulls them off the bound released
-                xb, hb = x[bad], hess[bad]
-                stat = np.einsum("kij,kj->ki", hb, xb) + grad[bad] + np.einsum("kij,ki->kj", jac[bad], y[bad])
-                off_lower, off_upper = at_lower[bad] & (stat < -_PUSH_TOL), at_upper[bad] & (stat > _PUSH_TOL)
-                guess = ((at_lower[bad] & ~off_lower) | below, (at_upper[bad] & ~off_upper) | above)
-                face = (below | above | off_lower | off_upper).any(axis=1)
-                face &= np.abs(xb).max(axis=1) <= self.trust
-                face &= (~(guess[0] | guess[1])).sum(axis=1) >= r.shape[1]
+                *guess, face = kernels.face_guesses(
+                    hess, grad, jac, th, x, y, at_lower, at_upper, lower, upper, self.trust, _PUSH_TOL, bad
+                )
                 if face.any():
                     bad, guess = bad[face], (guess[0][face], guess[1][face])
                     hb, gb, jb, rb, tb = hess[bad], grad[bad], jac[bad], r[bad], th[bad]
@@ -1283,7 +1280,9 @@ class IKSolver:
         dev = theta - self.theta_rest
         return IKBatch(
             theta,
-            tuple(_STATUS_NAMES[c] for c in codes.tolist()),
+            (CONVERGED,) * len(codes)
+            if (codes == _STATUS_CODES[CONVERGED]).all()
+            else tuple(_STATUS_NAMES[c] for c in codes.tolist()),
             res,
             np.asarray(iterations, dtype=int),
             np.minimum(theta - lower, upper - theta) <= self.active_tol,

@@ -20,6 +20,7 @@ __all__ = [
     "blocks_ok",
     "converged",
     "convex_on_null_space",
+    "face_guesses",
     "face_step",
     "held_blocks",
     "lagrangian_hessians",
@@ -456,3 +457,46 @@ def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, st
         if not off:
             return True
     return False
+
+
+@njit(cache=True)
+def face_guesses(hess, grad, jac, theta, x, y, at_lower, at_upper, lower, upper, trust, push_tol, rows):
+    """The next active-set guess of the batched round (``IKSolver._rounds``) for the samples
+    ``rows`` whose step was refused: the held joints, less those whose bound multiplier
+    ``s = H x + g + J^T y`` pulls them off their bound (``s < -push_tol`` at a lower bound,
+    ``s > push_tol`` at an upper one), plus the joints the step pushed out of the box.
+    Returns ``(guess_lower, guess_upper, face)`` for those rows, ``face`` where that guess
+    differs from the held set, the step is within the trust box, and at least ``m`` joints stay
+    free (the face QP is then worth a try)."""
+    k = rows.shape[0]
+    n = grad.shape[1]
+    m = jac.shape[1]
+    g_lo = np.zeros((k, n), dtype=np.bool_)
+    g_hi = np.zeros((k, n), dtype=np.bool_)
+    face = np.zeros(k, dtype=np.bool_)
+    for t in range(k):
+        s = rows[t]
+        changed = False
+        within = True
+        free = 0
+        for i in range(n):
+            new = theta[s, i] + x[s, i]
+            below = new < lower[i]
+            above = new > upper[i]
+            st = grad[s, i]
+            for j in range(n):
+                st += hess[s, i, j] * x[s, j]
+            for p in range(m):
+                st += jac[s, p, i] * y[s, p]
+            off_lo = at_lower[s, i] and st < -push_tol
+            off_hi = at_upper[s, i] and st > push_tol
+            g_lo[t, i] = (at_lower[s, i] and not off_lo) or below
+            g_hi[t, i] = (at_upper[s, i] and not off_hi) or above
+            if below or above or off_lo or off_hi:
+                changed = True
+            if abs(x[s, i]) > trust:
+                within = False
+            if not (g_lo[t, i] or g_hi[t, i]):
+                free += 1
+        face[t] = changed and within and free >= m
+    return g_lo, g_hi, face
