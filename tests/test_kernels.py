@@ -183,3 +183,13 @@ def test_face_guesses_hold_the_pushed_out_joints_and_release_the_pulled_off_ones
     np.testing.assert_array_equal(g_hi, want_hi)
     np.testing.assert_array_equal(face, want)
     assert 0 < face.sum() < len(rows)
+
+
+def test_ls_multipliers_make_the_lagrangian_gradient_orthogonal_to_the_rows_of_j():
+    grad, jac = RNG.normal(size=(K, N)), RNG.normal(size=(K, M, N))
+    jac[3] = 0.0  # singular J J^T: flagged, multipliers 0
+    lam, ok = kernels.ls_multipliers(grad, jac)
+    assert not ok[3] and (lam[3] == 0).all() and ok[np.arange(K) != 3].all()
+    for s in np.flatnonzero(ok):
+        np.testing.assert_allclose(jac[s] @ (grad[s] + jac[s].T @ lam[s]), 0.0, atol=1e-10)
+        np.testing.assert_allclose(lam[s], -np.linalg.solve(jac[s] @ jac[s].T, jac[s] @ grad[s]), rtol=1e-10)

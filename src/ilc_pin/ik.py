@@ -1044,9 +1044,8 @@ class IKSolver:
             idx, th = np.arange(len(theta)), theta.copy()
         grad = two_w * (th - rest)
         if mult is None:  # least-squares multipliers: grad + J^T lam = 0
-            try:
-                lam = -np.linalg.solve(jac @ jac.transpose(0, 2, 1), (jac @ grad[..., None]))[..., 0]
-            except np.linalg.LinAlgError:
+            lam, regular = kernels.ls_multipliers(grad, jac)
+            if not regular.all():
                 return done  # a singular J in the chunk: its samples are finished one by one
         else:
             lam = mult

@@ -24,6 +24,7 @@ __all__ = [
     "face_step",
     "held_blocks",
     "lagrangian_hessians",
+    "ls_multipliers",
     "ls_stationarity",
 ]
 
@@ -210,18 +211,18 @@ def blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper,
 
 
 @njit(cache=True)
-def _ls_stationarity_one(grad, jac, at_lower, at_upper):
-    """:func:`ls_stationarity` of one sample: (n,), (m, n), (n,), (n,) -> float
-    (``inf`` when ``J_f J_f^T`` is singular: a zero pivot in its Cholesky factorisation)."""
+def _ls_multipliers_one(grad, jac, at_lower, at_upper, lam):
+    """``lam = -(J_f J_f^T)^-1 J_f g`` of one sample into ``lam`` (m,), ``J_f`` being ``J`` with
+    the columns of the joints at a bound zeroed; ``False`` when ``J_f J_f^T`` is singular (a
+    zero pivot of its Cholesky factorisation). Shapes (n,), (m, n), (n,), (n,)."""
     m, n = jac.shape
     a = np.empty((m, m))
-    rhs = np.empty(m)
     for p in range(m):
         acc = 0.0
         for j in range(n):
             if not (at_lower[j] or at_upper[j]):
                 acc += jac[p, j] * grad[j]
-        rhs[p] = -acc
+        lam[p] = -acc
         for q in range(m):
             acc = 0.0
             for j in range(n):
@@ -233,7 +234,7 @@ def _ls_stationarity_one(grad, jac, at_lower, at_upper):
         for p in range(j):
             d -= a[j, p] * a[j, p]
         if not d > 1e-300:
-            return np.inf
+            return False
         d = np.sqrt(d)
         a[j, j] = d
         for i in range(j + 1, m):
@@ -241,9 +242,8 @@ def _ls_stationarity_one(grad, jac, at_lower, at_upper):
             for p in range(j):
                 v -= a[i, p] * a[j, p]
             a[i, j] = v / d
-    lam = np.empty(m)
     for i in range(m):  # L z = rhs
-        v = rhs[i]
+        v = lam[i]
         for p in range(i):
             v -= a[i, p] * lam[p]
         lam[i] = v / a[i, i]
@@ -252,6 +252,32 @@ def _ls_stationarity_one(grad, jac, at_lower, at_upper):
         for p in range(i + 1, m):
             v -= a[p, i] * lam[p]
         lam[i] = v / a[i, i]
+    return True
+
+
+@njit(cache=True)
+def ls_multipliers(grad, jac):
+    """The least-squares multipliers ``lam = -(J J^T)^-1 J g`` (``g + J^T lam`` orthogonal to
+    the rows of ``J``) per sample: (k, n), (k, m, n) -> ``(lam (k, m), ok (k,))``, ``ok`` false
+    (and ``lam`` 0) where ``J J^T`` is singular."""
+    k, m, n = jac.shape
+    lam = np.zeros((k, m))
+    ok = np.ones(k, dtype=np.bool_)
+    none = np.zeros(n, dtype=np.bool_)
+    for s in range(k):
+        if not _ls_multipliers_one(grad[s], jac[s], none, none, lam[s]):
+            ok[s] = False
+            lam[s, :] = 0.0
+    return lam, ok
+
+
+@njit(cache=True)
+def _ls_stationarity_one(grad, jac, at_lower, at_upper):
+    """:func:`ls_stationarity` of one sample: (n,), (m, n), (n,), (n,) -> float."""
+    m, n = jac.shape
+    lam = np.empty(m)
+    if not _ls_multipliers_one(grad, jac, at_lower, at_upper, lam):
+        return np.inf
     worst = 0.0
     for j in range(n):
         v = grad[j]
