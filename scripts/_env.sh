@@ -19,6 +19,9 @@ if [ ! -f "$STAMP" ] || ! grep -qxF "$WANT" "$STAMP"; then
   .venv/bin/python -m pip install -q --disable-pip-version-check -e "$SPEC" 2>&1 \
     | grep -v -i -E "warning|^\s*$" >&2 || true
   .venv/bin/python -c "import ilc_pin" || { echo "installation of ilc_pin failed" >&2; exit 1; }
+  echo "compiling the IK kernels (numba, once per installation)..." >&2
+  .venv/bin/python -c "from ilc_pin.ik import warm_up; warm_up()" \
+    || { echo "compiling the IK kernels failed" >&2; exit 1; }
   echo "$WANT" >> "$STAMP"
 fi
 export PATH="$ROOT/.venv/bin:$PATH"

@@ -15,6 +15,7 @@ MODULES = [
     "ilc_pin.robots",
     "ilc_pin.task",
     "ilc_pin.ik",
+    "ilc_pin.kernels",
     "ilc_pin.plant",
     "ilc_pin.trajectory",
     "ilc_pin.norms",

@@ -391,3 +391,23 @@ def test_unreachable_sample_ends_at_its_least_squares_minimum_quickly():
     assert res.status == UNREACHABLE
     assert res.iterations <= 50
     assert _is_local_ls_minimum(NOMINAL4, target, res.theta, res.residual)
+
+
+def test_batch_result_arrays_are_the_per_sample_results():
+    """IKBatch: arrays row by row equal to the IKResult it yields; statuses counted; a sample out
+    of reach keeps its own status among converged ones."""
+    ref = figure_eight()[:12].copy()
+    ref[5] = (6.0, 0.0)  # beyond the arm's reach (4 m)
+    starts = np.tile(SOLVER4.theta_rest, (len(ref), 1))
+    batch = IKSolver(NOMINAL4, TASK).solve_batch(ref, starts)
+    assert len(batch) == 12 and batch.theta.shape == (12, 4)
+    assert batch.counts() == {CONVERGED: 11, UNREACHABLE: 1}
+    np.testing.assert_array_equal(batch.converged, [j != 5 for j in range(12)])
+    for j, res in enumerate(batch):
+        np.testing.assert_array_equal(res.theta, batch.theta[j])
+        assert res.status == batch.status[j] and res.residual == batch.residual[j]
+        assert res.iterations == batch.iterations[j]
+        assert res.active == tuple(np.flatnonzero(batch.active[j]))
+        assert res.objective == pytest.approx(SOLVER4.objective(res.theta), abs=1e-15)
+    assert batch[5].residual == pytest.approx(2.0, abs=1e-6)  # 6 m away, 4 m of arm
+    assert [r.status for r in batch[-2:]] == [CONVERGED, CONVERGED]

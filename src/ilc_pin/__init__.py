@@ -18,7 +18,7 @@ from .errors import (
     RobotLoadError,
     UnsupportedRobot,
 )
-from .ik import IKResult, IKSolver
+from .ik import IKBatch, IKResult, IKSolver
 from .ilc import AdaptiveGain, FixedGain, Gain, ILCResult, TrialRecord, make_gain, run_ilc
 from .plant import KinematicPlant, Plant
 from .robot import Robot, load_robot
@@ -32,6 +32,7 @@ __all__ = [
     "FixedGain",
     "FrameNotFound",
     "Gain",
+    "IKBatch",
     "IKResult",
     "IKSolver",
     "ILCResult",

@@ -77,7 +77,7 @@ from . import kernels
 from .robot import Robot
 from .task import PoseTask, Task, _VectorTask, pose_to_se3
 
-__all__ = ["CONVERGED", "IKBatch", "IKResult", "IKSolver", "ITERATION_CAP", "UNREACHABLE"]
+__all__ = ["CONVERGED", "IKBatch", "IKResult", "IKSolver", "ITERATION_CAP", "UNREACHABLE", "warm_up"]
 
 CONVERGED = "converged"
 UNREACHABLE = "unreachable"
@@ -1318,3 +1318,21 @@ def _bfgs(hess: np.ndarray, s: np.ndarray, yv: np.ndarray) -> np.ndarray:
     if sy <= 1e-300:
         return hess
     return hess - np.outer(bs, bs) / sbs + np.outer(yv, yv) / sy
+
+
+def warm_up() -> None:
+    """Compile the solver's numba kernels (:mod:`ilc_pin.kernels`), or load them from numba's
+    cache: a short path, a batch and single solves on the bundled planar 4-link arm. The first
+    call after installation compiles (about 10 s on a 2-core machine); later processes load the
+    machine code in well under a second. Called by ``scripts/_env.sh`` after installing."""
+    from .bundled import bundled_urdf
+    from .robot import load_robot
+    from .task import PlanarTask
+    from .trajectory import figure_eight
+
+    robot = load_robot(bundled_urdf("planar_4link_nominal"), "tool")
+    solver = IKSolver(robot, PlanarTask())
+    path = figure_eight(n_intervals=12)
+    first = solver.solve_path(path)
+    solver.solve_batch(path[::-1], first.theta)
+    solver.solve(path[0] + 5.0)  # out of reach: the least-squares phase
