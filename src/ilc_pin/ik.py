@@ -57,9 +57,13 @@ on their bounds, then with the box, each time as one sparse QP);
 every third sample by one SQP step from the previous prediction (the samples in between on the
 line between two predictions), then corrects them in such rounds.
 Anything a round cannot finish is finished by :meth:`IKSolver.solve`, so the results are those
-of one-by-one solves.
+of one-by-one solves. Both return an :class:`IKBatch` (arrays; also a sequence of
+:class:`IKResult`).
 
-This is the only module that imports ProxSuite.
+The small array loops of a round (Lagrangian Hessians, convexity and KKT checks, the held-joint
+blocks, the convergence test) and the predictor's KKT solves are compiled numba kernels
+(:mod:`ilc_pin.kernels`); every step the solver returns comes from a ProxSuite QP whose KKT
+conditions were verified. This is the only module that imports ProxSuite.
 """
 
 from __future__ import annotations
@@ -883,13 +887,14 @@ class IKSolver:
         """Solve a trajectory ``y_des`` (N, size) warm-started sample to sample, from ``theta0``.
 
         Sample 0 is solved by :meth:`solve` from ``theta0``. Then a predictor pass runs along the
-        path: for every third sample (:data:`_PATH_STRIDE`, and the last) one SQP step (the same
-        ProxSuite QPs as :meth:`solve`) from the previous prediction, which is the tangent
-        continuation of the solution path; the samples in between start on the straight line
-        between two predictions in joint space (inside the box, which is convex). The
-        predictions are then corrected for all samples at once as in :meth:`solve_batch`
-        (measured on A: 21 predictor steps and 3 rounds instead of 60 and 3; 10-25 % faster on A
-        and B).
+        path: for every third sample (:data:`_PATH_STRIDE`, and the last) one SQP step from the
+        previous prediction, which is the tangent continuation of the solution path (the step's
+        KKT system with the joints on a bound held, :func:`ilc_pin.kernels.face_step`; the
+        ProxSuite QPs of :meth:`solve` when that cannot be decided); the samples in between
+        start on the straight line between two predictions in joint space (inside the box, which
+        is convex). The predictions are only warm starts: they are corrected for all samples at
+        once as in :meth:`solve_batch` (measured on A: 21 predictor steps and 3 rounds instead of
+        60 and 3; 10-25 % faster on A and B).
         From the first sample that does not converge on, the samples are solved one by one from
         the previous solution, so the results are those of sample-to-sample solves (measured: the
         same to 1e-8 rad on the figure-eight, Panda, UR5 and TALOS arm paths).
