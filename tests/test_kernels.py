@@ -193,3 +193,12 @@ def test_ls_multipliers_make_the_lagrangian_gradient_orthogonal_to_the_rows_of_j
     for s in np.flatnonzero(ok):
         np.testing.assert_allclose(jac[s] @ (grad[s] + jac[s].T @ lam[s]), 0.0, atol=1e-10)
         np.testing.assert_allclose(lam[s], -np.linalg.solve(jac[s] @ jac[s].T, jac[s] @ grad[s]), rtol=1e-10)
+
+
+def test_kernels_still_compile_where_numba_cannot_cache():
+    """A function numba finds no cache location for (here: no source file) is compiled in memory."""
+    namespace: dict = {}
+    exec("def double(a):\n    return 2.0 * a\n", namespace)  # noqa: S102 - a function without a file
+    compiled = kernels._compiled(namespace["double"])
+    assert compiled(1.25) == 2.5
+    assert compiled.__class__.__name__ == "CPUDispatcher"

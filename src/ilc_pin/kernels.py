@@ -16,6 +16,17 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+
+def _compiled(fn):
+    """``numba.njit`` with the machine code cached on disk (next to this file, or in numba's
+    user-wide cache when this folder is read-only); compiled in memory in every process when no
+    cache location is writable."""
+    try:
+        return njit(cache=True)(fn)
+    except RuntimeError:  # numba: "cannot cache function ...: no locator available"
+        return njit(fn)
+
+
 __all__ = [
     "blocks_ok",
     "converged",
@@ -29,7 +40,7 @@ __all__ = [
 ]
 
 
-@njit(cache=True)
+@_compiled
 def lagrangian_hessians(hess0, j6, lam, q_map, strict_upper, out):
     """``out[s] = hess0 + sym(J6_s^T Q(lam_s) J6_s)``, the exact Hessian of the Lagrangian.
 
@@ -67,7 +78,7 @@ def lagrangian_hessians(hess0, j6, lam, q_map, strict_upper, out):
     return out
 
 
-@njit(cache=True)
+@_compiled
 def convex_on_null_space(hess, jac):
     """``IKSolver._exact_is_convex`` of ``k`` samples: ``hess + rho J^T J`` positive definite (Cholesky
     pivots > 0) with ``rho = 1e3 (1 + max|hess|) / max(max_j ||J e_j||^2, 1e-12)``, per sample
@@ -116,7 +127,7 @@ def convex_on_null_space(hess, jac):
     return ok
 
 
-@njit(cache=True)
+@_compiled
 def held_blocks(
     hess, grad, jac, r, theta, lower, upper, at_lower, at_upper, h_out, g_out, a_out, b_out, c_out
 ):
@@ -157,7 +168,7 @@ def held_blocks(
             b_out[s, i] = -(r[s, i] + jc)
 
 
-@njit(cache=True)
+@_compiled
 def blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper, trust, solved, push_tol):
     """``IKSolver._blocks_ok``: (k,) mask of the steps ``x`` that solve their sample's boxed QP.
 
@@ -210,7 +221,7 @@ def blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper,
     return ok
 
 
-@njit(cache=True)
+@_compiled
 def _ls_multipliers_one(grad, jac, at_lower, at_upper, lam):
     """``lam = -(J_f J_f^T)^-1 J_f g`` of one sample into ``lam`` (m,), ``J_f`` being ``J`` with
     the columns of the joints at a bound zeroed; ``False`` when ``J_f J_f^T`` is singular (a
@@ -255,7 +266,7 @@ def _ls_multipliers_one(grad, jac, at_lower, at_upper, lam):
     return True
 
 
-@njit(cache=True)
+@_compiled
 def ls_multipliers(grad, jac):
     """The least-squares multipliers ``lam = -(J J^T)^-1 J g`` (``g + J^T lam`` orthogonal to
     the rows of ``J``) per sample: (k, n), (k, m, n) -> ``(lam (k, m), ok (k,))``, ``ok`` false
@@ -271,7 +282,7 @@ def ls_multipliers(grad, jac):
     return lam, ok
 
 
-@njit(cache=True)
+@_compiled
 def _ls_stationarity_one(grad, jac, at_lower, at_upper):
     """:func:`ls_stationarity` of one sample: (n,), (m, n), (n,), (n,) -> float."""
     m, n = jac.shape
@@ -292,7 +303,7 @@ def _ls_stationarity_one(grad, jac, at_lower, at_upper):
     return worst
 
 
-@njit(cache=True)
+@_compiled
 def converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt_tol, res_out, grad_out):
     """The convergence test of a batched round (``IKSolver._rounds``), per sample:
     ``||r|| <= tol`` and either ``max|x| <= step_tol`` or the projected Lagrangian gradient
@@ -341,7 +352,7 @@ def converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt
     return conv
 
 
-@njit(cache=True)
+@_compiled
 def ls_stationarity(grad, jac, at_lower, at_upper):
     """``max |P(g + J^T lam)|`` per sample, with the free joints' least-squares multipliers
     ``lam = -(J_f J_f^T)^-1 J_f g`` (``J_f``: ``J`` with the columns of the joints at a bound
@@ -356,7 +367,7 @@ def ls_stationarity(grad, jac, at_lower, at_upper):
     return out
 
 
-@njit(cache=True)
+@_compiled
 def _solve_dense(a, b):
     """``a x = b`` by Gaussian elimination with partial pivoting (``a``, ``b`` overwritten);
     returns ``False`` when a pivot is zero or not finite (singular ``a``)."""
@@ -388,7 +399,7 @@ def _solve_dense(a, b):
     return True
 
 
-@njit(cache=True)
+@_compiled
 def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult):
     """A predictor step of ``IKSolver.solve_path``: the SQP step with the joints on a bound held
     there, by the equality-constrained QP's KKT system on the free joints ``F``::
@@ -485,7 +496,7 @@ def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, st
     return False
 
 
-@njit(cache=True)
+@_compiled
 def face_guesses(hess, grad, jac, theta, x, y, at_lower, at_upper, lower, upper, trust, push_tol, rows):
     """The next active-set guess of the batched round (``IKSolver._rounds``) for the samples
     ``rows`` whose step was refused: the held joints, less those whose bound multiplier
