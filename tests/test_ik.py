@@ -411,3 +411,41 @@ def test_batch_result_arrays_are_the_per_sample_results():
         assert res.objective == pytest.approx(SOLVER4.objective(res.theta), abs=1e-15)
     assert batch[5].residual == pytest.approx(2.0, abs=1e-6)  # 6 m away, 4 m of arm
     assert [r.status for r in batch[-2:]] == [CONVERGED, CONVERGED]
+
+
+def test_a_batch_from_the_last_solutions_reuses_their_kinematics_and_solves_the_same():
+    """The next ILC trial starts from the last batch's solutions: the solver takes their
+    kinematics from that batch instead of a Pinocchio pass (vector tasks), with the same results
+    as a fresh solver; rows that differ from the last solutions are evaluated afresh."""
+    ref = figure_eight()
+    warm = IKSolver(NOMINAL4, TASK)
+    first = warm.solve_path(ref)
+    assert warm._last_kin is not None and warm._last_kin[4][1:].all() and not warm._last_kin[4][0]
+    moved = ref + 0.05 * np.array([np.cos(np.arange(len(ref))), np.sin(np.arange(len(ref)))]).T
+    starts = first.theta.copy()
+    starts[7] += 1e-3  # not a last solution: evaluated by Pinocchio
+    value = warm._last_kin[1].copy()
+    again = warm.solve_batch(moved, starts)
+    fresh = IKSolver(NOMINAL4, TASK).solve_batch(moved, starts)
+    assert again.status == fresh.status and again.counts() == {CONVERGED: len(ref)}
+    np.testing.assert_allclose(again.theta, fresh.theta, atol=1e-12)
+    np.testing.assert_allclose(value[1:], ref[1:], atol=1e-10)  # the kept task values: F(theta)
+    # the cache is used once and replaced by the new batch's kinematics
+    np.testing.assert_array_equal(warm._last_kin[0], again.theta)
+    assert warm._last_kin[4].all()
+
+
+def test_cached_kinematics_equal_a_fresh_evaluation():
+    ref = figure_eight()
+    solver = IKSolver(NOMINAL4, TASK)
+    starts = solver.solve_path(ref).theta.copy()
+    starts[[3, 20]] += 2e-3  # two rows not among the last solutions
+    moved = ref[::-1].copy()
+    r, jac, j6 = solver._cached_kinematics(starts, moved)
+    r_ref, jac_ref, j6_ref = solver._kin.residuals(starts, moved)
+    np.testing.assert_allclose(r, r_ref, atol=1e-12)
+    np.testing.assert_allclose(jac, jac_ref, atol=1e-15)
+    np.testing.assert_allclose(j6, j6_ref, atol=1e-15)
+    assert solver._cached_kinematics(starts, moved) is None  # used once
+    pose = IKSolver(NOMINAL4, PoseTask())
+    assert pose._kin.cacheable is False

@@ -35,9 +35,10 @@ structures). Repeats are interleaved (every repeat runs every solver on both
 problems, in a rotating order), so that the ratios come from the same machine state.
 
 Then the learning loop on A (worn arm as the plant, gain 0.9, tol 1e-8, at most 12 trials):
-the IK time of trial 1 (:meth:`~ilc_pin.ik.IKSolver.solve_path`) and of a warm-started trial
-(:meth:`~ilc_pin.ik.IKSolver.solve_batch` from the previous trial), each also sample by
-sample, the whole learning run, and all of it for 61, 610 and 6100 samples.
+the IK time of trial 1 (:meth:`~ilc_pin.ik.IKSolver.solve_path`) and of each warm-started
+trial (:meth:`~ilc_pin.ik.IKSolver.solve_batch` from the previous trial), the run's trials
+replayed in order with one solver as the loop runs them, each also sample by sample, the whole
+learning run, and all of it for 61, 610 and 6100 samples.
 
 The peers are imported only here, lazily; a missing one raises
 :class:`~ilc_pin.errors.ConfigurationError` with the install command.
@@ -397,6 +398,24 @@ class _OneByOne:
         return self.solver.solve(y_des, theta0)
 
 
+def _trial_times(solver, ref: np.ndarray, trials, repeats: int) -> list[float]:
+    """The IK time [s] of each trial of a learning run, replayed in order as the loop runs them
+    (trial 1 along the path, trial k from trial k-1's joints, one solver throughout), the
+    median over ``repeats`` replays of each."""
+    clock = time.perf_counter
+    rows = []
+    for _ in range(repeats):
+        t0 = clock()
+        solve_trial(solver, ref, None, None)
+        times = [clock() - t0]
+        for prev, cur in zip(trials, trials[1:], strict=False):
+            t0 = clock()
+            solve_trial(solver, cur.y_des, prev.theta, None)
+            times.append(clock() - t0)
+        rows.append(times)
+    return [float(t) for t in np.median(np.array(rows), axis=0)]
+
+
 def bench_learning(
     n_samples: int, repeats: int, gain: float = 0.9, tol: float = 1e-8, max_trials: int = 12
 ) -> dict:
@@ -413,18 +432,8 @@ def bench_learning(
     learn()  # warm-up, untimed
     run_s, result = _median_time(learn, repeats)
     trials = result.trials  # type: ignore[attr-defined]
-    solver = IKSolver(nominal, task)
-    one = _OneByOne(IKSolver(nominal, task))
-    first_s, _ = _median_time(lambda: solve_trial(solver, ref, None, None), repeats)
-    first_one_s, _ = _median_time(lambda: solve_trial(one, ref, None, None), repeats)
-    warm, warm_one = [], []
-    for prev, cur in zip(trials, trials[1:], strict=False):
-        warm.append(
-            _median_time(lambda p=prev, c=cur: solve_trial(solver, c.y_des, p.theta, None), repeats)[0]
-        )
-        warm_one.append(
-            _median_time(lambda p=prev, c=cur: solve_trial(one, c.y_des, p.theta, None), repeats)[0]
-        )
+    first_s, *warm = _trial_times(IKSolver(nominal, task), ref, trials, repeats)
+    first_one_s, *warm_one = _trial_times(_OneByOne(IKSolver(nominal, task)), ref, trials, repeats)
     ik_total = first_s + sum(warm)
     n_solves = n_samples * len(trials)
     return {

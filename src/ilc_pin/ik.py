@@ -213,6 +213,7 @@ class _VectorKinematics:
 
     has_hessian = True
     curvature_exact = True  # curvature() is sum lam_i Hess(r_i) at any residual
+    cacheable = True  # r = value - target: the kinematics at theta serve any later target
     q_tables = _VECTOR_Q
     strict_upper = False  # M = J6^T Q J6: its upper triangle, mirrored (kernels.lagrangian_hessians)
 
@@ -276,6 +277,7 @@ class _PoseKinematics(_VectorKinematics):
 
     q_tables = _POSE_Q
     curvature_exact = False  # exact at r = 0 only: not a Newton term for a large residual
+    cacheable = False  # log6(T_des^-1 T(q)): a new target needs a new evaluation
     strict_upper = True  # 1/2 sum_{i<j} [J_i, J_j]: the strict upper triangle, plus its transpose
 
     def __init__(self, robot: Robot):
@@ -535,6 +537,10 @@ class IKSolver:
         self._qp_free = _ReusedQP(_dense_qp(n, m, False, 1e-12, mu_eq=1e-9, max_iter=20))
         self._qp_face: dict[int, _ReusedQP] = {}
         self._blocks: dict[tuple[int, bool], _SparseBlocks] = {}  # by (blocks (powers of two), boxed)
+        # the last batch's kinematics at its solutions (vector tasks): (theta (N, nq), task value
+        # (N, dim), J (N, dim, nq), J6 (N, 6, nq), valid (N,)); a batch started from those joints
+        # (the next ILC trial) skips its first Pinocchio pass
+        self._last_kin: tuple | None = None
         self._eye = np.eye(n)
 
     # ------------------------------------------------------------------ helpers
@@ -881,7 +887,32 @@ class IKSolver:
         count = len(y_des)
         start = self.theta_rest if theta0 is None else np.asarray(theta0, dtype=float)
         theta = self.robot.clip(np.broadcast_to(start, (count, self.robot.nq))).copy()
-        return self._batch(*self._solve_rounds(y_des, theta, np.zeros(count, dtype=int), None, progress, 0))
+        known = self._cached_kinematics(theta, y_des)
+        out = self._solve_rounds(y_des, theta, np.zeros(count, dtype=int), None, progress, 0, known)
+        self._keep_kinematics(out)
+        return self._batch(*out[:4])
+
+    def _cached_kinematics(self, theta: np.ndarray, y_des: np.ndarray):
+        """``(r, J, J6)`` at ``theta`` (N, nq) for the targets ``y_des`` from the last batch's
+        kinematics where its solutions are exactly these joints (Pinocchio for the other rows),
+        or ``None``. Vector tasks only (``r = F_hat(theta) - y_des``)."""
+        last, self._last_kin = self._last_kin, None  # used once: the batch overwrites its arrays
+        if last is None or not self._kin.cacheable or last[0].shape != theta.shape:
+            return None
+        cached, value, jac, j6, valid = last
+        match = valid & (cached == theta).all(axis=1)
+        if not match.any():
+            return None
+        r = value - y_des
+        if not match.all():
+            miss = np.flatnonzero(~match)
+            r[miss], jac[miss], j6[miss] = self._kin.residuals(theta[miss], y_des[miss])
+        return r, jac, j6
+
+    def _keep_kinematics(self, out) -> None:
+        """Keep the kinematics of :meth:`_solve_rounds`' output for :meth:`_cached_kinematics`."""
+        if out[4] is not None:
+            self._last_kin = (out[0], *out[4:])
 
     def solve_path(self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None) -> IKBatch:
         """Solve a trajectory ``y_des`` (N, size) warm-started sample to sample, from ``theta0``.
@@ -919,7 +950,7 @@ class IKSolver:
             sequential = False
             pred, mult, iters = self._predict_path(y_des, first.theta)
             rest = self._solve_rounds(y_des[1:], pred, iters, mult, progress, 1)
-            out_theta[1:], out_res[1:], out_iters[1:], out_codes[1:] = rest
+            out_theta[1:], out_res[1:], out_iters[1:], out_codes[1:] = rest[:4]
             # after a sample that does not converge, the warm starts of a sample-to-sample pass
             # differ from the predictions: from there on, the samples are solved one by one
             open_ = np.flatnonzero(out_codes != _STATUS_CODES[CONVERGED])
@@ -934,6 +965,12 @@ class IKSolver:
             )
             if progress is not None and sequential:
                 progress(j + 1, count)
+        if not sequential and rest[4] is not None:  # sample 0 and the ones solved one by one: no kinematics
+            valid = np.zeros(count, dtype=bool)
+            valid[1:bad] = rest[7][: bad - 1]
+            pad = (np.zeros((1, *a.shape[1:])) for a in rest[4:7])
+            value, jac, j6 = (np.concatenate([p, a]) for p, a in zip(pad, rest[4:7], strict=True))
+            self._last_kin = (out_theta, value, jac, j6, valid)
         return self._batch(out_theta, out_res, out_iters, out_codes)
 
     def _predict_path(self, y_des: np.ndarray, theta: np.ndarray):
@@ -989,17 +1026,25 @@ class IKSolver:
             mult[between] = (1 - t) * mult[before] + t * mult[after]
         return pred[1:], mult[1:], iters[1:]
 
-    def _solve_rounds(self, y_des, theta, iters, mult, progress, done):
+    def _solve_rounds(self, y_des, theta, iters, mult, progress, done, known=None):
         """Batched SQP rounds from ``theta`` (N, nq) (modified in place); see :meth:`solve_batch`.
 
         ``iters``: iterations already spent per sample; ``mult``: multiplier estimates (N, dim)
         or ``None`` (least-squares multipliers at the start); ``done``: samples already reported
-        to ``progress`` (whose total is ``done + N``). The samples are taken in chunks of
-        :data:`_CHUNK`, so the cost grows linearly with N.
+        to ``progress`` (whose total is ``done + N``); ``known``: ``(r, J, J6)`` at ``theta``, or
+        ``None`` (Pinocchio). The samples are taken in chunks of :data:`_CHUNK`, so the cost grows
+        linearly with N. Returns ``(theta, residual, iterations, status code)`` and, for vector
+        tasks, the kinematics at the solutions ``(task value, J, J6, valid)`` (else ``None``s).
         """
         count = len(y_des)
         total = done + count
         out = (np.empty_like(theta), np.empty(count), iters, np.zeros(count, dtype=np.int8))
+        n, m = theta.shape[1], self.task.dim
+        if self._kin.cacheable:
+            out += (np.empty((count, m)), np.empty((count, m, n)), np.empty((count, 6, n)))
+            out += (np.zeros(count, dtype=bool),)
+        else:
+            out += (None, None, None, None)
         if self._kin.has_hessian and count > 1:
             for first in range(0, count, _CHUNK):
                 chunk = slice(first, min(first + _CHUNK, count))
@@ -1012,8 +1057,9 @@ class IKSolver:
                     first,
                     progress,
                     (done, total),
+                    None if known is None else tuple(a[chunk] for a in known),
                 )
-        out_theta, out_res, _, out_codes = out
+        out_theta, out_res, _, out_codes = out[:4]
         for j in np.flatnonzero(out_codes == 0).tolist():
             res = self.solve(y_des[j], theta[j])
             out_theta[j], out_res[j], out_codes[j] = res.theta, res.residual, _STATUS_CODES[res.status]
@@ -1023,17 +1069,18 @@ class IKSolver:
                 progress(done, total)
         return out
 
-    def _rounds(self, y_des, theta, iters, mult, out, offset, progress, counts):
+    def _rounds(self, y_des, theta, iters, mult, out, offset, progress, counts, known=None):
         """SQP rounds on one chunk; converged samples go to row ``offset + j`` of the arrays
         ``out = (theta, residual, iterations, status code)`` (code 1), the others are left with
-        code 0 (with ``theta`` and ``iters`` where the batch stopped). Returns the number of
-        samples reported to ``progress`` so far."""
+        code 0 (with ``theta`` and ``iters`` where the batch stopped), and, for vector tasks, the
+        kinematics at the converged solutions (``out[4:]``). ``known``: ``(r, J, J6)`` at
+        ``theta`` or ``None``. Returns the number of samples reported to ``progress`` so far."""
         done, total = counts
         kin = self._kin
         lower, upper = self.robot.lower, self.robot.upper
         rest, two_w, hess0 = self.theta_rest, self._two_w, self._hess0
         targets = kin.targets(y_des)
-        r, jac, j6 = kin.residuals(theta, targets)
+        r, jac, j6 = kin.residuals(theta, targets) if known is None else known
         res = np.sqrt(np.einsum("ij,ij->i", r, r))
         far = res > self.sqp_switch
         if far.any():
@@ -1124,6 +1171,9 @@ class IKSolver:
             if conv.any():
                 rows = idx[conv] + offset
                 out[0][rows], out[1][rows], out[3][rows] = th[conv], res[conv], _STATUS_CODES[CONVERGED]
+                if out[4] is not None:
+                    out[4][rows], out[5][rows], out[6][rows] = r[conv] + targets[conv], jac[conv], j6[conv]
+                    out[7][rows] = True
                 done += len(rows)
                 if progress is not None:
                     progress(done, total)
