@@ -202,3 +202,86 @@ def test_kernels_still_compile_where_numba_cannot_cache():
     compiled = kernels._compiled(namespace["double"])
     assert compiled(1.25) == 2.5
     assert compiled.__class__.__name__ == "CPUDispatcher"
+
+
+def _arms():
+    from conftest import URDF
+
+    from ilc_pin.robot import load_robot
+    from ilc_pin.robots import load_example_robot
+
+    return [load_robot(URDF / "planar_4link_nominal.urdf", "tool"), load_example_robot("panda")]
+
+
+def test_position_second_order_term_matches_finite_differences():
+    import pinocchio as pin
+
+    for robot in _arms():
+        for _ in range(3):
+            q = RNG.uniform(np.maximum(robot.lower, -2), np.minimum(robot.upper, 2))
+            d = RNG.normal(size=robot.nq)
+
+            def pos(qq, robot=robot):
+                pin.framesForwardKinematics(robot.model, robot.data, qq)
+                return robot.data.oMf[robot.frame_id].translation.copy()
+
+            pin.computeJointJacobians(robot.model, robot.data, q)
+            pin.updateFramePlacement(robot.model, robot.data, robot.frame_id)
+            j6 = pin.getFrameJacobian(robot.model, robot.data, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
+            out = np.empty(3)
+            kernels._position_second_order(j6, d, 3, out)
+            h = 1e-4
+            fd = (pos(q + h * d) + pos(q - h * d) - 2 * pos(q)) / h**2
+            np.testing.assert_allclose(out, fd, atol=2e-5 * (1 + np.abs(fd).max()))
+
+
+def test_predicted_steps_corrected_to_second_order_land_nearer_the_targets():
+    """predict_steps on the 4-link arm: targets 0.1 m from the current tool positions; with two
+    second-order corrections the predictions' residuals are far below a plain SQP step's, the
+    predictions stay in the box, and rows not asked for are left alone."""
+    from conftest import URDF
+
+    from ilc_pin.ik import _PUSH_TOL, _SNAP, IKSolver
+    from ilc_pin.robot import load_robot
+    from ilc_pin.task import PlanarTask
+
+    robot = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
+    solver = IKSolver(robot, PlanarTask())
+    kin = solver._kin
+    k = 30
+    theta = RNG.uniform(robot.lower * 0.8, robot.upper * 0.8, size=(k, robot.nq))
+    pos, _, _ = kin.residuals(theta, np.zeros((k, 2)))
+    angle = RNG.uniform(0, 2 * np.pi, k)
+    targets = pos + 0.1 * np.stack([np.cos(angle), np.sin(angle)], axis=1)
+    r, jac, j6 = kin.residuals(theta, targets)
+    grad = solver._two_w * (theta - solver.theta_rest)
+    lam, _ = kernels.ls_multipliers(grad, jac)
+    hess = kin.curvature_many(j6, lam, solver._hess0)
+    use = kernels.convex_on_null_space(hess, jac)
+    use[:3] = False
+    residual = {}
+    for corrections in (0, 2):
+        pred, mult = theta.copy(), lam.copy()
+        found = kernels.predict_steps(
+            hess,
+            grad,
+            jac,
+            r,
+            theta,
+            j6,
+            robot.lower,
+            robot.upper,
+            0.5,
+            _SNAP,
+            _PUSH_TOL,
+            corrections,
+            use,
+            pred,
+            mult,
+        )
+        assert not found[:3].any()
+        np.testing.assert_array_equal(pred[~found], theta[~found])
+        assert ((pred >= robot.lower) & (pred <= robot.upper)).all()
+        residual[corrections] = np.linalg.norm(kin.residuals(pred, targets)[0], axis=1)[found]
+        assert found.sum() >= 8, (use.sum(), found.sum())  # 10 of the 17 convex ones here
+    assert np.median(residual[2]) < 0.2 * np.median(residual[0])

@@ -214,6 +214,7 @@ class _VectorKinematics:
     has_hessian = True
     curvature_exact = True  # curvature() is sum lam_i Hess(r_i) at any residual
     cacheable = True  # r = value - target: the kinematics at theta serve any later target
+    corrections = 2  # second-order corrections of a batch's predictor (kernels.predict_steps)
     q_tables = _VECTOR_Q
     strict_upper = False  # M = J6^T Q J6: its upper triangle, mirrored (kernels.lagrangian_hessians)
 
@@ -278,6 +279,7 @@ class _PoseKinematics(_VectorKinematics):
     q_tables = _POSE_Q
     curvature_exact = False  # exact at r = 0 only: not a Newton term for a large residual
     cacheable = False  # log6(T_des^-1 T(q)): a new target needs a new evaluation
+    corrections = 0  # the predictor's second-order term is the position one
     strict_upper = True  # 1/2 sum_{i<j} [J_i, J_j]: the strict upper triangle, plus its transpose
 
     def __init__(self, robot: Robot):
@@ -879,7 +881,10 @@ class IKSolver:
         conditions hold (the step then solves the sample's boxed QP); the samples whose active set
         changes are solved again in one boxed sparse QP (joint and trust box as inequalities),
         accepted on the same KKT test. Samples that need a least-squares phase the batch cannot
-        take, BFGS or more than a few rounds are finished by :meth:`solve`.
+        take, BFGS or more than a few rounds are finished by :meth:`solve`. The rounds start from
+        predictions (:meth:`_predict_batch`: a first SQP step with second-order corrections,
+        computed in a kernel) and, when ``theta0`` are the last batch's solutions (the next ILC
+        trial), from that batch's kinematics at them.
         ``theta0``: (N, nq), default the rest posture. ``progress(done, N)`` is called as samples
         finish.
         """
@@ -888,9 +893,49 @@ class IKSolver:
         start = self.theta_rest if theta0 is None else np.asarray(theta0, dtype=float)
         theta = self.robot.clip(np.broadcast_to(start, (count, self.robot.nq))).copy()
         known = self._cached_kinematics(theta, y_des)
-        out = self._solve_rounds(y_des, theta, np.zeros(count, dtype=int), None, progress, 0, known)
+        iters, mult = np.zeros(count, dtype=int), None
+        if self._kin.has_hessian and count > 1:
+            theta, mult = self._predict_batch(y_des, theta, iters, known)
+            known = None
+        out = self._solve_rounds(y_des, theta, iters, mult, progress, 0, known)
         self._keep_kinematics(out)
         return self._batch(*out[:4])
+
+    def _predict_batch(self, y_des, theta, iters, known):
+        """Warm starts for :meth:`solve_batch`: from each start within ``sqp_switch`` of its
+        target, the first SQP step (exact Lagrangian Hessian, convex on the null space of ``J``;
+        the joints on a bound held) plus, for the position tasks, second-order corrections
+        (:func:`ilc_pin.kernels.predict_steps`). Returns ``(theta, multipliers)``; counts one
+        iteration in ``iters`` for every sample moved. Measured on A: trial 2 from a 0.2 m to a
+        5e-3 m residual before its first ProxSuite round (a plain SQP step: 3.6e-2)."""
+        kin = self._kin
+        r, jac, j6 = kin.residuals(theta, kin.targets(y_des)) if known is None else known
+        use = np.einsum("ij,ij->i", r, r) <= self.sqp_switch**2
+        grad = self._two_w * (theta - self.theta_rest)
+        lam, regular = kernels.ls_multipliers(grad, jac)
+        hess = kin.curvature_many(j6, lam, self._hess0)
+        use &= regular & kernels.convex_on_null_space(hess, jac)
+        pred, mult = theta.copy(), lam
+        lower, upper = self.robot.lower, self.robot.upper
+        found = kernels.predict_steps(
+            hess,
+            grad,
+            jac,
+            r,
+            theta,
+            j6,
+            lower,
+            upper,
+            self.trust,
+            _SNAP,
+            _PUSH_TOL,
+            kin.corrections,
+            use,
+            pred,
+            mult,
+        )
+        iters[found] += 1
+        return pred, mult
 
     def _cached_kinematics(self, theta: np.ndarray, y_des: np.ndarray):
         """``(r, J, J6)`` at ``theta`` (N, nq) for the targets ``y_des`` from the last batch's

@@ -37,6 +37,7 @@ __all__ = [
     "lagrangian_hessians",
     "ls_multipliers",
     "ls_stationarity",
+    "predict_steps",
 ]
 
 
@@ -537,3 +538,74 @@ def face_guesses(hess, grad, jac, theta, x, y, at_lower, at_upper, lower, upper,
                 free += 1
         face[t] = changed and within and free >= m
     return g_lo, g_hi, face
+
+
+@_compiled
+def _position_second_order(j6, d, m, out):
+    """``out[i] = d^T Hess(p_i) d`` for the tool position ``p`` (rows ``i < m``), from the
+    LOCAL_WORLD_ALIGNED Jacobian ``J6 = (v; omega)`` (6, n): ``d2p / dq_j dq_k = omega_a x v_b``
+    with ``a = min(j, k)``, ``b = max(j, k)`` (joint ``a`` nearer the base)."""
+    n = d.shape[0]
+    for i in range(m):
+        out[i] = 0.0
+    for j in range(n):
+        for k in range(n):
+            a = min(j, k)
+            b = max(j, k)
+            w = d[j] * d[k]
+            # (omega_a x v_b), rows 0..2 of J6 are v, 3..5 omega
+            cx = j6[4, a] * j6[2, b] - j6[5, a] * j6[1, b]
+            cy = j6[5, a] * j6[0, b] - j6[3, a] * j6[2, b]
+            cz = j6[3, a] * j6[1, b] - j6[4, a] * j6[0, b]
+            if m > 0:
+                out[0] += w * cx
+            if m > 1:
+                out[1] += w * cy
+            if m > 2:
+                out[2] += w * cz
+
+
+@_compiled
+def predict_steps(
+    hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_tol, corrections, use, pred, mult
+):
+    """Warm starts for a batch of SQP solves (``IKSolver.solve_batch``): per sample with
+    ``use[s]``, the SQP step of :func:`face_step` from ``theta[s]``, then ``corrections``
+    second-order corrections for the position tasks (Nocedal and Wright 18.3): the same KKT
+    system with the residual ``r + 1/2 d^T Hess(r) d`` predicted at the last step ``d``
+    (:func:`_position_second_order`). Writes ``pred = clip(theta + d)`` and the step's
+    multipliers ``mult`` where a step was found (the other rows are left as they were) and
+    returns that mask. Only warm starts: the batched ProxSuite rounds then solve every sample."""
+    k, n = grad.shape
+    m = r.shape[1]
+    found = np.zeros(k, dtype=np.bool_)
+    step = np.empty(n)
+    y = np.empty(m)
+    rr = np.empty(m)
+    s2 = np.empty(m)
+    for s in range(k):
+        if not use[s]:
+            continue
+        if not face_step(
+            hess[s], grad[s], jac[s], r[s], theta[s], lower, upper, trust, snap, push_tol, step, y
+        ):
+            continue
+        for _ in range(corrections):
+            _position_second_order(j6[s], step, m, s2)
+            for i in range(m):
+                rr[i] = r[s, i] + 0.5 * s2[i]
+            keep_step = step.copy()
+            keep_y = y.copy()
+            if not face_step(
+                hess[s], grad[s], jac[s], rr, theta[s], lower, upper, trust, snap, push_tol, step, y
+            ):
+                step[:] = keep_step
+                y[:] = keep_y
+                break
+        for j in range(n):
+            v = theta[s, j] + step[j]
+            pred[s, j] = min(max(v, lower[j]), upper[j])
+        for i in range(m):
+            mult[s, i] = y[i]
+        found[s] = True
+    return found
