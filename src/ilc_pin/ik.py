@@ -1047,6 +1047,8 @@ class IKSolver:
             hess = kin.curvature_many(j6[None], lam[None], hess0)[0]
             # the SQP step's KKT system in compiled code (a warm start only: the rounds below
             # solve every sample's QPs with ProxSuite); when it cannot tell, ProxSuite's QPs
+            # no second-order corrections here (measured on A: the path 2.0 -> 3.4 ms, samples
+            # needing 5-6 iterations: steps from a prediction, not from a solution)
             if kernels.face_step(hess, grad, jac, r, theta, lower, upper, trust, _SNAP, _PUSH_TOL, step, y):
                 theta = np.minimum(np.maximum(theta + step, lower), upper)
                 lam = y.copy()

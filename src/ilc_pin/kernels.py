@@ -37,6 +37,7 @@ __all__ = [
     "lagrangian_hessians",
     "ls_multipliers",
     "ls_stationarity",
+    "predict_step",
     "predict_steps",
 ]
 
@@ -566,45 +567,69 @@ def _position_second_order(j6, d, m, out):
 
 
 @_compiled
+def predict_step(hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_tol, corrections, step, mult):
+    """One warm-start step: the SQP step of :func:`face_step` from ``theta`` (n,), then
+    ``corrections`` second-order corrections for the position tasks (Nocedal and Wright 18.3):
+    the same KKT system with the residual ``r + 1/2 d^T Hess(r) d`` predicted at the last step
+    ``d`` (:func:`_position_second_order`; a correction that :func:`face_step` cannot decide is
+    dropped). Writes ``step`` (n,) and ``mult`` (m,); ``False`` when no step was found."""
+    n = grad.shape[0]
+    m = r.shape[0]
+    if not face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult):
+        return False
+    rr = np.empty(m)
+    s2 = np.empty(m)
+    trial_step = np.empty(n)
+    trial_mult = np.empty(m)
+    for _ in range(corrections):
+        _position_second_order(j6, step, m, s2)
+        for i in range(m):
+            rr[i] = r[i] + 0.5 * s2[i]
+        if not face_step(
+            hess, grad, jac, rr, theta, lower, upper, trust, snap, push_tol, trial_step, trial_mult
+        ):
+            break
+        step[:] = trial_step
+        mult[:] = trial_mult
+    return True
+
+
+@_compiled
 def predict_steps(
     hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_tol, corrections, use, pred, mult
 ):
-    """Warm starts for a batch of SQP solves (``IKSolver.solve_batch``): per sample with
-    ``use[s]``, the SQP step of :func:`face_step` from ``theta[s]``, then ``corrections``
-    second-order corrections for the position tasks (Nocedal and Wright 18.3): the same KKT
-    system with the residual ``r + 1/2 d^T Hess(r) d`` predicted at the last step ``d``
-    (:func:`_position_second_order`). Writes ``pred = clip(theta + d)`` and the step's
-    multipliers ``mult`` where a step was found (the other rows are left as they were) and
-    returns that mask. Only warm starts: the batched ProxSuite rounds then solve every sample."""
+    """Warm starts for a batch of SQP solves (``IKSolver.solve_batch``): :func:`predict_step`
+    from ``theta[s]`` for every sample with ``use[s]``. Writes ``pred = clip(theta + d)`` and the
+    step's multipliers ``mult`` where a step was found (the other rows are left as they were)
+    and returns that mask. Only warm starts: the batched ProxSuite rounds then solve every
+    sample."""
     k, n = grad.shape
     m = r.shape[1]
     found = np.zeros(k, dtype=np.bool_)
     step = np.empty(n)
     y = np.empty(m)
-    rr = np.empty(m)
-    s2 = np.empty(m)
     for s in range(k):
         if not use[s]:
             continue
-        if not face_step(
-            hess[s], grad[s], jac[s], r[s], theta[s], lower, upper, trust, snap, push_tol, step, y
+        if not predict_step(
+            hess[s],
+            grad[s],
+            jac[s],
+            r[s],
+            theta[s],
+            j6[s],
+            lower,
+            upper,
+            trust,
+            snap,
+            push_tol,
+            corrections,
+            step,
+            y,
         ):
             continue
-        for _ in range(corrections):
-            _position_second_order(j6[s], step, m, s2)
-            for i in range(m):
-                rr[i] = r[s, i] + 0.5 * s2[i]
-            keep_step = step.copy()
-            keep_y = y.copy()
-            if not face_step(
-                hess[s], grad[s], jac[s], rr, theta[s], lower, upper, trust, snap, push_tol, step, y
-            ):
-                step[:] = keep_step
-                y[:] = keep_y
-                break
         for j in range(n):
-            v = theta[s, j] + step[j]
-            pred[s, j] = min(max(v, lower[j]), upper[j])
+            pred[s, j] = min(max(theta[s, j] + step[j], lower[j]), upper[j])
         for i in range(m):
             mult[s, i] = y[i]
         found[s] = True
