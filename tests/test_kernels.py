@@ -285,3 +285,49 @@ def test_predicted_steps_corrected_to_second_order_land_nearer_the_targets():
         residual[corrections] = np.linalg.norm(kin.residuals(pred, targets)[0], axis=1)[found]
         assert found.sum() >= 8, (use.sum(), found.sum())  # 10 of the 17 convex ones here
     assert np.median(residual[2]) < 0.2 * np.median(residual[0])
+
+
+def test_fused_round_kernels_compose_the_tested_ones():
+    """advance, accept_steps and round_end are the tested kernels chained (same numbers)."""
+    k, n, m = 30, 4, 2
+    lower, upper = -np.ones(n), np.ones(n)
+    new = RNG.uniform(-1.2, 1.2, size=(k, n))
+    theta_all, iters = np.zeros((40, n)), np.zeros(40, dtype=int)
+    idx = RNG.choice(40, size=k, replace=False)
+    th = kernels.advance(new, lower, upper, idx, theta_all, iters)
+    np.testing.assert_array_equal(th, np.clip(new, lower, upper))
+    np.testing.assert_array_equal(theta_all[idx], th)
+    assert iters.sum() == k and (iters[idx] == 1).all()
+
+    hess, grad, jac = _spd(k, n), RNG.normal(size=(k, n)), RNG.normal(size=(k, m, n))
+    r, y = 1e-3 * RNG.normal(size=(k, m)), RNG.normal(size=(k, m))
+    at_lower = RNG.random((k, n)) < 0.2
+    at_upper = ~at_lower & (RNG.random((k, n)) < 0.2)
+    c, x_qp = RNG.normal(scale=0.1, size=(k, n)), RNG.normal(scale=0.1, size=(k, n))
+    x, stepped, ok = kernels.accept_steps(
+        x_qp, c, hess, grad, jac, r, th, y, at_lower, at_upper, lower, upper, 0.5, False, 1e-10
+    )
+    np.testing.assert_array_equal(x, np.where(at_lower | at_upper, c, x_qp))
+    np.testing.assert_array_equal(stepped, th + x)
+    want = kernels.blocks_ok(
+        hess, grad, jac, r, th, x, y, at_lower, at_upper, lower, upper, 0.5, False, 1e-10
+    )
+    np.testing.assert_array_equal(ok, want)
+
+    j6 = RNG.normal(size=(k, 6, n))
+    q_map = RNG.normal(size=(m, 36))
+    rest, two_w, hess0 = np.full(n, 1e-3), np.full(n, 2.0), 2.0 * np.eye(n)
+    r[::3] *= 1e-9  # some samples within tol, with a step below step_tol: converged
+    x = x.copy()
+    x[::3] = 0.0
+    args = (rest, two_w, lower, upper, 1e-10, 1e-9, 1e-9)
+    conv, keep, hess_next, res, g = kernels.round_end(th, r, jac, j6, y, x, *args, 0.3, hess0, q_map, False)
+    res_ref, g_ref = np.empty(k), np.empty((k, n))
+    np.testing.assert_array_equal(conv, kernels.converged(th, r, jac, y, x, *args, res_ref, g_ref))
+    np.testing.assert_array_equal(res, res_ref)
+    np.testing.assert_array_equal(g, g_ref)
+    full = kernels.lagrangian_hessians(hess0, j6, y, q_map, False, np.empty((k, n, n)))
+    open_ = ~conv & (res <= 0.3)
+    np.testing.assert_array_equal(keep, open_ & kernels.convex_on_null_space(full, jac))
+    np.testing.assert_allclose(hess_next[open_], full[open_], atol=0)
+    assert 0 < conv.sum() < k and 0 < keep.sum() < open_.sum()  # every branch taken

@@ -1150,18 +1150,50 @@ class IKSolver:
             lam = mult
         hess = kin.curvature_many(j6, lam, hess0)
         keep = kernels.convex_on_null_space(hess, jac)
-        snap_lower, snap_upper = lower + _SNAP, upper - _SNAP  # joints held on a bound: _on_bounds
+        trust, tol, step_tol, kkt_tol, switch = (
+            self.trust,
+            self.tol,
+            self.step_tol,
+            self.kkt_tol,
+            self.sqp_switch,
+        )
+        q_map, strict = kin.q_map, kin.strict_upper
         for _ in range(_BATCH_ROUNDS):
             if not keep.all():
-                idx, th, r, jac, j6, grad, hess = (a[keep] for a in (idx, th, r, jac, j6, grad, hess))
-                targets = _take(targets, np.flatnonzero(keep))
+                sel = np.flatnonzero(keep)
+                idx, th, r, jac, j6, grad, hess = (a[sel] for a in (idx, th, r, jac, j6, grad, hess))
+                targets = _take(targets, sel)
             if idx.size == 0:
                 break
-            at_lower, at_upper = th <= snap_lower, th >= snap_upper
-            x, y, solved = self._block_steps(hess, grad, jac, r, (at_lower, at_upper), th)
-            new = th + x
-            ok = self._blocks_ok(hess, grad, jac, r, th, x, y, (at_lower, at_upper), solved)
-            if not ok.all():  # the active set changes: the joints the step pushed out held too
+            # the QP with the joints on (within _SNAP of) a bound held there, as one sparse QP
+            k = len(idx)
+            blocks = self._sparse(k)
+            h, g, a, b = blocks.buffers(k)
+            c = np.empty_like(grad)
+            at_lower, at_upper = kernels.round_blocks(
+                hess, grad, jac, r, th, lower, upper, _SNAP, h, g, a, b, c
+            )
+            x, y = blocks.solve(h, g, a, b)
+            y = y[:k]
+            x, new, ok = kernels.accept_steps(
+                x,
+                c,
+                hess,
+                grad,
+                jac,
+                r,
+                th,
+                y,
+                at_lower,
+                at_upper,
+                lower,
+                upper,
+                trust,
+                blocks.solved,
+                _PUSH_TOL,
+            )
+            if not ok.all():  # the active set changes: retry those samples (rare after round 1)
+                # the joints the step pushed out held too ...
                 bad = np.flatnonzero(~ok)
                 # ... and the held joints whose bound multiplier pulls them off the bound released
                 *guess, face = kernels.face_guesses(
@@ -1179,41 +1211,54 @@ class IKSolver:
                         tb[good] + xb[good],
                         True,
                     )
-            if not ok.all():  # still open: those samples' boxed QPs, again as one
-                bad = np.flatnonzero(~ok)
-                xb, yb, good = self._boxed_steps(hess[bad], grad[bad], jac[bad], r[bad], th[bad])
-                good_idx = bad[good]
-                x[good_idx], y[good_idx], new[good_idx], ok[good_idx] = (
-                    xb[good],
-                    yb[good],
-                    th[good_idx] + xb[good],
-                    True,
-                )
-            for j in np.flatnonzero(~ok):  # still open: that sample's step alone
-                held_j = (at_lower[j], at_upper[j]) if at_lower[j].any() or at_upper[j].any() else None
-                step, mult, _ = self._sqp_step(hess[j], grad[j], jac[j], r[j], th[j], held_j)
-                if step is not None:
-                    x[j], y[j], new[j], ok[j] = step, mult, th[j] + step, True
-            if not ok.all():
-                idx, th, new, x, y, jac, j6, targets = (
-                    idx[ok],
-                    th[ok],
-                    new[ok],
-                    x[ok],
-                    y[ok],
-                    jac[ok],
-                    j6[ok],
-                    _take(targets, np.flatnonzero(ok)),
-                )
-                if idx.size == 0:
-                    break
-            th = np.minimum(np.maximum(new, lower), upper)
-            theta[idx] = th
-            iters[idx] += 1
+                if not ok.all():  # still open: those samples' boxed QPs, again as one
+                    bad = np.flatnonzero(~ok)
+                    xb, yb, good = self._boxed_steps(hess[bad], grad[bad], jac[bad], r[bad], th[bad])
+                    good_idx = bad[good]
+                    x[good_idx], y[good_idx], new[good_idx], ok[good_idx] = (
+                        xb[good],
+                        yb[good],
+                        th[good_idx] + xb[good],
+                        True,
+                    )
+                for j in np.flatnonzero(~ok):  # still open: that sample's step alone
+                    held_j = (at_lower[j], at_upper[j]) if at_lower[j].any() or at_upper[j].any() else None
+                    step, mult, _ = self._sqp_step(hess[j], grad[j], jac[j], r[j], th[j], held_j)
+                    if step is not None:
+                        x[j], y[j], new[j], ok[j] = step, mult, th[j] + step, True
+                if not ok.all():
+                    idx, th, new, x, y, jac, j6, targets = (
+                        idx[ok],
+                        th[ok],
+                        new[ok],
+                        x[ok],
+                        y[ok],
+                        jac[ok],
+                        j6[ok],
+                        _take(targets, np.flatnonzero(ok)),
+                    )
+                    if idx.size == 0:
+                        break
+            th = kernels.advance(new, lower, upper, idx, theta, iters)
             r, jac, j6 = kin.residuals(th, targets)
-            res, grad = np.empty(len(th)), np.empty_like(th)  # written by the kernel
-            conv = kernels.converged(
-                th, r, jac, y, x, rest, two_w, lower, upper, self.tol, self.step_tol, self.kkt_tol, res, grad
+            conv, keep, hess, res, grad = kernels.round_end(
+                th,
+                r,
+                jac,
+                j6,
+                y,
+                x,
+                rest,
+                two_w,
+                lower,
+                upper,
+                tol,
+                step_tol,
+                kkt_tol,
+                switch,
+                hess0,
+                q_map,
+                strict,
             )
             if conv.any():
                 rows = idx[conv] + offset
@@ -1224,14 +1269,8 @@ class IKSolver:
                 done += len(rows)
                 if progress is not None:
                     progress(done, total)
-            keep = ~conv & (res <= self.sqp_switch)
-            if not keep.any():
+            if not keep.any():  # open: not converged, ||r|| <= sqp_switch, Hessian convex on null(J)
                 break
-            if not keep.all():  # the Hessians only of the samples still open
-                idx, th, r, jac, j6, grad, y = (a[keep] for a in (idx, th, r, jac, j6, grad, y))
-                targets = _take(targets, np.flatnonzero(keep))
-            hess = kin.curvature_many(j6, y, hess0)
-            keep = kernels.convex_on_null_space(hess, jac)
         return done
 
     def _ls_rounds(self, theta, iters, targets, r, jac, j6, res):

@@ -28,6 +28,8 @@ def _compiled(fn):
 
 
 __all__ = [
+    "accept_steps",
+    "advance",
     "blocks_ok",
     "converged",
     "convex_on_null_space",
@@ -39,7 +41,39 @@ __all__ = [
     "ls_stationarity",
     "predict_step",
     "predict_steps",
+    "round_blocks",
+    "round_end",
 ]
+
+
+@_compiled
+def _hessian_one(hess0, j6, lam, q_map, strict_upper, out):
+    """:func:`lagrangian_hessians` of one sample: (n, n), (6, n), (m,), (m, 36), -, (n, n)."""
+    n = j6.shape[1]
+    m = lam.shape[0]
+    q = np.empty(36)
+    qj = np.empty((6, n))
+    for e in range(36):
+        acc = 0.0
+        for i in range(m):
+            acc += lam[i] * q_map[i, e]
+        q[e] = acc
+    for a in range(6):  # Q J6
+        for c in range(n):
+            acc = 0.0
+            for b in range(6):
+                acc += q[6 * a + b] * j6[b, c]
+            qj[a, c] = acc
+    for i in range(n):
+        for j in range(i, n):
+            acc = 0.0
+            for a in range(6):
+                acc += j6[a, i] * qj[a, j]
+            if strict_upper and i == j:  # (M_upper + M_upper^T): 0 on the diagonal
+                acc = 0.0
+            out[i, j] = hess0[i, j] + acc
+            if j != i:
+                out[j, i] = hess0[j, i] + acc
 
 
 @_compiled
@@ -51,81 +85,62 @@ def lagrangian_hessians(hess0, j6, lam, q_map, strict_upper, out):
     with ``strict_upper``, its strict upper triangle plus the transpose (the pose task's).
     Shapes: (n, n), (k, 6, n), (k, m), (m, 36), -, (k, n, n) written.
     """
-    k, six, n = j6.shape
-    m = lam.shape[1]
-    q = np.empty(36)
-    qj = np.empty((6, n))
-    for s in range(k):
-        for e in range(36):
-            acc = 0.0
-            for i in range(m):
-                acc += lam[s, i] * q_map[i, e]
-            q[e] = acc
-        for a in range(6):  # Q J6
-            for c in range(n):
-                acc = 0.0
-                for b in range(6):
-                    acc += q[6 * a + b] * j6[s, b, c]
-                qj[a, c] = acc
-        for i in range(n):
-            for j in range(i, n):
-                acc = 0.0
-                for a in range(6):
-                    acc += j6[s, a, i] * qj[a, j]
-                if strict_upper and i == j:  # (M_upper + M_upper^T): 0 on the diagonal
-                    acc = 0.0
-                out[s, i, j] = hess0[i, j] + acc
-                if j != i:
-                    out[s, j, i] = hess0[j, i] + acc
+    for s in range(j6.shape[0]):
+        _hessian_one(hess0, j6[s], lam[s], q_map, strict_upper, out[s])
     return out
 
 
 @_compiled
-def convex_on_null_space(hess, jac):
-    """``IKSolver._exact_is_convex`` of ``k`` samples: ``hess + rho J^T J`` positive definite (Cholesky
-    pivots > 0) with ``rho = 1e3 (1 + max|hess|) / max(max_j ||J e_j||^2, 1e-12)``, per sample
-    (Finsler's lemma: then ``hess`` is convex on the null space of ``J``). (k, n, n), (k, m, n)
-    -> (k,) bool."""
-    k, n, _ = hess.shape
-    m = jac.shape[1]
-    ok = np.ones(k, dtype=np.bool_)
+def _convex_one(hess, jac):
+    """:func:`convex_on_null_space` of one sample: (n, n), (m, n) -> bool."""
+    n = hess.shape[0]
+    m = jac.shape[0]
     a = np.empty((n, n))
     jtj = np.empty((n, n))
-    for s in range(k):
-        hmax = 0.0
-        for i in range(n):
-            for j in range(n):
-                v = abs(hess[s, i, j])
-                if v > hmax:
-                    hmax = v
-        jmax = 0.0
-        for i in range(n):
-            for j in range(n):
-                acc = 0.0
-                for r in range(m):
-                    acc += jac[s, r, i] * jac[s, r, j]
-                jtj[i, j] = acc
-            if jtj[i, i] > jmax:
-                jmax = jtj[i, i]
-        rho = 1e3 * (1.0 + hmax) / max(jmax, 1e-12)
-        for i in range(n):
-            for j in range(n):
-                a[i, j] = hess[s, i, j] + rho * jtj[i, j]
-        # Cholesky, lower triangle in place
+    hmax = 0.0
+    for i in range(n):
         for j in range(n):
-            d = a[j, j]
+            v = abs(hess[i, j])
+            if v > hmax:
+                hmax = v
+    jmax = 0.0
+    for i in range(n):
+        for j in range(n):
+            acc = 0.0
+            for r in range(m):
+                acc += jac[r, i] * jac[r, j]
+            jtj[i, j] = acc
+        if jtj[i, i] > jmax:
+            jmax = jtj[i, i]
+    rho = 1e3 * (1.0 + hmax) / max(jmax, 1e-12)
+    for i in range(n):
+        for j in range(n):
+            a[i, j] = hess[i, j] + rho * jtj[i, j]
+    for j in range(n):  # Cholesky, lower triangle in place
+        d = a[j, j]
+        for p in range(j):
+            d -= a[j, p] * a[j, p]
+        if not d > 0.0:
+            return False
+        d = np.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, n):
+            v = a[i, j]
             for p in range(j):
-                d -= a[j, p] * a[j, p]
-            if not d > 0.0:
-                ok[s] = False
-                break
-            d = np.sqrt(d)
-            a[j, j] = d
-            for i in range(j + 1, n):
-                v = a[i, j]
-                for p in range(j):
-                    v -= a[i, p] * a[j, p]
-                a[i, j] = v / d
+                v -= a[i, p] * a[j, p]
+            a[i, j] = v / d
+    return True
+
+
+@_compiled
+def convex_on_null_space(hess, jac):
+    """``IKSolver._exact_is_convex`` of ``k`` samples: ``hess + rho J^T J`` positive definite
+    (Cholesky pivots > 0) with ``rho = 1e3 (1 + max|hess|) / max(max_j ||J e_j||^2, 1e-12)``,
+    per sample (Finsler's lemma: then ``hess`` is convex on the null space of ``J``).
+    (k, n, n), (k, m, n) -> (k,) bool."""
+    ok = np.empty(hess.shape[0], dtype=np.bool_)
+    for s in range(hess.shape[0]):
+        ok[s] = _convex_one(hess[s], jac[s])
     return ok
 
 
@@ -634,3 +649,92 @@ def predict_steps(
             mult[s, i] = y[i]
         found[s] = True
     return found
+
+
+# ---------------------------------------------------------------- a batched round, fused
+@_compiled
+def round_blocks(hess, grad, jac, r, theta, lower, upper, snap, h_out, g_out, a_out, b_out, c_out):
+    """The first QP of a batched round: the joints within ``snap`` of a bound held there
+    (masks returned as ``(at_lower, at_upper)``), blocks by :func:`held_blocks`."""
+    k, n = theta.shape
+    at_lower = np.empty((k, n), dtype=np.bool_)
+    at_upper = np.empty((k, n), dtype=np.bool_)
+    for s in range(k):
+        for j in range(n):
+            at_lower[s, j] = theta[s, j] <= lower[j] + snap
+            at_upper[s, j] = theta[s, j] >= upper[j] - snap
+    held_blocks(
+        hess, grad, jac, r, theta, lower, upper, at_lower, at_upper, h_out, g_out, a_out, b_out, c_out
+    )
+    return at_lower, at_upper
+
+
+@_compiled
+def accept_steps(
+    x_qp, c, hess, grad, jac, r, theta, y, at_lower, at_upper, lower, upper, trust, solved, push_tol
+):
+    """The steps of a round's QP (``x_qp``: ProxSuite's solution, rows ``[:k]``): ``c`` on the
+    held joints, and which of them solve their sample's boxed QP (:func:`blocks_ok`).
+    Returns ``(x, theta + x, ok)``."""
+    k, n = theta.shape
+    x = np.empty((k, n))
+    for s in range(k):
+        for j in range(n):
+            x[s, j] = c[s, j] if (at_lower[s, j] or at_upper[s, j]) else x_qp[s, j]
+    ok = blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper, trust, solved, push_tol)
+    return x, theta + x, ok
+
+
+@_compiled
+def advance(new, lower, upper, idx, theta, iters):
+    """Accept a round's steps: ``th = clip(new)`` (k, n), written to ``theta[idx]``, and one
+    more iteration in ``iters[idx]``; returns ``th``."""
+    k, n = new.shape
+    th = np.empty((k, n))
+    for s in range(k):
+        row = idx[s]
+        for j in range(n):
+            v = min(max(new[s, j], lower[j]), upper[j])
+            th[s, j] = v
+            theta[row, j] = v
+        iters[row] += 1
+    return th
+
+
+@_compiled
+def round_end(
+    theta,
+    r,
+    jac,
+    j6,
+    y,
+    x,
+    rest,
+    two_w,
+    lower,
+    upper,
+    tol,
+    step_tol,
+    kkt_tol,
+    switch,
+    hess0,
+    q_map,
+    strict_upper,
+):
+    """After a round's kinematics: :func:`converged` per sample, and for the samples that stay
+    open (not converged, ``||r|| <= switch``) the next round's Lagrangian Hessian
+    (:func:`lagrangian_hessians` with the QP's multipliers ``y``), kept open only where it is
+    convex on the null space of ``J`` (:func:`convex_on_null_space`; the others go to
+    ``IKSolver.solve``). Returns ``(converged, keep, hess (k, n, n), ||r|| (k,), grad (k, n))``."""
+    k, n = theta.shape
+    res = np.empty(k)
+    grad = np.empty((k, n))
+    conv = converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt_tol, res, grad)
+    keep = np.zeros(k, dtype=np.bool_)
+    hess = np.empty((k, n, n))
+    for s in range(k):
+        if conv[s] or not res[s] <= switch:
+            continue
+        _hessian_one(hess0, j6[s], y[s], q_map, strict_upper, hess[s])
+        keep[s] = _convex_one(hess[s], jac[s])
+    return conv, keep, hess, res, grad
