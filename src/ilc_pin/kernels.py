@@ -596,6 +596,9 @@ def predict_step(hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_
     s2 = np.empty(m)
     trial_step = np.empty(n)
     trial_mult = np.empty(m)
+    size = 0.0
+    for j in range(n):
+        size = max(size, abs(step[j]))
     for _ in range(corrections):
         _position_second_order(j6, step, m, s2)
         for i in range(m):
@@ -603,6 +606,11 @@ def predict_step(hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_
         if not face_step(
             hess, grad, jac, rr, theta, lower, upper, trust, snap, push_tol, trial_step, trial_mult
         ):
+            break
+        change = 0.0
+        for j in range(n):
+            change = max(change, abs(trial_step[j] - step[j]))
+        if change > 0.5 * size:  # not a correction of the step but another step: keep the last
             break
         step[:] = trial_step
         mult[:] = trial_mult
