@@ -586,8 +586,9 @@ def predict_step(hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_
     """One warm-start step: the SQP step of :func:`face_step` from ``theta`` (n,), then
     ``corrections`` second-order corrections for the position tasks (Nocedal and Wright 18.3):
     the same KKT system with the residual ``r + 1/2 d^T Hess(r) d`` predicted at the last step
-    ``d`` (:func:`_position_second_order`; a correction that :func:`face_step` cannot decide is
-    dropped). Writes ``step`` (n,) and ``mult`` (m,); ``False`` when no step was found."""
+    ``d`` (:func:`_position_second_order`; a correction that :func:`face_step` cannot decide,
+    or that moves the step by more than half its size, is dropped and ends the corrections).
+    Writes ``step`` (n,) and ``mult`` (m,); ``False`` when no step was found."""
     n = grad.shape[0]
     m = r.shape[0]
     if not face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult):
