@@ -47,12 +47,11 @@ __all__ = [
 
 
 @_compiled
-def _hessian_one(hess0, j6, lam, q_map, strict_upper, out):
-    """:func:`lagrangian_hessians` of one sample: (n, n), (6, n), (m,), (m, 36), -, (n, n)."""
+def _hessian_one(hess0, j6, lam, q_map, strict_upper, out, q, qj):
+    """:func:`lagrangian_hessians` of one sample: (n, n), (6, n), (m,), (m, 36), -, (n, n) out;
+    work arrays ``q`` (36,), ``qj`` (6, n)."""
     n = j6.shape[1]
     m = lam.shape[0]
-    q = np.empty(36)
-    qj = np.empty((6, n))
     for e in range(36):
         acc = 0.0
         for i in range(m):
@@ -85,18 +84,18 @@ def lagrangian_hessians(hess0, j6, lam, q_map, strict_upper, out):
     with ``strict_upper``, its strict upper triangle plus the transpose (the pose task's).
     Shapes: (n, n), (k, 6, n), (k, m), (m, 36), -, (k, n, n) written.
     """
+    q, qj = np.empty(36), np.empty((6, j6.shape[2]))
     for s in range(j6.shape[0]):
-        _hessian_one(hess0, j6[s], lam[s], q_map, strict_upper, out[s])
+        _hessian_one(hess0, j6[s], lam[s], q_map, strict_upper, out[s], q, qj)
     return out
 
 
 @_compiled
-def _convex_one(hess, jac):
-    """:func:`convex_on_null_space` of one sample: (n, n), (m, n) -> bool."""
+def _convex_one(hess, jac, a, jtj):
+    """:func:`convex_on_null_space` of one sample: (n, n), (m, n) -> bool; work arrays ``a``,
+    ``jtj`` (n, n)."""
     n = hess.shape[0]
     m = jac.shape[0]
-    a = np.empty((n, n))
-    jtj = np.empty((n, n))
     hmax = 0.0
     for i in range(n):
         for j in range(n):
@@ -138,9 +137,11 @@ def convex_on_null_space(hess, jac):
     (Cholesky pivots > 0) with ``rho = 1e3 (1 + max|hess|) / max(max_j ||J e_j||^2, 1e-12)``,
     per sample (Finsler's lemma: then ``hess`` is convex on the null space of ``J``).
     (k, n, n), (k, m, n) -> (k,) bool."""
+    n = hess.shape[1]
     ok = np.empty(hess.shape[0], dtype=np.bool_)
+    a, jtj = np.empty((n, n)), np.empty((n, n))
     for s in range(hess.shape[0]):
-        ok[s] = _convex_one(hess[s], jac[s])
+        ok[s] = _convex_one(hess[s], jac[s], a, jtj)
     return ok
 
 
@@ -239,12 +240,12 @@ def blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper,
 
 
 @_compiled
-def _ls_multipliers_one(grad, jac, at_lower, at_upper, lam):
+def _ls_multipliers_one(grad, jac, at_lower, at_upper, lam, a):
     """``lam = -(J_f J_f^T)^-1 J_f g`` of one sample into ``lam`` (m,), ``J_f`` being ``J`` with
     the columns of the joints at a bound zeroed; ``False`` when ``J_f J_f^T`` is singular (a
-    zero pivot of its Cholesky factorisation). Shapes (n,), (m, n), (n,), (n,)."""
+    zero pivot of its Cholesky factorisation). Shapes (n,), (m, n), (n,), (n,); work array
+    ``a`` (m, m)."""
     m, n = jac.shape
-    a = np.empty((m, m))
     for p in range(m):
         acc = 0.0
         for j in range(n):
@@ -292,19 +293,20 @@ def ls_multipliers(grad, jac):
     lam = np.zeros((k, m))
     ok = np.ones(k, dtype=np.bool_)
     none = np.zeros(n, dtype=np.bool_)
+    a = np.empty((m, m))
     for s in range(k):
-        if not _ls_multipliers_one(grad[s], jac[s], none, none, lam[s]):
+        if not _ls_multipliers_one(grad[s], jac[s], none, none, lam[s], a):
             ok[s] = False
             lam[s, :] = 0.0
     return lam, ok
 
 
 @_compiled
-def _ls_stationarity_one(grad, jac, at_lower, at_upper):
-    """:func:`ls_stationarity` of one sample: (n,), (m, n), (n,), (n,) -> float."""
+def _ls_stationarity_one(grad, jac, at_lower, at_upper, lam, a):
+    """:func:`ls_stationarity` of one sample: (n,), (m, n), (n,), (n,) -> float; work arrays
+    ``lam`` (m,), ``a`` (m, m)."""
     m, n = jac.shape
-    lam = np.empty(m)
-    if not _ls_multipliers_one(grad, jac, at_lower, at_upper, lam):
+    if not _ls_multipliers_one(grad, jac, at_lower, at_upper, lam, a):
         return np.inf
     worst = 0.0
     for j in range(n):
@@ -333,6 +335,7 @@ def converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt
     conv = np.zeros(k, dtype=np.bool_)
     at_lo = np.empty(n, dtype=np.bool_)
     at_hi = np.empty(n, dtype=np.bool_)
+    lam, a = np.empty(m), np.empty((m, m))
     for s in range(k):
         acc = 0.0
         for p in range(m):
@@ -365,7 +368,7 @@ def converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt
         if worst <= kkt_tol:
             conv[s] = True
         else:
-            conv[s] = _ls_stationarity_one(grad_out[s], jac[s], at_lo, at_hi) <= kkt_tol
+            conv[s] = _ls_stationarity_one(grad_out[s], jac[s], at_lo, at_hi, lam, a) <= kkt_tol
     return conv
 
 
@@ -378,9 +381,11 @@ def ls_stationarity(grad, jac, at_lower, at_upper):
     certificate of ``min g s.t. r = 0, box`` at a point with ``r = 0`` that does not depend on
     the previous iterate's multipliers; ``inf`` where ``J_f J_f^T`` is singular.
     Shapes (k, n), (k, m, n), (k, n), (k, n) -> (k,)."""
+    m = jac.shape[1]
     out = np.empty(grad.shape[0])
+    lam, a = np.empty(m), np.empty((m, m))
     for s in range(grad.shape[0]):
-        out[s] = _ls_stationarity_one(grad[s], jac[s], at_lower[s], at_upper[s])
+        out[s] = _ls_stationarity_one(grad[s], jac[s], at_lower[s], at_upper[s], lam, a)
     return out
 
 
@@ -417,29 +422,18 @@ def _solve_dense(a, b):
 
 
 @_compiled
-def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult):
-    """A predictor step of ``IKSolver.solve_path``: the SQP step with the joints on a bound held
-    there, by the equality-constrained QP's KKT system on the free joints ``F``::
-
-        [H_FF  J_F^T] [d_F]   [-(g + H c)_F]
-        [J_F     0  ] [ y ] = [-(r + J c)  ],   d = c on the held joints (c = bound - theta),
-
-    starting with the joints within ``snap`` of a bound held; a step that leaves the box holds
-    the joints it pushed out too, and a held joint whose bound multiplier ``(H d + g + J^T y)_k``
-    pulls it off its bound (beyond ``push_tol``) is released; at most three tries. Writes ``step``
-    (n,) and ``mult`` (m,); returns ``True`` when the step is inside the joint and trust box with
-    every held joint's multiplier pushing inwards, i.e. it solves the boxed QP, ``False`` when
-    no try does (the caller then asks ProxSuite). Only a warm start for the batched corrector:
-    every result of the solver is a ProxSuite QP step verified there."""
+def _face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult, ws_b, ws_i, ws_f):
+    """:func:`face_step` with the caller's work arrays: ``ws_b`` (2, n) bool, ``ws_i`` (n,)
+    int, ``ws_f`` (n + (n + m)^2 + n + m,) float (see :func:`_workspace`)."""
     n = grad.shape[0]
     m = r.shape[0]
-    at_lo = np.empty(n, dtype=np.bool_)
-    at_hi = np.empty(n, dtype=np.bool_)
+    at_lo, at_hi = ws_b[0], ws_b[1]  # work arrays: (2, n) bool, (n,) int, (n + (n+m)^2 + n+m,)
+    free = ws_i
+    c = ws_f[:n]
+    full = n + m
     for j in range(n):
         at_lo[j] = theta[j] - lower[j] <= snap
         at_hi[j] = upper[j] - theta[j] <= snap
-    free = np.empty(n, dtype=np.int64)
-    c = np.empty(n)
     for _ in range(3):
         f = 0
         for j in range(n):
@@ -454,8 +448,9 @@ def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, st
         if f < m:
             return False
         size = f + m
-        a = np.zeros((size, size))
-        b = np.empty(size)
+        a = ws_f[n : n + size * size].reshape((size, size))
+        b = ws_f[n + full * full : n + full * full + size]
+        a[:, :] = 0.0
         for p in range(f):
             i = free[p]
             v = grad[i]
@@ -511,6 +506,34 @@ def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, st
         if not off:
             return True
     return False
+
+
+@_compiled
+def _workspace(n, m):
+    """The work arrays of :func:`_face_step` for ``n`` joints and ``m`` task rows."""
+    full = n + m
+    return np.empty((2, n), dtype=np.bool_), np.empty(n, dtype=np.int64), np.empty(n + full * full + full)
+
+
+@_compiled
+def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult):
+    """A predictor step of ``IKSolver.solve_path``: the SQP step with the joints on a bound held
+    there, by the equality-constrained QP's KKT system on the free joints ``F``::
+
+        [H_FF  J_F^T] [d_F]   [-(g + H c)_F]
+        [J_F     0  ] [ y ] = [-(r + J c)  ],   d = c on the held joints (c = bound - theta),
+
+    starting with the joints within ``snap`` of a bound held; a step that leaves the box holds
+    the joints it pushed out too, and a held joint whose bound multiplier ``(H d + g + J^T y)_k``
+    pulls it off its bound (beyond ``push_tol``) is released; at most three tries. Writes ``step``
+    (n,) and ``mult`` (m,); returns ``True`` when the step is inside the joint and trust box with
+    every held joint's multiplier pushing inwards, i.e. it solves the boxed QP, ``False`` when
+    no try does (the caller then asks ProxSuite). Only a warm start for the batched corrector:
+    every result of the solver is a ProxSuite QP step verified there."""
+    ws_b, ws_i, ws_f = _workspace(grad.shape[0], r.shape[0])
+    return _face_step(
+        hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult, ws_b, ws_i, ws_f
+    )
 
 
 @_compiled
@@ -582,21 +605,35 @@ def _position_second_order(j6, d, m, out):
 
 
 @_compiled
-def predict_step(hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_tol, corrections, step, mult):
-    """One warm-start step: the SQP step of :func:`face_step` from ``theta`` (n,), then
-    ``corrections`` second-order corrections for the position tasks (Nocedal and Wright 18.3):
-    the same KKT system with the residual ``r + 1/2 d^T Hess(r) d`` predicted at the last step
-    ``d`` (:func:`_position_second_order`; a correction that :func:`face_step` cannot decide,
-    or that moves the step by more than half its size, is dropped and ends the corrections).
-    Writes ``step`` (n,) and ``mult`` (m,); ``False`` when no step was found."""
+def _predict_step(
+    hess,
+    grad,
+    jac,
+    r,
+    theta,
+    j6,
+    lower,
+    upper,
+    trust,
+    snap,
+    push_tol,
+    corrections,
+    step,
+    mult,
+    ws_b,
+    ws_i,
+    ws_f,
+    ws,
+):
+    """:func:`predict_step` with the caller's work arrays (``ws``: (2 n + 2 m,) float)."""
     n = grad.shape[0]
     m = r.shape[0]
-    if not face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult):
+    if not _face_step(
+        hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult, ws_b, ws_i, ws_f
+    ):
         return False
-    rr = np.empty(m)
-    s2 = np.empty(m)
-    trial_step = np.empty(n)
-    trial_mult = np.empty(m)
+    rr, s2 = ws[:m], ws[m : 2 * m]
+    trial_step, trial_mult = ws[2 * m : 2 * m + n], ws[2 * m + n : 2 * m + n + m]
     size = 0.0
     for j in range(n):
         size = max(size, abs(step[j]))
@@ -604,8 +641,22 @@ def predict_step(hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_
         _position_second_order(j6, step, m, s2)
         for i in range(m):
             rr[i] = r[i] + 0.5 * s2[i]
-        if not face_step(
-            hess, grad, jac, rr, theta, lower, upper, trust, snap, push_tol, trial_step, trial_mult
+        if not _face_step(
+            hess,
+            grad,
+            jac,
+            rr,
+            theta,
+            lower,
+            upper,
+            trust,
+            snap,
+            push_tol,
+            trial_step,
+            trial_mult,
+            ws_b,
+            ws_i,
+            ws_f,
         ):
             break
         change = 0.0
@@ -616,6 +667,39 @@ def predict_step(hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_
         step[:] = trial_step
         mult[:] = trial_mult
     return True
+
+
+@_compiled
+def predict_step(hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_tol, corrections, step, mult):
+    """One warm-start step: the SQP step of :func:`face_step` from ``theta`` (n,), then
+    ``corrections`` second-order corrections for the position tasks (Nocedal and Wright 18.3):
+    the same KKT system with the residual ``r + 1/2 d^T Hess(r) d`` predicted at the last step
+    ``d`` (:func:`_position_second_order`; a correction that :func:`face_step` cannot decide,
+    or that moves the step by more than half its size, is dropped and ends the corrections).
+    Writes ``step`` (n,) and ``mult`` (m,); ``False`` when no step was found."""
+    n, m = grad.shape[0], r.shape[0]
+    ws_b, ws_i, ws_f = _workspace(n, m)
+    ws = np.empty(2 * n + 2 * m)
+    return _predict_step(
+        hess,
+        grad,
+        jac,
+        r,
+        theta,
+        j6,
+        lower,
+        upper,
+        trust,
+        snap,
+        push_tol,
+        corrections,
+        step,
+        mult,
+        ws_b,
+        ws_i,
+        ws_f,
+        ws,
+    )
 
 
 @_compiled
@@ -632,10 +716,12 @@ def predict_steps(
     found = np.zeros(k, dtype=np.bool_)
     step = np.empty(n)
     y = np.empty(m)
+    ws_b, ws_i, ws_f = _workspace(n, m)
+    ws = np.empty(2 * n + 2 * m)
     for s in range(k):
         if not use[s]:
             continue
-        if not predict_step(
+        if not _predict_step(
             hess[s],
             grad[s],
             jac[s],
@@ -650,6 +736,10 @@ def predict_steps(
             corrections,
             step,
             y,
+            ws_b,
+            ws_i,
+            ws_f,
+            ws,
         ):
             continue
         for j in range(n):
@@ -741,9 +831,10 @@ def round_end(
     conv = converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt_tol, res, grad)
     keep = np.zeros(k, dtype=np.bool_)
     hess = np.empty((k, n, n))
+    q, qj, a, jtj = np.empty(36), np.empty((6, n)), np.empty((n, n)), np.empty((n, n))
     for s in range(k):
         if conv[s] or not res[s] <= switch:
             continue
-        _hessian_one(hess0, j6[s], y[s], q_map, strict_upper, hess[s])
-        keep[s] = _convex_one(hess[s], jac[s])
+        _hessian_one(hess0, j6[s], y[s], q_map, strict_upper, hess[s], q, qj)
+        keep[s] = _convex_one(hess[s], jac[s], a, jtj)
     return conv, keep, hess, res, grad
