@@ -216,6 +216,24 @@ def test_path_and_batch_give_the_one_by_one_solutions():
         assert res.objective == pytest.approx(one.objective, abs=1e-9)
 
 
+def test_path_follows_the_sample_to_sample_branch_where_the_arm_folds_past_its_base():
+    """The printed Eq. 24 figure without joint limits passes within reach of the base: the
+    solutions change branch along it, and the batched rounds leave a sample unfinished there.
+    solve_path must give the sample-to-sample solutions (finishing that sample from where the
+    rounds left it had put it on another branch at twice the cost, and four later samples)."""
+    free = IKSolver(NOMINAL4.without_limits(), TASK)
+    ref = figure_eight(scale=1.0, center=(0.0, 0.0))
+    path = free.solve_path(ref)
+    prev = None
+    for y, res in zip(ref, path, strict=True):
+        one = free.solve(y, prev)
+        prev = one.theta
+        assert res.status == one.status == CONVERGED
+        np.testing.assert_allclose(res.theta, one.theta, atol=1e-8)
+    steps = np.abs(np.diff(path.theta, axis=0)).max(axis=1)
+    assert steps.max() > 1.0  # the solutions do change branch along this path
+
+
 def test_batch_mixes_far_unreachable_and_reachable_samples():
     """Far starts (least-squares phase), unreachable targets and starts outside the box in one
     batch: each result is what solve() gives from the same start, and never outside the box."""

@@ -971,9 +971,12 @@ class IKSolver:
         is convex). The predictions are only warm starts: they are corrected for all samples at
         once as in :meth:`solve_batch` (measured on A: 21 predictor steps and 3 rounds instead of
         60 and 3; 10-25 % faster on A and B).
-        From the first sample that does not converge on, the samples are solved one by one from
-        the previous solution, so the results are those of sample-to-sample solves (measured: the
-        same to 1e-8 rad on the figure-eight, Panda, UR5 and TALOS arm paths).
+        From the first sample that the rounds do not finish on, the samples are solved one by one
+        from the previous solution (not from where the rounds left that sample), so the results
+        are those of sample-to-sample solves (measured: the same to 1e-8 rad on the figure-eight,
+        Panda, UR5 and TALOS arm paths, and on the printed Eq. 24 figure without limits, where
+        the arm folds past its base; finishing the unfinished sample from where the rounds left
+        it had put it on another branch at twice the cost, and four later samples too).
         """
         y_des = np.asarray(y_des, dtype=float)
         count = len(y_des)
@@ -994,12 +997,15 @@ class IKSolver:
         if count > 1 and kin.has_hessian and first.status == CONVERGED:
             sequential = False
             pred, mult, iters = self._predict_path(y_des, first.theta)
-            rest = self._solve_rounds(y_des[1:], pred, iters, mult, progress, 1)
+            rest = self._solve_rounds(y_des[1:], pred, iters, mult, progress, 1, finish=False)
             out_theta[1:], out_res[1:], out_iters[1:], out_codes[1:] = rest[:4]
-            # after a sample that does not converge, the warm starts of a sample-to-sample pass
-            # differ from the predictions: from there on, the samples are solved one by one
+            # after a sample the rounds did not finish, the warm starts of a sample-to-sample
+            # pass differ from the predictions: from there on, the samples are solved one by one
+            # from the previous solution (not from where the rounds left them: that can be
+            # another branch of the solutions)
             open_ = np.flatnonzero(out_codes != _STATUS_CODES[CONVERGED])
             bad = int(open_[0]) if open_.size else count
+            reported = 1 + int(np.count_nonzero(rest[3] == _STATUS_CODES[CONVERGED]))
         for j in range(bad, count):
             res = self.solve(y_des[j], out_theta[j - 1])
             out_theta[j], out_res[j], out_iters[j], out_codes[j] = (
@@ -1010,6 +1016,8 @@ class IKSolver:
             )
             if progress is not None and sequential:
                 progress(j + 1, count)
+        if progress is not None and not sequential and reported < count:
+            progress(count, count)
         if not sequential and rest[4] is not None:  # sample 0 and the ones solved one by one: no kinematics
             valid = np.zeros(count, dtype=bool)
             valid[1:bad] = rest[7][: bad - 1]
@@ -1073,7 +1081,7 @@ class IKSolver:
             mult[between] = (1 - t) * mult[before] + t * mult[after]
         return pred[1:], mult[1:], iters[1:]
 
-    def _solve_rounds(self, y_des, theta, iters, mult, progress, done, known=None):
+    def _solve_rounds(self, y_des, theta, iters, mult, progress, done, known=None, finish=True):
         """Batched SQP rounds from ``theta`` (N, nq) (modified in place); see :meth:`solve_batch`.
 
         ``iters``: iterations already spent per sample; ``mult``: multiplier estimates (N, dim)
@@ -1082,6 +1090,9 @@ class IKSolver:
         ``None`` (Pinocchio). The samples are taken in chunks of :data:`_CHUNK`, so the cost grows
         linearly with N. Returns ``(theta, residual, iterations, status code)`` and, for vector
         tasks, the kinematics at the solutions ``(task value, J, J6, valid)`` (else ``None``s).
+        The samples the rounds do not finish are solved by :meth:`solve` from where the rounds
+        left them, or, with ``finish=False``, left with code 0 (``theta`` where the rounds
+        stopped, residual NaN).
         """
         count = len(y_des)
         total = done + count
@@ -1107,6 +1118,10 @@ class IKSolver:
                     None if known is None else tuple(a[chunk] for a in known),
                 )
         out_theta, out_res, _, out_codes = out[:4]
+        if not finish:
+            unfinished = out_codes == 0
+            out_theta[unfinished], out_res[unfinished] = theta[unfinished], np.nan
+            return out
         for j in np.flatnonzero(out_codes == 0).tolist():
             res = self.solve(y_des[j], theta[j])
             out_theta[j], out_res[j], out_codes[j] = res.theta, res.residual, _STATUS_CODES[res.status]
