@@ -893,11 +893,11 @@ class IKSolver:
         start = self.theta_rest if theta0 is None else np.asarray(theta0, dtype=float)
         theta = self.robot.clip(np.broadcast_to(start, (count, self.robot.nq))).copy()
         known = self._cached_kinematics(theta, y_des)
-        iters, mult = np.zeros(count, dtype=int), None
+        iters, mult, starts = np.zeros(count, dtype=int), None, theta.copy()
         if self._kin.has_hessian and count > 1:
             theta, mult = self._predict_batch(y_des, theta, iters, known)
             known = None
-        out = self._solve_rounds(y_des, theta, iters, mult, progress, 0, known)
+        out = self._solve_rounds(y_des, theta, iters, mult, progress, 0, known, restart=starts)
         self._keep_kinematics(out)
         return self._batch(*out[:4])
 
@@ -1081,7 +1081,7 @@ class IKSolver:
             mult[between] = (1 - t) * mult[before] + t * mult[after]
         return pred[1:], mult[1:], iters[1:]
 
-    def _solve_rounds(self, y_des, theta, iters, mult, progress, done, known=None, finish=True):
+    def _solve_rounds(self, y_des, theta, iters, mult, progress, done, known=None, finish=True, restart=None):
         """Batched SQP rounds from ``theta`` (N, nq) (modified in place); see :meth:`solve_batch`.
 
         ``iters``: iterations already spent per sample; ``mult``: multiplier estimates (N, dim)
@@ -1090,9 +1090,9 @@ class IKSolver:
         ``None`` (Pinocchio). The samples are taken in chunks of :data:`_CHUNK`, so the cost grows
         linearly with N. Returns ``(theta, residual, iterations, status code)`` and, for vector
         tasks, the kinematics at the solutions ``(task value, J, J6, valid)`` (else ``None``s).
-        The samples the rounds do not finish are solved by :meth:`solve` from where the rounds
-        left them, or, with ``finish=False``, left with code 0 (``theta`` where the rounds
-        stopped, residual NaN).
+        The samples the rounds do not finish are solved by :meth:`solve` from ``restart[j]``
+        (their own starts; default: where the rounds left them), or, with ``finish=False``, left
+        with code 0 (``theta`` where the rounds stopped, residual NaN).
         """
         count = len(y_des)
         total = done + count
@@ -1122,8 +1122,9 @@ class IKSolver:
             unfinished = out_codes == 0
             out_theta[unfinished], out_res[unfinished] = theta[unfinished], np.nan
             return out
+        origin = theta if restart is None else restart
         for j in np.flatnonzero(out_codes == 0).tolist():
-            res = self.solve(y_des[j], theta[j])
+            res = self.solve(y_des[j], origin[j])
             out_theta[j], out_res[j], out_codes[j] = res.theta, res.residual, _STATUS_CODES[res.status]
             iters[j] += res.iterations
             done += 1
