@@ -407,8 +407,27 @@ def test_unreachable_sample_ends_at_its_least_squares_minimum_quickly():
     target = figure_eight(scale=1.0, center=(0.0, 0.0))[10]
     res = solver.solve(target, None)
     assert res.status == UNREACHABLE
-    assert res.iterations <= 50
+    assert res.iterations <= 12  # 36 with Newton refused by the held joints' couplings, 68 before
     assert _is_local_ls_minimum(NOMINAL4, target, res.theta, res.residual)
+
+
+def test_the_whole_unreachable_figure_ends_at_least_squares_minima_without_iteration_caps():
+    """Every sample of the printed Eq. 24 figure under Eq. 23 (all out of reach), solved along the
+    path as a first trial does: 'unreachable' (no iteration cap; there were 2), each a local
+    least-squares minimum, in few iterations per start (a sample that starts next to a maximum of
+    the residual along its free joint took 127 with Gauss-Newton steps)."""
+    solver = IKSolver(NOMINAL4, TASK)
+    ref = figure_eight(scale=1.0, center=(0.0, 0.0))
+    path = solver.solve_path(ref)
+    assert path.counts() == {UNREACHABLE: len(ref)}
+    assert np.median(path.iterations) <= 20  # all three starts (the first and two restarts)
+    one = IKSolver(NOMINAL4, TASK, restarts=False)
+    prev = None
+    for y, res in zip(ref, path, strict=True):
+        assert _is_local_ls_minimum(NOMINAL4, y, res.theta, res.residual, n=60)
+        first = one.solve(y, prev)  # the first start alone
+        assert first.iterations <= 20
+        prev = res.theta
 
 
 def test_batch_result_arrays_are_the_per_sample_results():

@@ -648,10 +648,12 @@ class IKSolver:
         """Damped least-squares step in the box: ``(J^T J + C + lambda I) d = -J^T r``.
 
         ``C = sum_i r_i Hess(r_i)`` (exact, when given) makes it a damped Newton step on
-        ``1/2 ||r||^2``; it is used only while ``J^T J + C`` is positive definite, otherwise
-        the step is Gauss-Newton's. Gauss-Newton alone converges only linearly at a large
-        residual, the case of an unreachable target (measured: ~230 iterations per sample of
-        the printed Eq. 24 figure, some ending at the iteration cap).
+        ``1/2 ||r||^2`` over the joints free to move both ways (the joints held on a bound,
+        ``lo = hi = 0``, decoupled); where that is not positive definite because of negative
+        curvature along the free joints, their block is shifted by twice its most negative
+        eigenvalue; otherwise the step is Gauss-Newton's. Gauss-Newton alone converges only
+        linearly at a large residual, the case of an unreachable target (measured: ~230
+        iterations per sample of the printed Eq. 24 figure, some ending at the iteration cap).
         """
         n = jac.shape[1]
         hess = jac.T @ jac + (lam + self.damping) * np.eye(n)
@@ -661,12 +663,30 @@ class IKSolver:
             free = (lo < 0.0) & (hi > 0.0)
             newton = hess.copy()
             newton[np.ix_(free, free)] += curvature[np.ix_(free, free)]
-            try:
-                np.linalg.cholesky(newton)
-            except np.linalg.LinAlgError:
-                pass
-            else:
+            # a joint held on its bound (lo = hi = 0) does not move: its couplings do not change
+            # the QP's solution, and without them the QP is convex when its free block is
+            # (measured: with them the Cholesky test refused Newton at most unreachable samples
+            # of Eq. 24, whose Gauss-Newton steps then converged linearly, ~0.56 per step)
+            held = (lo >= 0.0) & (hi <= 0.0)
+            if held.any():
+                diag = newton.diagonal().copy()
+                newton[held, :] = 0.0
+                newton[:, held] = 0.0
+                newton[held, held] = diag[held]
+            if _positive_definite(newton):
                 hess = newton
+            elif free.any():
+                # negative curvature along the free joints (near a maximum or a saddle of the
+                # residual along them): Newton's model with its free block shifted by twice the
+                # most negative eigenvalue leaves at Newton's rate, where Gauss-Newton's steps
+                # grow by a few per cent per iteration (measured: an Eq. 24 sample started
+                # next to such a maximum took 127 iterations)
+                idx = np.flatnonzero(free)
+                low = float(np.linalg.eigvalsh(newton[np.ix_(idx, idx)])[0])
+                if low < 0.0:
+                    newton[idx, idx] -= 2.0 * low
+                    if _positive_definite(newton):
+                        hess = newton
         res = self._qp_ls.solve(hess, jac.T @ r, None, None, None, None, None, lo, hi)
         return np.clip(res.x, lo, hi)
 
@@ -833,7 +853,6 @@ class IKSolver:
                 continue
             # least-squares (Levenberg-Marquardt) step: reduce the residual inside the box
             mult = None
-            lo, hi = self._box(theta)
             # a joint on a bound that the residual's gradient pushes outwards stays on it: the
             # Gauss-Newton model, blind to the large-residual curvature, would otherwise keep
             # proposing to leave it, be refused, and inflate lambda (measured: ~65 iterations
@@ -841,6 +860,16 @@ class IKSolver:
             g_ls = jac.T @ r
             hold_low = (theta - lower <= self.active_tol) & (g_ls > 0.0)
             hold_up = (upper - theta <= self.active_tol) & (g_ls < 0.0)
+            if (hold_low & (theta > lower)).any() or (hold_up & (theta < upper)).any():
+                # put those joints on their bound exactly (a descent move of <= active_tol), so
+                # that the step holds them fixed and the Newton model below stays convex
+                new = np.where(hold_low, lower, np.where(hold_up, upper, theta))
+                r_new, jac_new, j6_new = kin.residual(new, target)
+                res_new = math.sqrt(float(r_new @ r_new))
+                if res_new <= res:
+                    theta, r, jac, j6, res = new, r_new, jac_new, j6_new, res_new
+                    g_ls = jac.T @ r
+            lo, hi = self._box(theta)
             hi = np.where(hold_low, 0.0, hi)
             lo = np.where(hold_up, 0.0, lo)
             newton = kin.has_hessian and kin.curvature_exact
@@ -1453,6 +1482,15 @@ class IKSolver:
         active = tuple(np.flatnonzero(near).tolist()) if near.any() else ()
         dev = theta - self.theta_rest
         return IKResult(theta, status, res, iterations, active, float(self.weights @ (dev * dev)))
+
+
+def _positive_definite(mat: np.ndarray) -> bool:
+    """Whether the symmetric ``mat`` has a Cholesky factorisation."""
+    try:
+        np.linalg.cholesky(mat)
+    except np.linalg.LinAlgError:
+        return False
+    return True
 
 
 def _take(items, index):

@@ -472,6 +472,8 @@ def _literal(res: Mapping) -> list[str]:
         return []
     unr = lit["unreachable_samples"]
     part = lit["partial"]
+    capped = len(lit["nominal_not_converged_samples"]) - len(lit["nominal_unreachable_samples"])
+    cap_note = f" and stops at its iteration cap on {capped}" if capped else ""
     out = [
         "## Eq. 24 as printed: an unreachable reference",
         "",
@@ -482,8 +484,7 @@ def _literal(res: Mapping) -> list[str]:
         "nearest pose to the target (0, 0)). So the whole printed figure is out of reach: "
         f"{len(unr)} of {lit['n_samples']} samples are unreachable "
         f"(samples {_ranges(unr, 1)}); the nominal IK reports 'unreachable' for "
-        f"{len(lit['nominal_unreachable_samples'])} and stops at its iteration cap on "
-        f"{len(lit['nominal_not_converged_samples']) - len(lit['nominal_unreachable_samples'])} "
+        f"{len(lit['nominal_unreachable_samples'])}{cap_note} "
         f"(status counts {lit['nominal_status_counts']}); the worn robot could not reach samples "
         f"{_ranges(lit['worn_unreachable_samples'], 1)} either.",
         "",
