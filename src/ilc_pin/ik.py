@@ -1319,11 +1319,12 @@ class IKSolver:
         return done
 
     def _ls_rounds(self, theta, iters, targets, r, jac, j6, res):
-        """The least-squares phase of :meth:`solve` for the samples with ``||r|| > sqp_switch``,
-        batched: Levenberg-Marquardt steps ``(J^T J + lambda I) d = -J^T r`` as one sparse QP,
-        when inside the box and the trust box (the boxed step of :meth:`solve` is then the same
-        step; else that sample's boxed QP), accepted when the residual decreases. Updates the arrays in place;
-        returns the mask of samples left to :meth:`solve` (no decrease)."""
+        """A least-squares phase for the samples of a batch with ``||r|| > sqp_switch``:
+        Levenberg-Marquardt (Gauss-Newton) steps ``(J^T J + lambda I) d = -J^T r`` as one sparse
+        QP when they stay inside the box and the trust box (else that sample's boxed step of
+        :meth:`_solve_ls`), accepted when the residual decreases; :meth:`solve`'s own phase adds
+        the Newton curvature where convex. Updates the arrays in place; returns the mask of
+        samples left to :meth:`solve` (no decrease)."""
         lost = np.zeros(len(theta), dtype=bool)
         lam = np.full(len(theta), 1e-4)
         lower, upper, n, m = self.robot.lower, self.robot.upper, self.robot.nq, self.task.dim
