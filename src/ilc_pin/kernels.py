@@ -39,7 +39,6 @@ __all__ = [
     "lagrangian_hessians",
     "ls_multipliers",
     "ls_stationarity",
-    "predict_step",
     "predict_steps",
     "round_blocks",
     "round_end",
@@ -625,7 +624,13 @@ def _predict_step(
     ws_f,
     ws,
 ):
-    """:func:`predict_step` with the caller's work arrays (``ws``: (2 n + 2 m,) float)."""
+    """One warm-start step: the SQP step of :func:`face_step` from ``theta`` (n,), then
+    ``corrections`` second-order corrections for the position tasks (Nocedal and Wright 18.3):
+    the same KKT system with the residual ``r + 1/2 d^T Hess(r) d`` predicted at the last step
+    ``d`` (:func:`_position_second_order`; a correction that :func:`face_step` cannot decide,
+    or that moves the step by more than half its size, is dropped and ends the corrections).
+    Writes ``step`` (n,) and ``mult`` (m,); ``False`` when no step was found. Work arrays: those
+    of :func:`_face_step` and ``ws`` (2 n + 2 m,) float."""
     n = grad.shape[0]
     m = r.shape[0]
     if not _face_step(
@@ -670,43 +675,10 @@ def _predict_step(
 
 
 @_compiled
-def predict_step(hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_tol, corrections, step, mult):
-    """One warm-start step: the SQP step of :func:`face_step` from ``theta`` (n,), then
-    ``corrections`` second-order corrections for the position tasks (Nocedal and Wright 18.3):
-    the same KKT system with the residual ``r + 1/2 d^T Hess(r) d`` predicted at the last step
-    ``d`` (:func:`_position_second_order`; a correction that :func:`face_step` cannot decide,
-    or that moves the step by more than half its size, is dropped and ends the corrections).
-    Writes ``step`` (n,) and ``mult`` (m,); ``False`` when no step was found."""
-    n, m = grad.shape[0], r.shape[0]
-    ws_b, ws_i, ws_f = _workspace(n, m)
-    ws = np.empty(2 * n + 2 * m)
-    return _predict_step(
-        hess,
-        grad,
-        jac,
-        r,
-        theta,
-        j6,
-        lower,
-        upper,
-        trust,
-        snap,
-        push_tol,
-        corrections,
-        step,
-        mult,
-        ws_b,
-        ws_i,
-        ws_f,
-        ws,
-    )
-
-
-@_compiled
 def predict_steps(
     hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_tol, corrections, use, pred, mult
 ):
-    """Warm starts for a batch of SQP solves (``IKSolver.solve_batch``): :func:`predict_step`
+    """Warm starts for a batch of SQP solves (``IKSolver.solve_batch``): :func:`_predict_step`
     from ``theta[s]`` for every sample with ``use[s]``. Writes ``pred = clip(theta + d)`` and the
     step's multipliers ``mult`` where a step was found (the other rows are left as they were)
     and returns that mask. Only warm starts: the batched ProxSuite rounds then solve every
