@@ -985,8 +985,8 @@ class IKSolver:
 
     def _keep_kinematics(self, out) -> None:
         """Keep the kinematics of :meth:`_solve_rounds`' output for :meth:`_cached_kinematics`."""
-        if out[4] is not None:
-            self._last_kin = (out[0], *out[4:])
+        if out[4] is not None:  # a copy of the joints: the caller owns the returned array
+            self._last_kin = (out[0].copy(), *out[4:])
 
     def solve_path(self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None) -> IKBatch:
         """Solve a trajectory ``y_des`` (N, size) warm-started sample to sample, from ``theta0``.
@@ -1052,7 +1052,7 @@ class IKSolver:
             valid[1:bad] = rest[7][: bad - 1]
             pad = (np.zeros((1, *a.shape[1:])) for a in rest[4:7])
             value, jac, j6 = (np.concatenate([p, a]) for p, a in zip(pad, rest[4:7], strict=True))
-            self._last_kin = (out_theta, value, jac, j6, valid)
+            self._last_kin = (out_theta.copy(), value, jac, j6, valid)
         return self._batch(out_theta, out_res, out_iters, out_codes)
 
     def _predict_path(self, y_des: np.ndarray, theta: np.ndarray):
