@@ -487,9 +487,6 @@ def test_cached_kinematics_equal_a_fresh_evaluation():
     # the returned joints belong to the caller: changing them in place cannot fool the cache
     batch = solver.solve_batch(moved, starts)
     batch.theta[:] += 1e-3
-    r, jac, _ = solver._cached_kinematics(batch.theta, ref)
-    r_ref, jac_ref, _ = solver._kin.residuals(batch.theta, ref)
-    np.testing.assert_allclose(r, r_ref, atol=1e-12)
-    np.testing.assert_allclose(jac, jac_ref, atol=1e-15)
+    assert solver._cached_kinematics(batch.theta, ref) is None  # no row is a last solution
     pose = IKSolver(NOMINAL4, PoseTask())
     assert pose._kin.cacheable is False
