@@ -490,3 +490,17 @@ def test_cached_kinematics_equal_a_fresh_evaluation():
     assert solver._cached_kinematics(batch.theta, ref) is None  # no row is a last solution
     pose = IKSolver(NOMINAL4, PoseTask())
     assert pose._kin.cacheable is False
+
+
+def test_a_start_that_is_already_a_solution_is_returned_as_is():
+    """solve() from its own optimum (with joints on Eq. 23's limits): converged in 0 iterations,
+    the same joints; from a point 1e-6 rad away it iterates."""
+    ref = figure_eight()
+    path = SOLVER4.solve_path(ref)
+    on_bound = next(j for j, res in enumerate(path) if res.active)
+    for j in (0, on_bound):
+        again = SOLVER4.solve(ref[j], path[j].theta)
+        assert again.status == CONVERGED and again.iterations == 0
+        np.testing.assert_array_equal(again.theta, path[j].theta)
+    moved = SOLVER4.solve(ref[0], path[0].theta + 1e-6)
+    assert moved.status == CONVERGED and moved.iterations >= 1

@@ -791,6 +791,12 @@ class IKSolver:
         theta = robot.clip(np.asarray(theta0, float))
         r, jac, j6 = kin.residual(theta, target)
         res = math.sqrt(float(r @ r))
+        if res <= tol:  # the start may be a solution already: the second certificate of the loop
+            at_lower = theta - lower <= self.active_tol
+            at_upper = upper - theta <= self.active_tol
+            grad = two_w * (theta - rest)
+            if kernels.ls_stationarity(grad[None], jac[None], at_lower[None], at_upper[None])[0] <= kkt_tol:
+                return self._result(theta, CONVERGED, res, 0)
         fixed = self._on_bounds(theta)
         exact = kin.has_hessian  # cleared when the exact Hessian is not convex on null(J)
         hess = hess0.copy()  # BFGS estimate (custom tasks, or exact Hessian refused)
