@@ -1083,18 +1083,34 @@ class IKSolver:
         mult = np.empty((count, len(r)))
         pred[0], mult[0] = theta, lam
         two_w, rest, hess0, trust = self._two_w, self.theta_rest, self._hess0, self.trust
-        step, y = np.empty(self.robot.nq), np.empty(len(r))
+        q_map, strict, n = kin.q_map, kin.strict_upper, self.robot.nq
         for j in coarse[1:]:
             r, jac, j6 = kin.residual(theta, kin.target(y_des[j]))
-            grad = two_w * (theta - rest)
-            hess = kin.curvature_many(j6[None], lam[None], hess0)[0]
             # the SQP step's KKT system in compiled code (a warm start only: the rounds below
-            # solve every sample's QPs with ProxSuite); when it cannot tell, ProxSuite's QPs
-            # no second-order corrections here (measured on A: the path 2.0 -> 3.4 ms, samples
+            # solve every sample's QPs with ProxSuite); when it cannot tell, ProxSuite's QPs.
+            # No second-order corrections here (measured on A: the path 2.0 -> 3.4 ms, samples
             # needing 5-6 iterations: steps from a prediction, not from a solution)
-            if kernels.face_step(hess, grad, jac, r, theta, lower, upper, trust, _SNAP, _PUSH_TOL, step, y):
-                theta = np.minimum(np.maximum(theta + step, lower), upper)
-                lam = y.copy()
+            out = np.empty(n + len(r))
+            found, hess, grad = kernels.path_step(
+                hess0,
+                q_map,
+                strict,
+                two_w,
+                rest,
+                j6,
+                lam,
+                jac,
+                r,
+                theta,
+                lower,
+                upper,
+                trust,
+                _SNAP,
+                _PUSH_TOL,
+                out,
+            )
+            if found:
+                theta, lam = out[:n], out[n:]
             else:
                 found, found_y, _ = self._sqp_step(hess, grad, jac, r, theta, self._on_bounds(theta))
                 if found is not None:

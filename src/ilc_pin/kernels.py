@@ -39,6 +39,7 @@ __all__ = [
     "lagrangian_hessians",
     "ls_multipliers",
     "ls_stationarity",
+    "path_step",
     "predict_steps",
     "round_blocks",
     "round_end",
@@ -810,3 +811,29 @@ def round_end(
         _hessian_one(hess0, j6[s], y[s], q_map, strict_upper, hess[s], q, qj)
         keep[s] = _convex_one(hess[s], jac[s], a, jtj)
     return conv, keep, hess, res, grad
+
+
+@_compiled
+def path_step(
+    hess0, q_map, strict_upper, two_w, rest, j6, lam, jac, r, theta, lower, upper, trust, snap, push_tol, out
+):
+    """One step of ``IKSolver.solve_path``'s predictor from ``theta`` (n,): the Lagrangian
+    Hessian with the multipliers ``lam`` (:func:`lagrangian_hessians`), the cost gradient
+    ``2 W (theta - rest)``, and :func:`face_step`. Returns ``(found, hess, grad)``; where
+    found, ``out`` (n + m,) gets ``clip(theta + d)`` and the step's multipliers."""
+    n = theta.shape[0]
+    m = r.shape[0]
+    hess = np.empty((n, n))
+    _hessian_one(hess0, j6, lam, q_map, strict_upper, hess, np.empty(36), np.empty((6, n)))
+    grad = np.empty(n)
+    for j in range(n):
+        grad[j] = two_w[j] * (theta[j] - rest[j])
+    step = np.empty(n)
+    mult = np.empty(m)
+    if not face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult):
+        return False, hess, grad
+    for j in range(n):
+        out[j] = min(max(theta[j] + step[j], lower[j]), upper[j])
+    for i in range(m):
+        out[n + i] = mult[i]
+    return True, hess, grad
