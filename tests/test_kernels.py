@@ -331,3 +331,31 @@ def test_fused_round_kernels_compose_the_tested_ones():
     np.testing.assert_array_equal(keep, open_ & kernels.convex_on_null_space(full, jac))
     np.testing.assert_allclose(hess_next[open_], full[open_], atol=0)
     assert 0 < conv.sum() < k and 0 < keep.sum() < open_.sum()  # every branch taken
+
+
+def test_path_step_is_the_hessian_and_the_face_step():
+    k, n, m = 10, 4, 2
+    hess0 = 2.0 * np.eye(n)
+    two_w, rest = np.full(n, 2.0), np.full(n, 1e-3)
+    lower, upper = -np.ones(n), np.ones(n)
+    q_map = 0.1 * RNG.normal(size=(m, 36))
+    found_any = False
+    for _ in range(k):
+        theta = RNG.uniform(-0.9, 0.9, n)
+        j6, lam = RNG.normal(size=(6, n)), RNG.normal(size=m)
+        jac, r = RNG.normal(size=(m, n)), 0.05 * RNG.normal(size=m)
+        out = np.empty(n + m)
+        found, hess, grad = kernels.path_step(
+            hess0, q_map, False, two_w, rest, j6, lam, jac, r, theta, lower, upper, 0.5, 1e-9, 1e-10, out
+        )
+        want_h = kernels.lagrangian_hessians(hess0, j6[None], lam[None], q_map, False, np.empty((1, n, n)))[0]
+        np.testing.assert_array_equal(hess, want_h)
+        np.testing.assert_array_equal(grad, two_w * (theta - rest))
+        step, mult = np.empty(n), np.empty(m)
+        want = kernels.face_step(hess, grad, jac, r, theta, lower, upper, 0.5, 1e-9, 1e-10, step, mult)
+        assert found == want
+        if found:
+            found_any = True
+            np.testing.assert_array_equal(out[:n], np.clip(theta + step, lower, upper))
+            np.testing.assert_array_equal(out[n:], mult)
+    assert found_any
