@@ -809,11 +809,8 @@ class IKSolver:
             if res <= sqp_switch:
                 grad = two_w * (theta - rest)
                 if exact:
-                    if mult is None:  # least-squares multipliers: grad + J^T mult = 0
-                        try:
-                            mult = -np.linalg.solve(jac @ jac.T, jac @ grad)
-                        except np.linalg.LinAlgError:
-                            mult = np.zeros(len(r))
+                    if mult is None:  # least-squares multipliers: grad + J^T mult = 0 (0 if J J^T singular)
+                        mult = kernels.ls_multipliers(grad[None], jac[None])[0][0]
                     hess = hess0 + kin.curvature(j6, mult)
                     if not self._exact_is_convex(hess, jac):
                         exact = False  # from here on BFGS, which is convex by construction
@@ -1070,10 +1067,7 @@ class IKSolver:
         target = kin.target(y_des[0])
         r, jac, j6 = kin.residual(theta, target)
         grad = self._two_w * (theta - self.theta_rest)
-        try:
-            lam = -np.linalg.solve(jac @ jac.T, jac @ grad)
-        except np.linalg.LinAlgError:
-            lam = np.zeros(len(r))
+        lam = kernels.ls_multipliers(grad[None], jac[None])[0][0]  # 0 where J J^T is singular
         # the predictor runs on every _PATH_STRIDE-th sample (and the last); the samples between
         # two predictions start from the straight line between them in joint space (inside the box)
         coarse = list(range(0, count, _PATH_STRIDE))
