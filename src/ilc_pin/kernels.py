@@ -47,6 +47,26 @@ __all__ = [
 
 
 @_compiled
+def _cholesky(a, size, floor):
+    """The lower Cholesky factor ``L`` (``a = L L^T``) of ``a[:size, :size]``, in place in its
+    lower triangle; ``False`` as soon as a pivot is not above ``floor``."""
+    for j in range(size):
+        d = a[j, j]
+        for p in range(j):
+            d -= a[j, p] * a[j, p]
+        if not d > floor:
+            return False
+        d = np.sqrt(d)
+        a[j, j] = d
+        for i in range(j + 1, size):
+            v = a[i, j]
+            for p in range(j):
+                v -= a[i, p] * a[j, p]
+            a[i, j] = v / d
+    return True
+
+
+@_compiled
 def _hessian_one(hess0, j6, lam, q_map, strict_upper, out, q, qj):
     """:func:`lagrangian_hessians` of one sample: (n, n), (6, n), (m,), (m, 36), -, (n, n) out;
     work arrays ``q`` (36,), ``qj`` (6, n)."""
@@ -115,20 +135,7 @@ def _convex_one(hess, jac, a, jtj):
     for i in range(n):
         for j in range(n):
             a[i, j] = hess[i, j] + rho * jtj[i, j]
-    for j in range(n):  # Cholesky, lower triangle in place
-        d = a[j, j]
-        for p in range(j):
-            d -= a[j, p] * a[j, p]
-        if not d > 0.0:
-            return False
-        d = np.sqrt(d)
-        a[j, j] = d
-        for i in range(j + 1, n):
-            v = a[i, j]
-            for p in range(j):
-                v -= a[i, p] * a[j, p]
-            a[i, j] = v / d
-    return True
+    return _cholesky(a, n, 0.0)
 
 
 @_compiled
@@ -258,19 +265,8 @@ def _ls_multipliers_one(grad, jac, at_lower, at_upper, lam, a):
                 if not (at_lower[j] or at_upper[j]):
                     acc += jac[p, j] * jac[q, j]
             a[p, q] = acc
-    for j in range(m):  # Cholesky of the symmetric positive semi-definite J_f J_f^T
-        d = a[j, j]
-        for p in range(j):
-            d -= a[j, p] * a[j, p]
-        if not d > 1e-300:
-            return False
-        d = np.sqrt(d)
-        a[j, j] = d
-        for i in range(j + 1, m):
-            v = a[i, j]
-            for p in range(j):
-                v -= a[i, p] * a[j, p]
-            a[i, j] = v / d
+    if not _cholesky(a, m, 1e-300):  # of the symmetric positive semi-definite J_f J_f^T
+        return False
     for i in range(m):  # L z = rhs
         v = lam[i]
         for p in range(i):
