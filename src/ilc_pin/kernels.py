@@ -6,9 +6,14 @@ each costs 2-5 us whatever ``k``, so that glue cost as much as the QP itself (RE
 Performance). Here each step of a round is one loop over the samples, compiled once by numba
 (``cache=True``: the machine code is kept in ``__pycache__`` and reloaded by later processes).
 
-No kernel decides anything the numpy code did not: each is the same formula as the
-``IKSolver`` method or module function named in its docstring (the tests compare them), and
-every QP is still solved by ProxSuite. Shapes: ``k`` samples, ``n`` joints, ``m`` task rows.
+Two kinds of kernel. The round's own (Lagrangian Hessians, convexity, held-joint blocks, KKT
+checks, active-set guesses, least-squares multipliers, the convergence test, and their fused
+forms ``round_blocks`` / ``accept_steps`` / ``advance`` / ``round_end``) are the formulas the
+numpy code had, each stated in its docstring and compared with numpy in the tests. The
+predictors (``face_step``, ``path_step``, ``predict_steps``) solve an SQP step's KKT system
+directly to make warm starts; no step the solver returns comes from them: every returned step
+is a ProxSuite QP's, verified by the KKT checks. Shapes: ``k`` samples, ``n`` joints, ``m``
+task rows.
 """
 
 from __future__ import annotations
