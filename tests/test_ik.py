@@ -273,6 +273,15 @@ def test_custom_task_without_curvature_uses_bfgs_and_still_converges():
     exact = SOLVER4.solve(y_des, np.zeros(4))
     assert custom.status == exact.status == CONVERGED
     np.testing.assert_allclose(custom.theta, exact.theta, atol=1e-7)
+    # whole trials too: a path, then a batch from its solutions (an ILC trial 2)
+    ref = figure_eight()[:8]
+    solver = IKSolver(NOMINAL4, Shifted())
+    path = solver.solve_path(ref)
+    batch = solver.solve_batch(ref + 0.01, path.theta)
+    for y, t0, res in zip(ref + 0.01, path.theta, batch, strict=True):
+        one = SOLVER4.solve(y, t0)
+        assert res.status == one.status == CONVERGED
+        np.testing.assert_allclose(res.theta, one.theta, atol=1e-7)
 
 
 def test_path_through_an_unreachable_sample_equals_sample_to_sample_solves():

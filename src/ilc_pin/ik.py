@@ -321,6 +321,7 @@ class _TaskKinematics:
     """Any :class:`Task`: its own ``residual``; no curvature term (the SQP uses BFGS)."""
 
     has_hessian = False
+    cacheable = False  # the task's residual may depend on the target in any way
 
     def __init__(self, robot: Robot, task: Task):
         self.robot, self.task = robot, task
