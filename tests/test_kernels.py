@@ -1,36 +1,42 @@
-"""The compiled kernels against plain numpy statements of the same formulas, on random data."""
+"""The compiled kernels against plain numpy statements of the same formulas, on random data.
+
+Every test draws from its own seeded generator: its data does not depend on which tests ran before.
+"""
 
 import numpy as np
 import pytest
 
 from ilc_pin import kernels
 
-RNG = np.random.default_rng(7)
 K, N, M = 23, 5, 2
 
 
-def _spd(k, n, shift=0.5):
-    a = RNG.normal(size=(k, n, n))
+def _spd(rng, k, n, shift=0.5):
+    a = rng.normal(size=(k, n, n))
     return a @ a.transpose(0, 2, 1) + shift * np.eye(n)
 
 
 def test_convex_on_null_space_is_positive_curvature_on_the_null_space_of_j():
-    jac = RNG.normal(size=(K, M, N))
-    hess = RNG.normal(size=(K, N, N))
+    rng = np.random.default_rng(1)
+    jac = rng.normal(size=(K, M, N))
+    hess = rng.normal(size=(K, N, N))
     hess = hess + hess.transpose(0, 2, 1)
+    hess[:6] += 20.0 * np.eye(N)  # positive definite: convex on any subspace
+    hess[6:12] -= 20.0 * np.eye(N)  # negative definite: convex on none
     got = kernels.convex_on_null_space(hess, jac)
     for s in range(K):
         null = np.linalg.svd(jac[s])[2][M:].T  # (N, N - M) basis of null(J)
         reduced = np.linalg.eigvalsh(null.T @ hess[s] @ null)
         assert got[s] == (reduced.min() > 1e-6), (s, reduced)
-    assert 0 < got.sum() < K  # both outcomes occur in this draw
+    assert got[:6].all() and not got[6:12].any()
 
 
 def test_lagrangian_hessians_symmetrise_j6t_q_j6():
-    j6 = RNG.normal(size=(K, 6, N))
-    lam = RNG.normal(size=(K, M))
-    q_map = RNG.normal(size=(M, 36))
-    base = RNG.normal(size=(N, N))
+    rng = np.random.default_rng(2)
+    j6 = rng.normal(size=(K, 6, N))
+    lam = rng.normal(size=(K, M))
+    q_map = rng.normal(size=(M, 36))
+    base = rng.normal(size=(N, N))
     for strict in (False, True):
         out = kernels.lagrangian_hessians(base, j6, lam, q_map, strict, np.empty((K, N, N)))
         for s in range(K):
@@ -41,16 +47,17 @@ def test_lagrangian_hessians_symmetrise_j6t_q_j6():
 
 
 def test_held_blocks_move_the_held_steps_to_the_right_hand_side():
+    rng = np.random.default_rng(3)
     hess, grad, jac, r = (
-        _spd(K, N),
-        RNG.normal(size=(K, N)),
-        RNG.normal(size=(K, M, N)),
-        RNG.normal(size=(K, M)),
+        _spd(rng, K, N),
+        rng.normal(size=(K, N)),
+        rng.normal(size=(K, M, N)),
+        rng.normal(size=(K, M)),
     )
     lower, upper = -np.ones(N), np.ones(N)
-    theta = RNG.uniform(-1, 1, size=(K, N))
-    at_lower = RNG.random((K, N)) < 0.25
-    at_upper = ~at_lower & (RNG.random((K, N)) < 0.25)
+    theta = rng.uniform(-1, 1, size=(K, N))
+    at_lower = rng.random((K, N)) < 0.25
+    at_upper = ~at_lower & (rng.random((K, N)) < 0.25)
     theta[at_lower] = -1.0
     theta[at_upper] = 1.0
     h, g, a, b, c = (
@@ -82,8 +89,9 @@ def _kkt_step(hess, grad, jac, r):
 
 @pytest.mark.parametrize("solved", [False, True])
 def test_blocks_ok_accepts_kkt_steps_and_refuses_broken_ones(solved):
-    hess, grad, jac = _spd(K, N), RNG.normal(size=(K, N)), RNG.normal(size=(K, M, N))
-    r = 1e-2 * RNG.normal(size=(K, M))
+    rng = np.random.default_rng(4)
+    hess, grad, jac = _spd(rng, K, N), rng.normal(size=(K, N)), rng.normal(size=(K, M, N))
+    r = 1e-2 * rng.normal(size=(K, M))
     theta = np.zeros((K, N))
     x, y = np.empty((K, N)), np.empty((K, M))
     for s in range(K):
@@ -112,9 +120,10 @@ def test_blocks_ok_accepts_kkt_steps_and_refuses_broken_ones(solved):
 
 
 def test_converged_and_ls_stationarity_match_numpy():
+    rng = np.random.default_rng(5)
     k, n, m = 40, 4, 2
-    theta = RNG.uniform(-1, 1, size=(k, n))
-    jac = RNG.normal(size=(k, m, n))
+    theta = rng.uniform(-1, 1, size=(k, n))
+    jac = rng.normal(size=(k, m, n))
     rest, two_w = np.full(n, 1e-3), np.full(n, 2.0)
     lower, upper = np.full(n, -1.0), np.full(n, 1.0)
     theta[::5, 1] = -1.0
@@ -152,15 +161,16 @@ def test_ls_stationarity_is_infinite_when_the_free_jacobian_is_singular():
 
 
 def test_face_guesses_hold_the_pushed_out_joints_and_release_the_pulled_off_ones():
+    rng = np.random.default_rng(6)
     k, n, m = 60, 4, 2
-    hess, grad, jac = _spd(k, n), RNG.normal(size=(k, n)), RNG.normal(size=(k, m, n))
-    y = RNG.normal(size=(k, m))
+    hess, grad, jac = _spd(rng, k, n), rng.normal(size=(k, n)), rng.normal(size=(k, m, n))
+    y = rng.normal(size=(k, m))
     lower, upper = -np.ones(n), np.ones(n)
-    theta = RNG.uniform(-1, 1, size=(k, n))
-    at_lower = RNG.random((k, n)) < 0.3
-    at_upper = ~at_lower & (RNG.random((k, n)) < 0.3)
+    theta = rng.uniform(-1, 1, size=(k, n))
+    at_lower = rng.random((k, n)) < 0.3
+    at_upper = ~at_lower & (rng.random((k, n)) < 0.3)
     theta[at_lower], theta[at_upper] = -1.0, 1.0
-    x = RNG.normal(scale=0.4, size=(k, n))
+    x = rng.normal(scale=0.4, size=(k, n))
     rows = np.arange(0, k, 2)
     trust, push = 0.8, 1e-10
     g_lo, g_hi, face = kernels.face_guesses(
@@ -186,7 +196,8 @@ def test_face_guesses_hold_the_pushed_out_joints_and_release_the_pulled_off_ones
 
 
 def test_ls_multipliers_make_the_lagrangian_gradient_orthogonal_to_the_rows_of_j():
-    grad, jac = RNG.normal(size=(K, N)), RNG.normal(size=(K, M, N))
+    rng = np.random.default_rng(7)
+    grad, jac = rng.normal(size=(K, N)), rng.normal(size=(K, M, N))
     jac[3] = 0.0  # singular J J^T: flagged, multipliers 0
     lam, ok = kernels.ls_multipliers(grad, jac)
     assert not ok[3] and (lam[3] == 0).all() and ok[np.arange(K) != 3].all()
@@ -214,12 +225,13 @@ def _arms():
 
 
 def test_position_second_order_term_matches_finite_differences():
+    rng = np.random.default_rng(8)
     import pinocchio as pin
 
     for robot in _arms():
         for _ in range(3):
-            q = RNG.uniform(np.maximum(robot.lower, -2), np.minimum(robot.upper, 2))
-            d = RNG.normal(size=robot.nq)
+            q = rng.uniform(np.maximum(robot.lower, -2), np.minimum(robot.upper, 2))
+            d = rng.normal(size=robot.nq)
 
             def pos(qq, robot=robot):
                 pin.framesForwardKinematics(robot.model, robot.data, qq)
@@ -239,6 +251,7 @@ def test_predicted_steps_corrected_to_second_order_land_nearer_the_targets():
     """predict_steps on the 4-link arm: targets 0.1 m from the current tool positions; with two
     second-order corrections the predictions' residuals are far below a plain SQP step's, the
     predictions stay in the box, and rows not asked for are left alone."""
+    rng = np.random.default_rng(9)
     from conftest import URDF
 
     from ilc_pin.ik import _PUSH_TOL, _SNAP, IKSolver
@@ -249,9 +262,9 @@ def test_predicted_steps_corrected_to_second_order_land_nearer_the_targets():
     solver = IKSolver(robot, PlanarTask())
     kin = solver._kin
     k = 30
-    theta = RNG.uniform(robot.lower * 0.8, robot.upper * 0.8, size=(k, robot.nq))
+    theta = rng.uniform(robot.lower * 0.8, robot.upper * 0.8, size=(k, robot.nq))
     pos, _, _ = kin.residuals(theta, np.zeros((k, 2)))
-    angle = RNG.uniform(0, 2 * np.pi, k)
+    angle = rng.uniform(0, 2 * np.pi, k)
     targets = pos + 0.1 * np.stack([np.cos(angle), np.sin(angle)], axis=1)
     r, jac, j6 = kin.residuals(theta, targets)
     grad = solver._two_w * (theta - solver.theta_rest)
@@ -283,27 +296,28 @@ def test_predicted_steps_corrected_to_second_order_land_nearer_the_targets():
         np.testing.assert_array_equal(pred[~found], theta[~found])
         assert ((pred >= robot.lower) & (pred <= robot.upper)).all()
         residual[corrections] = np.linalg.norm(kin.residuals(pred, targets)[0], axis=1)[found]
-        assert found.sum() >= 8, (use.sum(), found.sum())  # 10 of the 17 convex ones here
+        assert found.sum() >= 8, (use.sum(), found.sum())  # 13 of the 18 convex ones here
     assert np.median(residual[2]) < 0.2 * np.median(residual[0])
 
 
 def test_fused_round_kernels_compose_the_tested_ones():
     """advance, accept_steps and round_end are the tested kernels chained (same numbers)."""
+    rng = np.random.default_rng(10)
     k, n, m = 30, 4, 2
     lower, upper = -np.ones(n), np.ones(n)
-    new = RNG.uniform(-1.2, 1.2, size=(k, n))
+    new = rng.uniform(-1.2, 1.2, size=(k, n))
     theta_all, iters = np.zeros((40, n)), np.zeros(40, dtype=int)
-    idx = RNG.choice(40, size=k, replace=False)
+    idx = rng.choice(40, size=k, replace=False)
     th = kernels.advance(new, lower, upper, idx, theta_all, iters)
     np.testing.assert_array_equal(th, np.clip(new, lower, upper))
     np.testing.assert_array_equal(theta_all[idx], th)
     assert iters.sum() == k and (iters[idx] == 1).all()
 
-    hess, grad, jac = _spd(k, n), RNG.normal(size=(k, n)), RNG.normal(size=(k, m, n))
-    r, y = 1e-3 * RNG.normal(size=(k, m)), RNG.normal(size=(k, m))
-    at_lower = RNG.random((k, n)) < 0.2
-    at_upper = ~at_lower & (RNG.random((k, n)) < 0.2)
-    c, x_qp = RNG.normal(scale=0.1, size=(k, n)), RNG.normal(scale=0.1, size=(k, n))
+    hess, grad, jac = _spd(rng, k, n), rng.normal(size=(k, n)), rng.normal(size=(k, m, n))
+    r, y = 1e-3 * rng.normal(size=(k, m)), rng.normal(size=(k, m))
+    at_lower = rng.random((k, n)) < 0.2
+    at_upper = ~at_lower & (rng.random((k, n)) < 0.2)
+    c, x_qp = rng.normal(scale=0.1, size=(k, n)), rng.normal(scale=0.1, size=(k, n))
     x, stepped, ok = kernels.accept_steps(
         x_qp, c, hess, grad, jac, r, th, y, at_lower, at_upper, lower, upper, 0.5, False, 1e-10
     )
@@ -314,8 +328,8 @@ def test_fused_round_kernels_compose_the_tested_ones():
     )
     np.testing.assert_array_equal(ok, want)
 
-    j6 = RNG.normal(size=(k, 6, n))
-    q_map = RNG.normal(size=(m, 36))
+    j6 = rng.normal(size=(k, 6, n))
+    q_map = rng.normal(size=(m, 36))
     rest, two_w, hess0 = np.full(n, 1e-3), np.full(n, 2.0), 2.0 * np.eye(n)
     r[::3] *= 1e-9  # some samples within tol, with a step below step_tol: converged
     x = x.copy()
@@ -334,16 +348,17 @@ def test_fused_round_kernels_compose_the_tested_ones():
 
 
 def test_path_step_is_the_hessian_and_the_face_step():
+    rng = np.random.default_rng(11)
     k, n, m = 10, 4, 2
     hess0 = 2.0 * np.eye(n)
     two_w, rest = np.full(n, 2.0), np.full(n, 1e-3)
     lower, upper = -np.ones(n), np.ones(n)
-    q_map = 0.1 * RNG.normal(size=(m, 36))
+    q_map = 0.1 * rng.normal(size=(m, 36))
     found_any = False
     for _ in range(k):
-        theta = RNG.uniform(-0.9, 0.9, n)
-        j6, lam = RNG.normal(size=(6, n)), RNG.normal(size=m)
-        jac, r = RNG.normal(size=(m, n)), 0.05 * RNG.normal(size=m)
+        theta = rng.uniform(-0.9, 0.9, n)
+        j6, lam = rng.normal(size=(6, n)), rng.normal(size=m)
+        jac, r = rng.normal(size=(m, n)), 0.05 * rng.normal(size=m)
         out = np.empty(n + m)
         found, hess, grad = kernels.path_step(
             hess0, q_map, False, two_w, rest, j6, lam, jac, r, theta, lower, upper, 0.5, 1e-9, 1e-10, out
