@@ -17,10 +17,17 @@ from ilc_pin.trajectory import pointing
 COLUMNS = ("x_des", "y_des", "theta1", "theta2", "x", "y", "e_norm")
 
 
-def test_fig1c_constrained_ik_matches_the_paper():
+# Section 1's printed Fig. 1(c) solution, to the 4 decimals the paper (and the README) prints
+FIG1C_PRINTED = ("0.0710", "0.6620", "0.9342", "0.6039")
+TABLE1_WITHIN = 7e-4  # the README: every cell of Table 1 within 7e-4 of the paper's
+
+
+def test_fig1c_constrained_ik_rounds_to_the_papers_four_decimals():
     res = paper.fig1c()
     assert res.status == "converged"
-    np.testing.assert_allclose(res.theta, paper.FIG1C_THETA, atol=5e-4)
+    assert tuple(f"{t:.4f}" for t in res.theta) == FIG1C_PRINTED
+    # what rounding to 4 decimals means: within half a unit of the last printed decimal
+    np.testing.assert_array_less(np.abs(res.theta - np.array(FIG1C_PRINTED, dtype=float)), 5e-5)
     assert 0.0 <= res.theta[0] <= np.pi / 2
     np.testing.assert_allclose(PlanarTask().measure(paper.fig1_robot(), res.theta), [1.0, 2.5], atol=1e-9)
 
@@ -32,13 +39,13 @@ def test_eq5_arimoto_raw_update_violates_the_limit():
 
 
 @pytest.mark.parametrize("solver", ["qp", "closed_form"])
-def test_table1_three_trials_match_within_0p0015(solver):
+def test_table1_three_trials_match_every_cell_within_7e_4(solver):
     result = paper.table1(solver)
     rows = paper.table1_rows(result)
     assert result.converged and len(rows) == 3
     for ours, printed in zip(rows, paper.TABLE1, strict=True):
         for col in COLUMNS:
-            assert ours[col] == pytest.approx(printed[col], abs=0.0015), (ours["i"], col)
+            assert ours[col] == pytest.approx(printed[col], abs=TABLE1_WITHIN), (ours["i"], col)
     assert rows[-1]["e_norm"] < 0.01 <= rows[-2]["e_norm"]
 
 
@@ -77,7 +84,7 @@ def test_table1_is_reproduced_by_l2_1p25_and_the_l1_norm_only():
             return np.inf
         return max(abs(o[c] - p[c]) for o, p in zip(rows, paper.TABLE1, strict=True) for c in COLUMNS)
 
-    assert max_dev(_table1_with(1.25, "table1")) < 0.0015
+    assert max_dev(_table1_with(1.25, "table1")) < TABLE1_WITHIN
     assert max_dev(_table1_with(1.2, "table1")) > 0.03
     assert max_dev(_table1_with(1.25, "eq15")) > 0.2
     e1 = np.array([[1.414 - 1.52005, 0.24752]])
