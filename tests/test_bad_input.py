@@ -3,6 +3,9 @@ run directory left behind."""
 
 from __future__ import annotations
 
+import hashlib
+from pathlib import Path
+
 import pytest
 from conftest import URDF
 
@@ -28,20 +31,54 @@ def files(tmp_path):
     return tmp_path
 
 
+@pytest.fixture(autouse=True)
+def _in_tmp(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a default runs/<date-time> would land in tmp_path
+
+
+def _snapshot(root: Path) -> dict[str, str] | None:
+    """``None`` when ``root`` is absent, else relative path -> SHA-256 of every file below it
+    (folders map to ``"dir"``), so that added, removed and changed files all show."""
+    if not root.exists():
+        return None
+    if root.is_file():
+        return {".": hashlib.sha256(root.read_bytes()).hexdigest()}
+    return {
+        str(p.relative_to(root)): "dir" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(root.rglob("*"))
+    }
+
+
+def _target(argv: list[str], default: Path) -> Path:
+    """The run directory the command was given: ``--resume DIR``, else ``--out DIR``, else ours."""
+    for flag in ("--resume", "--out"):
+        if flag in argv:
+            return Path(argv[argv.index(flag) + 1]).absolute()
+    return default
+
+
 def _fails(argv, capsys, tmp_path, *needles: str) -> str:
-    out = tmp_path / "out"
-    code = main(
-        ["run", *argv, "--out", str(out)]
-        if "--out" not in argv and "--resume" not in argv
-        else ["run", *argv]
-    )
+    """Run ``argv``; check exit 2, one error line holding ``needles``, and nothing written: the
+    directory given (``--out``/``--resume``, else tmp_path/out) absent when it was new and
+    byte-for-byte unchanged when it existed, and nothing else changed in tmp_path (the cwd)."""
+    default = tmp_path / "out"
+    given = _target(argv, default)
+    before, before_all = _snapshot(given), _snapshot(tmp_path)
+    code = main(["run", *argv, "--out", str(default)] if given == default else ["run", *argv])
     err = capsys.readouterr().err
     assert code == 2, err
     assert err.count("\n") == 1 and err.startswith("ilc-pin: error: "), err
     assert "Traceback" not in err
     for needle in needles:
         assert needle in err, err
-    assert not out.exists()  # nothing half-written
+    after = _snapshot(given)
+    if before is None:
+        assert after is None, f"{given} was created: {after}"
+    else:
+        assert after is not None, f"{given} was removed"
+        assert sorted(after) == sorted(before), f"files of {given} changed"
+        assert after == before, f"contents of {given} changed"
+    assert _snapshot(tmp_path) == before_all, "something was written beside it"
     return err
 
 
