@@ -55,9 +55,12 @@ def test_error_decreases_strictly_for_a_stable_gain_and_converges():
 
 def test_a_huge_gain_diverges_with_a_clear_status():
     result = _pointing(3.0, tol=1e-8, metric="max")
-    assert result.status == "diverged"
-    assert "grew" in result.reason or "finite" in result.reason
-    assert len(result.trials) < 40
+    assert result.status == "diverged" and "grew for 3 trials in a row" in result.reason
+    # stopped at the first trial that ends 3 growing trials (the default patience), not later
+    errs = result.errors
+    grew = [b > a for a, b in zip(errs, errs[1:], strict=False)]
+    assert grew[-3:] == [True, True, True]
+    assert not any(all(grew[k : k + 3]) for k in range(len(grew) - 3))
 
 
 def test_trial_cap_status():
@@ -138,15 +141,27 @@ def test_records_hold_everything_and_the_observer_sees_each_trial():
     assert result.trials[-1].active_bounds > 0  # the limits really bind on this task
 
 
-def test_resume_from_history_equals_an_uninterrupted_run():
-    solver, plant, ref = IKSolver(NOM4, TASK), KinematicPlant(WORN4, TASK), figure_eight()
-    full = run_ilc(solver, plant, ref, 0.9, tol=1e-9, max_trials=6)
-    first = run_ilc(solver, plant, ref, 0.9, tol=1e-9, max_trials=2)
-    resumed = run_ilc(solver, plant, ref, 0.9, tol=1e-9, max_trials=6, history=first.trials)
-    assert len(resumed.trials) == len(full.trials)
+def test_resume_from_history_equals_an_uninterrupted_run_to_1e_12():
+    """The README: resumed trials match an uninterrupted run to about 1e-12 rad (measured: 0 here)."""
+    ref = figure_eight()
+    full = run_ilc(IKSolver(NOM4, TASK), KinematicPlant(WORN4, TASK), ref, 0.9, tol=1e-9, max_trials=6)
+    first = run_ilc(IKSolver(NOM4, TASK), KinematicPlant(WORN4, TASK), ref, 0.9, tol=1e-9, max_trials=2)
+    resumed = run_ilc(  # a new solver and plant, as a resumed process has
+        IKSolver(NOM4, TASK),
+        KinematicPlant(WORN4, TASK),
+        ref,
+        0.9,
+        tol=1e-9,
+        max_trials=6,
+        history=first.trials,
+    )
+    assert len(resumed.trials) == len(full.trials) > 2 and resumed.status == full.status == "converged"
+    assert resumed.trials[:2] == first.trials  # the history is kept as given
     for a, b in zip(resumed.trials, full.trials, strict=True):
-        np.testing.assert_allclose(a.theta, b.theta, atol=1e-9)
-        assert a.e_norm == pytest.approx(b.e_norm, rel=1e-6, abs=1e-15)
+        np.testing.assert_allclose(a.theta, b.theta, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.y_des, b.y_des, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.e, b.e, rtol=0, atol=1e-12)
+        assert a.e_norm == pytest.approx(b.e_norm, rel=1e-9, abs=1e-15)
 
 
 def test_progress_callback_counts_samples():
