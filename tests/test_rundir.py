@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import tempfile
 
 import numpy as np
 import pytest
 from conftest import URDF
 
 from ilc_pin.errors import ConfigurationError, OutputError
+from ilc_pin.files import temporary_target, write_json_atomic
 from ilc_pin.ik import IKSolver
 from ilc_pin.ilc import TrialRecord, make_gain, run_ilc
 from ilc_pin.plant import KinematicPlant
@@ -94,8 +97,9 @@ def test_finish_and_interrupted_record_the_status(tmp_path, trials):
     from ilc_pin.ilc import ILCResult
 
     run = RunDirectory.create(tmp_path / "run", _manifest())
-    run.interrupted("stopped by test")
-    assert json.loads((run.path / RUN_FILE).read_text())["status"] == "interrupted"
+    assert run.interrupted() == 0
+    stored = json.loads((run.path / RUN_FILE).read_text())
+    assert stored["status"] == "interrupted" and stored["reason"] == "interrupted after 0 finished trials"
     run.finish(ILCResult(list(trials), "trial_cap", "cap", "max", 1e-12))
     manifest = json.loads((run.path / RUN_FILE).read_text())
     assert manifest["status"] == "trial_cap" and manifest["summary"]["trials"] == 3
@@ -152,3 +156,89 @@ def test_hashes_versions_and_csv(tmp_path):
     rows = np.array([[0.1, 1 / 3], [-2.5e-17, 7.0]])
     text = csv_text(["a", "b"], rows)
     np.testing.assert_array_equal(np.loadtxt(text.splitlines()[1:], delimiter=","), rows)
+
+
+def _mkstemp_like_a_killed_write(folder, name: str, data: bytes = b"half a fi") -> str:
+    """A temporary exactly as :func:`write_bytes_atomic` makes it, left as ``kill -9`` leaves it."""
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=f".{name}.", suffix=".tmp")
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(data)
+    return os.path.basename(tmp)
+
+
+def _files(root) -> dict[str, str]:
+    """Relative path -> SHA-256 of every file below ``root`` (folders: ``"dir"``, links: target)."""
+
+    def content(p) -> str:
+        if p.is_symlink():
+            return "-> " + os.readlink(p)
+        return "dir" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
+
+    return {str(p.relative_to(root)): content(p) for p in sorted(root.rglob("*"))}
+
+
+def test_temporary_target_names_the_file_of_a_real_temporary(tmp_path):
+    for name in (RUN_FILE, THETA_FILE, "trial_0012.json", "a.b.c"):
+        assert temporary_target(_mkstemp_like_a_killed_write(tmp_path, name)) == name
+    for other in (".theta_learnt.csv.tmp", "theta_learnt.csv.abcdefgh.tmp", ".run.json.ABCDEFGH.tmp", ".x.y"):
+        assert temporary_target(other) != THETA_FILE and temporary_target(other) != RUN_FILE, other
+
+
+def test_resume_removes_the_stale_temporaries_of_its_own_files_and_nothing_else(tmp_path, trials):
+    run = RunDirectory.create(tmp_path / "run", _manifest(), {"reference.csv": b"x,y\n1,2\n"})
+    for record in trials:
+        run(record)
+    trials_dir = run.path / "trials"
+    ours = [_mkstemp_like_a_killed_write(run.path, name) for name in (THETA_FILE, RUN_FILE, "reference.csv")]
+    ours += ["trials/" + _mkstemp_like_a_killed_write(trials_dir, "trial_0004.json")]
+    ours += [_mkstemp_like_a_killed_write(run.path, "actual.urdf")]
+    # look-alikes that are not temporaries of this directory's files: kept, byte for byte
+    for name, folder in [
+        (".notes.txt.abcdefgh.tmp", run.path),  # someone else's file's temporary
+        (".theta_learnt.csv.tmp", run.path),  # no random part
+        (".run.json.ABCDEFGH.tmp", run.path),  # not mkstemp's alphabet
+        (".trial_0001.json.abcdefgh.tmp", run.path),  # a trial's temporary outside trials/
+        (".theta_learnt.csv.abcdefgh.tmp", trials_dir),  # the CSV's temporary inside trials/
+        ("notes.tmp", trials_dir),
+    ]:
+        (folder / name).write_text("user data " + name)
+    (run.path / ".run.json.zzzzzzzz.tmp").mkdir()  # a folder, not a file
+    os.symlink(run.path / RUN_FILE, trials_dir / ".trial_0009.json.abcdefgh.tmp")
+    before = _files(run.path)
+    assert all(name in before for name in ours)
+
+    run = RunDirectory.open(run.path)
+    run.resume(run.trials())
+    after = _files(run.path)
+    assert sorted(set(before) - set(after)) == sorted(ours)  # exactly ours are gone
+    changed = {k for k in after if after[k] != before[k]}
+    assert changed <= {RUN_FILE}  # rewritten (status running); everything else untouched
+    manifest = json.loads((run.path / RUN_FILE).read_text())
+    assert manifest["status"] == "running" and [t["index"] for t in manifest["trials"]] == [1, 2, 3]
+    assert run.remove_temporaries() == []  # nothing of ours left
+
+
+def test_resume_and_interrupted_catch_run_json_and_the_csv_up_with_the_trial_files(tmp_path, trials):
+    """A kill between writing trial 3's file and its CSV / run.json leaves both a trial behind."""
+    for stop in ("resume", "interrupted"):
+        run = RunDirectory.create(tmp_path / stop, _manifest())
+        for record in trials[:2]:
+            run(record)
+        write_json_atomic(run.path / "trials" / "trial_0003.json", trial_to_json(trials[2]))
+        stale = _mkstemp_like_a_killed_write(run.path, THETA_FILE)
+        run = RunDirectory.open(run.path)
+        assert [t["index"] for t in run.manifest["trials"]] == [1, 2]
+        if stop == "resume":
+            run.resume(run.trials())
+        else:
+            assert run.interrupted() == 3
+        manifest = json.loads((run.path / RUN_FILE).read_text())
+        assert [t["index"] for t in manifest["trials"]] == [1, 2, 3]
+        assert manifest["trials"][2]["norms"] == trials[2].norms
+        assert manifest["status"] == ("running" if stop == "resume" else "interrupted")
+        if stop == "interrupted":
+            assert manifest["reason"] == "interrupted after 3 finished trials"
+        np.testing.assert_array_equal(
+            np.loadtxt(run.path / THETA_FILE, delimiter=",", skiprows=1), trials[2].theta
+        )
+        assert not (run.path / stale).exists()

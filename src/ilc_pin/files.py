@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -13,7 +14,18 @@ import numpy as np
 
 from .errors import OutputError
 
-__all__ = ["ensure_dir", "to_jsonable", "write_bytes_atomic", "write_json_atomic", "write_text_atomic"]
+__all__ = [
+    "ensure_dir",
+    "temporary_target",
+    "to_jsonable",
+    "write_bytes_atomic",
+    "write_json_atomic",
+    "write_text_atomic",
+]
+
+_TEMPORARY = re.compile(r"\.(?P<target>.+)\.[a-z0-9_]+\.tmp")
+"""Name of :func:`write_bytes_atomic`'s temporary for ``target``: ``.{target}.{random}.tmp`` (the
+random part is :func:`tempfile.mkstemp`'s, lower-case letters, digits and ``_``)."""
 
 
 def ensure_dir(path: str | Path) -> Path:
@@ -34,8 +46,22 @@ def _umask() -> int:
     return mask
 
 
+def temporary_target(name: str) -> str | None:
+    """The file name a temporary of :func:`write_bytes_atomic` was written for, else ``None``.
+
+    ``".theta_learnt.csv.k3j_x9a2.tmp"`` -> ``"theta_learnt.csv"``. A process killed between
+    creating the temporary and renaming it (``kill -9``) leaves such a file behind.
+    """
+    match = _TEMPORARY.fullmatch(name)
+    return match["target"] if match else None
+
+
 def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
-    """Write ``data`` to a temporary file beside ``path``, fsync it, then rename it into place."""
+    """Write ``data`` to a temporary file beside ``path``, fsync it, then rename it into place.
+
+    The temporary is ``.{name}.{random}.tmp`` (see :func:`temporary_target`); it is removed when
+    writing fails or is interrupted by an exception, but not when the process is killed.
+    """
     path = Path(path)
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")

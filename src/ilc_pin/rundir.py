@@ -14,7 +14,10 @@ Layout::
 
 Every file is written atomically (:mod:`ilc_pin.files`): a file is either complete or absent,
 so a run killed at any moment keeps every trial that finished, and :meth:`RunDirectory.trials`
-reads them back into :class:`~ilc_pin.ilc.TrialRecord` s for ``--resume``. Floats are stored
+reads them back into :class:`~ilc_pin.ilc.TrialRecord` s for ``--resume``. The trial files are
+the truth: a kill between a trial's three writes can leave run.json and theta_learnt.csv one
+trial behind and a temporary ``.NAME.XXXXXXXX.tmp`` file; :meth:`RunDirectory.resume` and
+:meth:`RunDirectory.interrupted` bring both back in line and remove such temporaries. Floats are stored
 by Python's shortest round-trip representation, so a reloaded trial is bit-identical; non-finite
 numbers (the NaN gain of trial 1, a diverged norm) are stored as ``null``.
 """
@@ -26,6 +29,7 @@ import hashlib
 import importlib.metadata as md
 import json
 import platform
+import re
 import shutil
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -34,10 +38,18 @@ from typing import Any
 import numpy as np
 
 from .errors import ConfigurationError, OutputError
-from .files import ensure_dir, to_jsonable, write_bytes_atomic, write_json_atomic, write_text_atomic
+from .files import (
+    ensure_dir,
+    temporary_target,
+    to_jsonable,
+    write_bytes_atomic,
+    write_json_atomic,
+    write_text_atomic,
+)
 from .ilc import ILCResult, TrialRecord
 
 __all__ = [
+    "ACTUAL_FILE",
     "FORMAT",
     "REFERENCE_FILE",
     "RUN_FILE",
@@ -57,6 +69,9 @@ RUN_FILE = "run.json"
 TRIALS = "trials"
 THETA_FILE = "theta_learnt.csv"
 REFERENCE_FILE = "reference.csv"
+ACTUAL_FILE = "actual.urdf"
+_OWN_FILES = frozenset({RUN_FILE, THETA_FILE, REFERENCE_FILE, ACTUAL_FILE})
+_TRIAL_NAME = re.compile(r"trial_\d{4,}\.json")
 
 _PACKAGES = ("ilc_pin", "pin", "proxsuite", "numpy", "yourdfpy", "example-robot-data", "meshcat", "lxml")
 
@@ -269,17 +284,50 @@ class RunDirectory:
     def __call__(self, record: TrialRecord) -> None:
         write_json_atomic(self.path / TRIALS / _trial_name(record.index), trial_to_json(record))
         write_text_atomic(self.path / THETA_FILE, csv_text(self.joint_names, record.theta))
-        summary = {
-            "index": record.index,
-            "gamma": to_jsonable(np.atleast_1d(record.gamma)[:1])[0],
-            "norms": record.norms,
-            "ik_status": record.ik_status,
-            "active_bounds": record.active_bounds,
-            "violations": record.violations,
-        }
         self.manifest["trials"] = [t for t in self.manifest.get("trials", []) if t["index"] < record.index]
-        self.manifest["trials"].append(summary)
+        self.manifest["trials"].append(_summary(record))
         self.manifest["status"] = "running"
+        self._write_manifest()
+
+    def remove_temporaries(self) -> list[Path]:
+        """Remove the temporaries a killed write left of this directory's own files; returns them.
+
+        Only ``.NAME.XXXXXXXX.tmp`` files (:func:`ilc_pin.files.temporary_target`) of run.json,
+        theta_learnt.csv, reference.csv, actual.urdf (in the directory) and of trial files (in
+        trials/) are removed; anything else is left alone.
+        """
+        removed = []
+        for folder, ours in ((self.path, _OWN_FILES.__contains__), (self.path / TRIALS, _is_trial_name)):
+            if not folder.is_dir():
+                continue
+            for file in sorted(folder.iterdir()):
+                target = temporary_target(file.name)
+                if target is None or not ours(target) or file.is_symlink() or not file.is_file():
+                    continue
+                try:
+                    file.unlink(missing_ok=True)
+                except OSError as exc:
+                    raise OutputError(f"cannot remove {file}: {exc.strerror or exc}") from None
+                removed.append(file)
+        return removed
+
+    def _agree_with(self, records: Sequence[TrialRecord]) -> None:
+        """run.json's per-trial summary and theta_learnt.csv from ``records`` (the trial files)."""
+        self.manifest["trials"] = [_summary(r) for r in records]
+        if records:
+            text = csv_text(self.joint_names, records[-1].theta)
+            csv = self.path / THETA_FILE
+            if not csv.is_file() or csv.read_text() != text:
+                write_text_atomic(csv, text)
+
+    def resume(self, records: Sequence[TrialRecord]) -> None:
+        """Prepare the directory to continue after ``records`` (its trials, as :meth:`trials` read
+        them): stale temporaries removed, run.json's per-trial summary and theta_learnt.csv
+        rebuilt from the records (a kill can leave them a trial behind), status running."""
+        self.remove_temporaries()
+        self._agree_with(records)
+        self.manifest["status"] = "running"
+        self.manifest["reason"] = ""
         self._write_manifest()
 
     def finish(self, result: ILCResult) -> None:
@@ -299,14 +347,43 @@ class RunDirectory:
         }
         self._write_manifest()
 
-    def interrupted(self, reason: str) -> None:
-        """Mark the run as interrupted (its finished trials stay)."""
-        self.manifest["status"] = "interrupted"
-        self.manifest["reason"] = reason
+    def interrupted(self) -> int:
+        """Mark the run as interrupted; returns the number of finished trials it keeps.
+
+        The interruption may have landed between a trial's writes, so the summary and the CSV
+        are brought in line with the trial files first (as :meth:`resume` does).
+        """
         try:
+            records: list[TrialRecord] | None = self.trials()
+        except ConfigurationError:  # pragma: no cover - a trial file damaged by something else
+            records = None
+        done = len(records) if records is not None else len(self.manifest.get("trials", []))
+        self.manifest["status"] = "interrupted"
+        self.manifest["reason"] = f"interrupted after {done} finished trials"
+        try:
+            self.remove_temporaries()
+            if records is not None:
+                self._agree_with(records)
             self._write_manifest()
         except OutputError:  # pragma: no cover - the disk went away while stopping
             pass
+        return done
+
+
+def _summary(record: TrialRecord) -> dict[str, Any]:
+    """A trial's line in run.json."""
+    return {
+        "index": record.index,
+        "gamma": to_jsonable(np.atleast_1d(record.gamma)[:1])[0],
+        "norms": record.norms,
+        "ik_status": record.ik_status,
+        "active_bounds": record.active_bounds,
+        "violations": record.violations,
+    }
+
+
+def _is_trial_name(name: str) -> bool:
+    return _TRIAL_NAME.fullmatch(name) is not None
 
 
 def _trial_name(index: int) -> str:

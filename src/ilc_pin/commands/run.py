@@ -46,13 +46,14 @@ from ..console import TrialTable
 from ..errors import ConfigurationError, InvalidReference, OutputError
 from ..files import to_jsonable
 from ..ik import IKSolver
-from ..ilc import Gain, TrialRecord, make_gain, run_ilc
+from ..ilc import Gain, ILCResult, TrialRecord, make_gain, run_ilc
 from ..norms import NORMS
 from ..plant import KinematicPlant
 from ..progress import TrialProgress
 from ..robot import Robot, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
 from ..rundir import (
+    ACTUAL_FILE,
     REFERENCE_FILE,
     THETA_FILE,
     RunDirectory,
@@ -727,7 +728,10 @@ def run(args: argparse.Namespace) -> int:
         else:
             out = check_writable(settings["out"]) if settings["out"] else _default_out()
         viewer = None
-        old_handler = None
+        try:
+            old_handler = signal.signal(signal.SIGTERM, _sigterm)
+        except ValueError:  # not the main thread
+            old_handler = None
         try:
             if settings["viz"] or settings["viz_url"]:
                 viewer = _open_viewer(exp, settings)
@@ -736,7 +740,7 @@ def run(args: argparse.Namespace) -> int:
             if rundir is None:
                 files = {REFERENCE_FILE: csv_text(exp.task.columns, exp.reference).encode()}
                 if exp.actual_xml is not None:
-                    files["actual.urdf"] = exp.actual_xml
+                    files[ACTUAL_FILE] = exp.actual_xml
                 rundir = RunDirectory.create(out, manifest, files)
             else:
                 resumed = [
@@ -746,36 +750,13 @@ def run(args: argparse.Namespace) -> int:
                 rundir.manifest.update(
                     {k: manifest[k] for k in ("settings", "resolved", "versions")}, resumed=resumed
                 )
-            _describe(exp, out, resuming=bool(history) or args.resume is not None)
-            _singularity_warning(exp)
-            table = TrialTable()
-            observers: list[Callable[[TrialRecord], None]] = [rundir, table]
-            if viewer is not None:
-                observers.append(_Guarded(viewer, "viewer"))
-            for record in history:  # the resumed trials, shown again (not written again)
-                for observer in observers[1:]:
-                    observer(record)
+                rundir.resume(history)  # stale temporaries of a kill removed, run.json and CSV caught up
             try:
-                old_handler = signal.signal(signal.SIGTERM, _sigterm)
-            except ValueError:  # not the main thread
-                old_handler = None
-            try:
-                result = run_ilc(
-                    IKSolver(exp.nominal, exp.task, theta_rest=exp.start),
-                    KinematicPlant(exp.actual, exp.task),
-                    exp.reference,
-                    exp.gain,
-                    tol=exp.tol,
-                    max_trials=exp.max_trials,
-                    metric=exp.metric,
-                    theta0=exp.start,
-                    history=history,
-                    observer=_compose(observers),
-                    progress=TrialProgress(first_trial=len(history) + 1),
+                result = _learn(
+                    exp, rundir, history, viewer, resuming=bool(history) or args.resume is not None
                 )
             except KeyboardInterrupt:
-                done = len(rundir.manifest.get("trials", []))
-                rundir.interrupted(f"interrupted after {done} finished trials")
+                done = rundir.interrupted()
                 print(
                     f"ilc-pin: stopped; {done} finished trials kept in {out}; continue with: "
                     f"ilc-pin run --resume {out}",
@@ -798,6 +779,34 @@ def run(args: argparse.Namespace) -> int:
     if not result.converged:
         print(f"not converged ({result.status}): {result.reason}", file=sys.stderr)
     return 0 if result.converged else 1
+
+
+def _learn(
+    exp: Experiment, rundir: RunDirectory, history: list[TrialRecord], viewer: Any, resuming: bool
+) -> ILCResult:
+    """Describe the run, show the resumed trials again, and run the trials (each one saved)."""
+    _describe(exp, rundir.path, resuming=resuming)
+    _singularity_warning(exp)
+    table = TrialTable()
+    observers: list[Callable[[TrialRecord], None]] = [rundir, table]
+    if viewer is not None:
+        observers.append(_Guarded(viewer, "viewer"))
+    for record in history:  # the resumed trials, shown again (not written again)
+        for observer in observers[1:]:
+            observer(record)
+    return run_ilc(
+        IKSolver(exp.nominal, exp.task, theta_rest=exp.start),
+        KinematicPlant(exp.actual, exp.task),
+        exp.reference,
+        exp.gain,
+        tol=exp.tol,
+        max_trials=exp.max_trials,
+        metric=exp.metric,
+        theta0=exp.start,
+        history=history,
+        observer=_compose(observers),
+        progress=TrialProgress(first_trial=len(history) + 1),
+    )
 
 
 def _extras(exp: Experiment, s: dict[str, Any], trials: list[TrialRecord]) -> None:
