@@ -1,17 +1,24 @@
-"""The MeshCat viewer in a real browser: headless Chromium (Debian's /usr/bin/chromium) driven by
-Playwright's Python package. Checks what a person would see: the live scene while trials come in,
-link poses against Pinocchio, pixels that change when the robot is hidden, the offline replay."""
+"""The MeshCat viewer in a real browser: headless Chromium (the first of ``chromium``,
+``chromium-browser`` on PATH, else Debian's /usr/bin/chromium) driven by Playwright's Python
+package. Checks what a person would see: the live scene while trials come in, link poses against
+Pinocchio, pixels that change when the robot is hidden, the offline replay of the planar arm and
+of the Panda with its meshes.
+
+Without chromium or Playwright the browser tests skip with the install command; under ``CI=true``
+they fail instead (``.ci/run`` installs chromium and sets ``CI=true``)."""
 
 from __future__ import annotations
 
 import io
 import os
+import shutil
 import sys
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 import pytest
-from conftest import URDF
+from conftest import URDF, in_ci
 
 from ilc_pin.ik import IKSolver
 from ilc_pin.ilc import run_ilc
@@ -21,7 +28,13 @@ from ilc_pin.task import PlanarTask
 from ilc_pin.trajectory import figure_eight
 from ilc_pin.viz import LiveViewer, write_replay_html
 
-CHROMIUM = Path("/usr/bin/chromium")
+CHROMIUM_NAMES = ("chromium", "chromium-browser")  # looked up on PATH, in this order
+CHROMIUM_FALLBACK = Path("/usr/bin/chromium")  # Debian's, when PATH does not have it
+INSTALL_CHROMIUM = "install it with: apt-get install chromium"
+INSTALL_PLAYWRIGHT = (
+    "install it with: pip install -e '.[test]' (Playwright's Python package drives the system "
+    "chromium: no `playwright install` download)"
+)
 CHROMIUM_ARGS = [
     "--headless",
     "--no-sandbox",
@@ -60,18 +73,43 @@ JS_HELPERS = """() => {
 }"""
 
 
+def find_chromium() -> str | None:
+    """The chromium executable: the first of :data:`CHROMIUM_NAMES` on PATH, else the fallback."""
+    for name in CHROMIUM_NAMES:
+        found = shutil.which(name)
+        if found:
+            return found
+    if CHROMIUM_FALLBACK.is_file() and os.access(CHROMIUM_FALLBACK, os.X_OK):
+        return str(CHROMIUM_FALLBACK)
+    return None
+
+
+def browser_unavailable(message: str) -> NoReturn:
+    """Fail under CI=true (nothing may skip there), else skip loudly with ``message``."""
+    if in_ci():
+        pytest.fail(f"{message} -- CI=true: the browser tests must run, not skip", pytrace=False)
+    print(f"\n*** SKIPPING BROWSER TESTS: {message} ***", file=sys.stderr)
+    pytest.skip(message)
+
+
+def browser_tools():
+    """``(chromium executable, playwright.sync_api.sync_playwright)``, or fail/skip saying why."""
+    chromium = find_chromium()
+    if chromium is None:
+        names = ", ".join(CHROMIUM_NAMES)
+        browser_unavailable(f"no chromium on PATH ({names}) nor at {CHROMIUM_FALLBACK}; {INSTALL_CHROMIUM}")
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        browser_unavailable(f"Playwright's Python package is not installed; {INSTALL_PLAYWRIGHT}")
+    return chromium, sync_playwright
+
+
 @pytest.fixture(scope="module")
 def browser():
-    if not CHROMIUM.exists():
-        message = f"{CHROMIUM} not found: the browser tests need Debian's chromium (apt-get install chromium)"
-        if os.environ.get("CI", "").lower() == "true":
-            pytest.fail(message + " -- .ci/run installs it; refusing to skip in CI")
-        print(f"\n*** SKIPPING BROWSER TESTS: {message} ***", file=sys.stderr)
-        pytest.skip(message)
-    from playwright.sync_api import sync_playwright
-
+    executable, sync_playwright = browser_tools()
     with sync_playwright() as playwright:
-        chromium = playwright.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
+        chromium = playwright.chromium.launch(executable_path=executable, args=CHROMIUM_ARGS)
         try:
             yield chromium
         finally:
@@ -217,3 +255,162 @@ def test_replay_html_renders_offline_from_file(page, tmp_path):
     set_robot_visible(page, False)
     assert changed_pixels(shown, screenshot(page)) > 300
     assert page.errors == []
+
+
+# ---------------------------------------------------------------------------- the Panda's meshes
+def panda_visuals(robot, q) -> dict[str, tuple[int, np.ndarray, np.ndarray]]:
+    """Visual name -> (triangles, lower and upper corner of its world bounding box [m]) at ``q``,
+    from the URDF's meshes as Pinocchio (coal) loads them."""
+    import pinocchio as pin
+
+    geometry = pin.buildGeomFromUrdf(
+        robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL, package_dirs=list(robot.package_dirs)
+    )
+    data, gdata = robot.model.createData(), geometry.createData()
+    pin.forwardKinematics(robot.model, data, np.asarray(q, float))
+    pin.updateGeometryPlacements(robot.model, data, geometry, gdata)
+    out = {}
+    for k, obj in enumerate(geometry.geometryObjects):
+        assert obj.meshPath.endswith(".dae"), obj.meshPath  # a real mesh, not a primitive
+        vertices = np.asarray(obj.geometry.vertices()) * np.asarray(obj.meshScale)  # (V, 3) in the mesh
+        world = vertices @ gdata.oMg[k].rotation.T + gdata.oMg[k].translation
+        out[obj.name] = (int(obj.geometry.num_tris), world.min(axis=0), world.max(axis=0))
+    return out
+
+
+# Per drawn visual under robot/<link>/<name>: triangles of its three.js meshes and their vertices'
+# bounding box in the ilc_pin root frame (the robot's world frame).
+JS_MESHES = """(root) => {
+    viewer.scene.updateMatrixWorld(true);
+    const toRoot = ilcNode(root).object.matrixWorld.clone().invert();
+    const out = {};
+    for (const [link, node] of Object.entries(ilcNode([...root, "robot"]).children)) {
+        for (const [name, child] of Object.entries(node.children)) {
+            const holder = child.children["<object>"];
+            if (name.startsWith("limit_") || !holder || !holder.object) continue;
+            const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
+            let triangles = 0;
+            holder.object.traverse((o) => {
+                if (!o.isMesh) return;
+                const pos = o.geometry.attributes.position;
+                triangles += (o.geometry.index ? o.geometry.index.count : pos.count) / 3;
+                const e = toRoot.clone().multiply(o.matrixWorld).elements;  // column-major
+                for (let i = 0; i < pos.count; i++) {
+                    const x = pos.getX(i), y = pos.getY(i), z = pos.getZ(i);
+                    for (let r = 0; r < 3; r++) {
+                        const v = e[r] * x + e[4 + r] * y + e[8 + r] * z + e[12 + r];
+                        lo[r] = Math.min(lo[r], v);
+                        hi[r] = Math.max(hi[r], v);
+                    }
+                }
+            });
+            out[name] = {link: link, triangles: triangles, lo: lo, hi: hi};
+        }
+    }
+    return out;
+}"""
+
+
+def test_panda_replay_draws_its_meshes_offline(browser, tmp_path):
+    from ilc_pin.robots import load_example_robot
+    from ilc_pin.task import PositionTask
+    from ilc_pin.trajectory import circle
+
+    panda, task = load_example_robot("panda"), PositionTask()
+    centre = panda.placement(panda.clip(0.5 * (panda.lower + panda.upper))).translation
+    reference = circle(centre, 0.05, n=8)  # 8 samples, 2 trials: a short replay
+    result = run_ilc(
+        IKSolver(panda, task), KinematicPlant(panda, task), reference, 1.0, tol=0.0, max_trials=2
+    )
+    path = write_replay_html(tmp_path / "panda.html", panda, task, reference, result.trials, hold=0.1)
+
+    # the network is off, and every request that is not a local file is aborted and recorded
+    context = browser.new_context(viewport=VIEWPORT, offline=True)
+    context.set_default_timeout(30_000)
+    requests = []
+
+    def route(r):
+        requests.append(r.request.url)
+        if r.request.url.startswith(("file:", "data:")):
+            r.continue_()
+        else:
+            r.abort()
+
+    context.route("**/*", route)
+    page = context.new_page()
+    errors = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page.on("requestfailed", lambda request: errors.append(f"request failed: {request.url[:80]}"))
+    try:
+        page.goto(path.resolve().as_uri())
+        page.evaluate(JS_HELPERS)
+        page.wait_for_function("() => viewer.animator.actions.length > 0 && !viewer.animator.playing")
+        assert requests == [path.resolve().as_uri()]  # the page itself, nothing else
+        drawn = page.evaluate(JS_MESHES, ROOT)
+
+        # every visual of the URDF is a mesh in the browser, posed at the replay's last sample
+        expected = panda_visuals(panda, result.trials[-1].theta[-1])
+        assert len(expected) == 11 and set(drawn) == set(expected)
+        for name, (triangles, lo, hi) in expected.items():
+            mesh = drawn[name]  # coal's loader drops a few degenerate triangles: 0.1 %
+            assert mesh["triangles"] == pytest.approx(triangles, rel=1e-3), name
+            np.testing.assert_allclose(mesh["lo"], lo, atol=1e-6, err_msg=name)
+            np.testing.assert_allclose(mesh["hi"], hi, atol=1e-6, err_msg=name)
+
+        # and the meshes are rendered: hiding the robot changes the pixels
+        shown = screenshot(page)
+        set_robot_visible(page, False)
+        assert changed_pixels(shown, screenshot(page)) > 1000
+        assert errors == []
+    finally:
+        context.close()
+
+
+# ---------------------------------------------------------------------------- finding the browser
+def test_chromium_is_looked_up_on_path_before_the_debian_fallback(tmp_path, monkeypatch):
+    bins = tmp_path / "bin"
+    bins.mkdir()
+    monkeypatch.setenv("PATH", str(bins))
+    monkeypatch.setattr(sys.modules[__name__], "CHROMIUM_FALLBACK", tmp_path / "absent")
+    assert find_chromium() is None
+    fallback = tmp_path / "fallback-chromium"
+    fallback.write_text("#!/bin/sh\n")
+    fallback.chmod(0o755)
+    monkeypatch.setattr(sys.modules[__name__], "CHROMIUM_FALLBACK", fallback)
+    assert find_chromium() == str(fallback)
+    for name in ("chromium-browser", "chromium"):  # each one found wins over the ones before
+        exe = bins / name
+        exe.write_text("#!/bin/sh\n")
+        exe.chmod(0o755)
+        assert find_chromium() == str(exe)
+
+
+def outcome(fn) -> tuple[str, str]:
+    """``("fail" | "skip" | "ok", message)`` of calling ``fn`` (a skip must not skip this test)."""
+    try:
+        fn()
+    except pytest.fail.Exception as exc:
+        return "fail", str(exc)
+    except pytest.skip.Exception as exc:
+        return "skip", str(exc)
+    return "ok", ""
+
+
+@pytest.mark.parametrize("missing", ["chromium", "playwright"])
+def test_a_missing_browser_fails_under_ci_and_skips_outside_with_the_install_command(
+    missing, tmp_path, monkeypatch
+):
+    if missing == "chromium":
+        monkeypatch.setenv("PATH", str(tmp_path))
+        monkeypatch.setattr(sys.modules[__name__], "CHROMIUM_FALLBACK", tmp_path / "absent")
+        install = INSTALL_CHROMIUM
+    else:
+        monkeypatch.setitem(sys.modules, "playwright.sync_api", None)  # import raises ImportError
+        monkeypatch.setattr(sys.modules[__name__], "find_chromium", lambda: "/bin/true")
+        install = INSTALL_PLAYWRIGHT
+    monkeypatch.setenv("CI", "true")
+    kind, message = outcome(browser_tools)
+    assert kind == "fail" and "CI=true" in message and install in message
+    monkeypatch.delenv("CI")
+    kind, message = outcome(browser_tools)
+    assert kind == "skip" and install in message
