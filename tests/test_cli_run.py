@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import importlib.util
 import json
+import math
+import shutil
 import signal
 import subprocess
 import sys
@@ -97,6 +99,47 @@ def test_resume_continues_to_the_uninterrupted_result(tmp_path, capsys):
         np.testing.assert_array_equal(x.theta, y.theta)
     assert len(_manifest(part)["resumed"]) == 2
     assert main(["run", "--resume", str(part)]) == 0  # converged runs stay converged
+
+
+def test_resume_takes_a_new_max_trials_tol_and_metric(tmp_path, capsys):
+    """README: ``--max-trials``, ``--tol`` and ``--metric`` may change on resume; each takes effect."""
+    part = tmp_path / "part"
+    assert main(["run", "--out", str(part), "--max-trials", "3"]) == 1  # metric max, tol 1e-6
+    stored = RunDirectory.open(part).trials()
+    last = stored[-1].norms
+    trial_bytes = [f.read_bytes() for f in RunDirectory.open(part).trial_files()]
+
+    def resume(name: str, *argv: str) -> tuple[int, dict, list]:
+        copy = tmp_path / name
+        if not copy.exists():
+            shutil.copytree(part, copy)
+        code = main(["run", "--resume", str(copy), *argv])
+        run = RunDirectory.open(copy)
+        assert [f.read_bytes() for f in run.trial_files()[:3]] == trial_bytes  # the stored trials stay
+        return code, _manifest(copy), run.trials()
+
+    # a higher cap continues a run stopped at its cap, up to the new cap
+    code, m, trials = resume("cap", "--max-trials", "5")
+    assert code == 1 and m["status"] == "trial_cap" and len(trials) == 5 and m["resolved"]["max_trials"] == 5
+    # a tolerance above trial 3's error: converged at once, nothing added
+    code, m, trials = resume("tol", "--tol", repr(1.01 * last["max"]))
+    assert code == 0 and m["status"] == "converged" and len(trials) == 3
+    assert m["summary"]["tol"] == 1.01 * last["max"]
+    # ... and a lower one makes the converged run learn on, until the first trial below it
+    code, m, trials = resume("tol", "--tol", "1e-9", "--max-trials", "20")
+    errors = [t.norms["max"] for t in trials]
+    assert code == 0 and m["status"] == "converged" and len(trials) > 3
+    assert errors[-1] < 1e-9 and min(errors[:-1]) >= 1e-9
+    # another metric judges every trial, the stored ones too: eq15 of trial 3 is below tol, max is not
+    tol = math.sqrt(last["eq15"] * last["max"])
+    assert last["eq15"] < tol < last["max"]
+    code, m, trials = resume("metric", "--metric", "eq15", "--tol", repr(tol))
+    assert code == 0 and m["status"] == "converged" and len(trials) == 3
+    assert m["summary"]["metric"] == "eq15" and m["summary"]["errors"] == [t.norms["eq15"] for t in stored]
+    assert [t["norms"]["metric"] for t in m["trials"]] == [t.norms["eq15"] for t in stored]
+    # with max it would not have stopped
+    code, m, trials = resume("metric_max", "--tol", repr(tol), "--max-trials", "4")
+    assert code == 1 and m["status"] == "trial_cap" and len(trials) == 4
 
 
 def test_ctrl_c_keeps_finished_trials_and_resume_finishes(tmp_path, capsys, monkeypatch):

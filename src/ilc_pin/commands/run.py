@@ -724,6 +724,11 @@ def run(args: argparse.Namespace) -> int:
                     raise ConfigurationError(
                         f"--resume {rundir.path}: trial {t.index} does not fit this run's shapes"
                     )
+                if exp.metric not in t.norms:
+                    raise ConfigurationError(
+                        f"--resume {rundir.path}: trial {t.index} has no {exp.metric} norm"
+                    )
+                t.norms["metric"] = t.norms[exp.metric]  # --metric may differ from the stored run's
             out = rundir.path
         else:
             out = check_writable(settings["out"]) if settings["out"] else _default_out()
