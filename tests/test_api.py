@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import pkgutil
 
 import pytest
 
@@ -34,15 +35,23 @@ MODULES = [
     "ilc_pin.analysis",
     "ilc_pin.paper_figures",
     "ilc_pin.report",
+    "ilc_pin.bench",
+    "ilc_pin.cli",
 ]
+
+
+def test_every_library_module_is_checked():
+    """Every module of the package except the CLI's sub-command modules is in MODULES."""
+    found = {m.name for m in pkgutil.walk_packages(ilc_pin.__path__, "ilc_pin.")}
+    library = {n for n in found if n.split(".")[1] != "commands"}
+    assert library == set(MODULES) - {"ilc_pin"}
 
 
 @pytest.mark.parametrize("name", MODULES)
 def test_all_is_sorted_and_resolves(name):
     module = importlib.import_module(name)
     names = getattr(module, "__all__", None)
-    if names is None:
-        pytest.skip(f"{name} has no __all__")
+    assert names is not None, f"{name} has no __all__"
     assert names == sorted(names), f"{name}.__all__ is not sorted"
     missing = [n for n in names if not hasattr(module, n)]
     assert not missing, f"{name}.__all__ names missing attributes: {missing}"
