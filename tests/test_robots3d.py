@@ -18,13 +18,20 @@ WEAR = {
     "panda": "--scale panda_joint3=1.02 --scale panda_joint5=0.985 --offset panda_joint7=0,0.003,0",
     "ur5": "--scale elbow_joint=1.02 --scale wrist_1_joint=0.985 --offset wrist_2_joint=0.003,0,0",
 }
+# the README: "The same with an arm from example-robot-data (Panda, worn as in step 2, converges in 4 trials)"
+README_TRIALS = {"panda": 4}
 
 
-def _check_learnt(out, max_trials: int) -> dict:
+def _check_learnt(out, trials: int | None) -> dict:
+    """The run converged at the first trial whose error is below the default tol 1e-6 (metric
+    ``max``), after ``trials`` trials when the README gives the count, inside the bounds."""
     m = json.loads((out / "run.json").read_text())
     s = m["summary"]
-    assert m["status"] == "converged" and s["trials"] <= max_trials
-    assert s["max_error"] < 1e-6 and s["violations"] == 0  # max_j ||log6 twist|| on SE(3)
+    assert m["status"] == "converged" and s["metric"] == "max" and s["tol"] == 1e-6
+    assert s["trials"] == len(s["errors"]) == len(list((out / "trials").iterdir()))
+    assert trials is None or s["trials"] == trials
+    assert s["errors"][-1] < 1e-6 <= min(s["errors"][:-1])  # stopped at the first one below tol
+    assert s["max_error"] == s["errors"][-1] and s["violations"] == 0  # max_j ||log6 twist|| on SE(3)
     assert s["errors"][0] > 1e-3  # the wear is a real modelling error
     assert all(b < a for a, b in zip(s["errors"], s["errors"][1:], strict=False))  # strictly decreasing
     lower = np.array(m["robots"]["nominal"]["lower"], dtype=float)
@@ -44,7 +51,7 @@ def test_worn_example_robot_learns_the_se3_circle_within_6_trials(name, tmp_path
     out = tmp_path / name
     argv = ["run", "--robot", name, "--wear", WEAR[name], "--task", "pose", "--reference", "circle"]
     assert main([*argv, "--samples", "100", "--max-trials", "6", "--tol", "1e-6", "--out", str(out)]) == 0
-    m = _check_learnt(out, 6)
+    m = _check_learnt(out, README_TRIALS.get(name))
     assert m["resolved"]["start_from"] == f"{name} home posture"
     assert "package://example-robot-data/" in (out / "actual.urdf").read_text()
 
@@ -53,7 +60,7 @@ def test_bundled_arm6_learns_its_worn_twin(tmp_path, capsys):
     out = tmp_path / "arm6"
     argv = ["run", "--nominal", str(URDF / "arm6_nominal.urdf"), "--actual", str(URDF / "arm6_worn.urdf")]
     assert main([*argv, "--max-trials", "6", "--out", str(out)]) == 0
-    _check_learnt(out, 6)
+    _check_learnt(out, 4)  # the README's table in "Your own robot": converged at trial 4
 
 
 @pytest.mark.parametrize("name", sorted(HOME))
