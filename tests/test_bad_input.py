@@ -4,8 +4,10 @@ run directory left behind."""
 from __future__ import annotations
 
 import hashlib
+import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 from conftest import URDF
 
@@ -13,6 +15,7 @@ from ilc_pin.cli import main
 from ilc_pin.rundir import RUN_FILE
 
 ARM6 = str(URDF / "arm6_nominal.urdf")
+ARM6_WORN = str(URDF / "arm6_worn.urdf")
 
 
 @pytest.fixture
@@ -185,6 +188,126 @@ def test_resume_of_a_changed_urdf(files, capsys):
     capsys.readouterr()
     nominal.write_text(nominal.read_text().replace('xyz="0 0 0.45"', 'xyz="0 0 0.46"'))
     _fails(["--resume", str(run)], capsys, files, "nominal_sha256")
+
+
+_STORED = ["--task", "position", "--center", "0.55,0,0.6", "--samples", "12", "--max-trials", "1"]
+"""The stored run of the refusal cases: arm6 copies, a circle of 12 samples at a fixed centre (so
+that a different tool frame or start changes nothing else)."""
+
+
+def _edit_urdf(path: Path) -> None:
+    path.write_text(path.read_text().replace('xyz="0 0 0.2"', 'xyz="0 0 0.201"', 1))
+
+
+def _edit_csv(path: Path) -> None:
+    path.write_text(path.read_text().replace("0.61", "0.611"))
+
+
+@pytest.mark.parametrize(
+    ("stored", "change", "edit", "keys"),
+    [
+        # joints and locks
+        ([], ["--lock", "joint6=0"], None, {"joints", "lock", "lower", "upper", "start"}),
+        (["--lock", "joint6=0"], ["--lock", "joint6=0.1"], None, {"lock"}),
+        # end-effector
+        ([], ["--ee", "link6"], None, {"ee"}),
+        # limits
+        ([], ["--limits", "joint1=-1:1"], None, {"lower", "upper"}),
+        ([], ["--no-limits"], None, {"lower", "upper"}),
+        # task
+        ([], ["--task", "pose"], None, {"task", "reference_sha256"}),
+        # the reference: its hash
+        ([], ["--radius", "0.04"], None, {"reference_sha256"}),
+        ([], ["--samples", "13"], None, {"reference_sha256", "samples"}),
+        ([], ["--center", "0.55,0,0.61"], None, {"reference_sha256"}),
+        ([], ["--normal", "x"], None, {"reference_sha256"}),
+        ([], ["--reference", "figure8"], None, {"reference_sha256"}),
+        (["--reference", "ref.csv"], [], _edit_csv, {"reference_sha256"}),
+        # start
+        ([], ["--start", "0,0.3,1.2,0,1.4,0.1"], None, {"start"}),
+        # gain
+        ([], ["--gamma", "0.5"], None, {"gamma"}),
+        (["--gamma", "1"], ["--gamma", "paper"], None, {"gamma"}),
+        # wear spec
+        (
+            ["--wear", "--scale joint3=1.02"],
+            ["--wear", "--scale joint3=1.03"],
+            None,
+            {"wear", "actual_sha256"},
+        ),
+        # URDF contents
+        ([], [], "nominal", {"nominal_sha256"}),
+        ([], [], "actual", {"actual_sha256"}),
+    ],
+    ids=[
+        "lock-joint",
+        "lock-value",
+        "ee",
+        "limits",
+        "no-limits",
+        "task",
+        "radius",
+        "samples",
+        "center",
+        "normal",
+        "reference",
+        "csv-contents",
+        "start",
+        "gamma",
+        "gamma-paper",
+        "wear",
+        "nominal-urdf",
+        "actual-urdf",
+    ],
+)
+def test_resume_refuses_whatever_shapes_the_trials(files, capsys, stored, change, edit, keys):
+    """README: resuming refuses (exit 2, nothing written) when URDF contents, joints, locks, limits,
+    end-effector, task, reference samples, start, gain or wear differ; the error names exactly the
+    stored identity keys that differ."""
+    nominal, actual, run = files / "arm.urdf", files / "arm_worn.urdf", files / "run"
+    nominal.write_bytes((URDF / "arm6_nominal.urdf").read_bytes())
+    actual.write_bytes((URDF / "arm6_worn.urdf").read_bytes())
+    ref = np.array([[0.55 + 0.05 * np.cos(a), 0.05 * np.sin(a), 0.61] for a in np.linspace(0, 6, 12)])
+    (files / "ref.csv").write_text("x,y,z\n" + "".join(f"{float(x)!r},{float(y)!r},{z}\n" for x, y, z in ref))
+    robots = ["--nominal", str(nominal)] + ([] if "--wear" in stored else ["--actual", str(actual)])
+    stored = [str(files / a) if a == "ref.csv" else a for a in stored]
+    assert main(["run", *robots, *_STORED, *stored, "--out", str(run)]) == 1  # trial cap 1
+    capsys.readouterr()
+    if edit == "nominal":
+        _edit_urdf(nominal)
+    elif edit == "actual":
+        _edit_urdf(actual)
+    elif edit is not None:
+        edit(files / "ref.csv")
+    err = _fails(["--resume", str(run), *change], capsys, files, "settings differ from the stored run")
+    assert set(re.findall(r"(\w+): stored ", err)) == keys, err
+    assert len(list((run / "trials").iterdir())) == 1
+
+
+def test_resume_accepts_what_does_not_shape_the_trials(files, capsys):
+    """The same run resumes when only the nominal URDF's path differs (same contents, moved) and
+    the start is given as the values ``auto`` chose: what is compared is what the trials see."""
+    nominal = files / "a" / "arm.urdf"
+    nominal.parent.mkdir()
+    nominal.write_bytes((URDF / "arm6_nominal.urdf").read_bytes())
+    run = files / "run"
+    assert main(["run", "--nominal", str(nominal), "--actual", ARM6_WORN, *_STORED, "--out", str(run)]) == 1
+    capsys.readouterr()
+    moved = files / "b" / "arm.urdf"
+    moved.parent.mkdir()
+    moved.write_bytes(nominal.read_bytes())
+    nominal.unlink()
+    argv = [
+        "run",
+        "--resume",
+        str(run),
+        "--nominal",
+        str(moved),
+        "--start",
+        "0,0.30000000000000004,1.2,0,1.4,0",
+    ]
+    assert main([*argv, "--max-trials", "2"]) == 1, capsys.readouterr().err
+    assert len(list((run / "trials").iterdir())) == 2
 
 
 def test_resume_of_what_is_not_a_run(files, capsys):
