@@ -1,5 +1,9 @@
 """``ilc-pin reproduce``: the JSON contract, figures and REPORT.md, and the values against
 tolerances (one ``--fast`` run shared by the module, plus direct calls of the experiments).
+
+The figures are checked by content: the run's ``paper_figures.save`` is wrapped to keep each
+Figure it writes, and what each one draws (lines' data, spans, limits) is compared with
+``reproduce.json`` and the bundled robots.
 """
 
 from __future__ import annotations
@@ -9,27 +13,52 @@ import io
 import itertools
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import URDF
+from PIL import Image
 
-from ilc_pin import paper, report
+from ilc_pin import norms, paper, paper_figures, report
 from ilc_pin.cli import main
 from ilc_pin.commands import reproduce
 from ilc_pin.errors import InvalidGain
+from ilc_pin.plant import KinematicPlant
+from ilc_pin.robot import load_robot
+from ilc_pin.task import PlanarTask
+from ilc_pin.trajectory import figure_eight
 
 FIG8_KEYS = {"gamma", "trials", "errors", "violations", "active_bounds"}
-PNG = b"\x89PNG\r\n\x1a\n"
 WORN_4LINK = (1.25, 0.88, 1.15, 0.92)  # Section 4.1 [m]
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
+def reproduced(tmp_path_factory):
+    """One ``--fast`` run: its directory, exit code, console text and the Figures it saved."""
     out = tmp_path_factory.mktemp("reproduce")
     console = io.StringIO()
-    with contextlib.redirect_stdout(console):
+    drawn = {}
+    save = paper_figures.save
+
+    def keep(fig, path):
+        drawn[Path(path).name] = fig
+        return save(fig, path)
+
+    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(console):
+        patch.setattr(paper_figures, "save", keep)
         code = main(["reproduce", "--out", str(out), "--fast"])
-    return out, code, console.getvalue()
+    return out, code, console.getvalue(), drawn
+
+
+@pytest.fixture(scope="module")
+def run(reproduced):
+    return reproduced[:3]
+
+
+@pytest.fixture(scope="module")
+def figures(reproduced):
+    return reproduced[3]
 
 
 @pytest.fixture(scope="module")
@@ -66,11 +95,8 @@ def test_json_entries_have_the_documented_keys(data):
     assert {r["variant"] for r in rows} == {"raw", "clamped"}
 
 
-def test_every_figure_and_the_report_are_written(run):
+def test_the_report_has_every_section_and_explains_the_differences(run):
     out, _, _ = run
-    for name in report.FIGURES:
-        blob = (out / name).read_bytes()
-        assert blob.startswith(PNG) and len(blob) > 10_000, name
     text = (out / "REPORT.md").read_text()
     for heading in (
         "## Table 1",
@@ -244,3 +270,203 @@ def test_sweeps_reject_bad_gains(gamma):
         paper.fig3c([gamma], setup=paper.two_link_setup())
     with pytest.raises(InvalidGain):
         paper.fig5([gamma], setup=paper.four_link_setup())
+
+
+# ---------------------------------------------------------------------------- figures: what they draw
+def _line(ax, label: str):
+    """The one line of ``ax`` with this legend label."""
+    found = [ln for ln in ax.get_lines() if ln.get_label() == label]
+    assert len(found) == 1, (label, [ln.get_label() for ln in ax.get_lines()])
+    return found[0]
+
+
+def _xy(line) -> tuple[np.ndarray, np.ndarray]:
+    return np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float)
+
+
+def _path(line) -> np.ndarray:
+    return np.column_stack(_xy(line))  # (N, 2)
+
+
+def _vertical(ax, label: str) -> float:
+    """x of an ``axvline`` (its xdata is (x, x) in data units)."""
+    x, _ = _xy(_line(ax, label))
+    assert x[0] == x[1], label
+    return float(x[0])
+
+
+def _nan(values) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in values], float)
+
+
+def test_every_figure_file_is_the_figure_drawn(run, figures):
+    out, _, _ = run
+    assert set(figures) == set(report.FIGURES)
+    for name, fig in figures.items():
+        image = Image.open(out / name)
+        assert image.format == "PNG"
+        width, height = fig.get_size_inches()
+        assert image.size[0] / image.size[1] == pytest.approx(width / height, rel=0.01), name
+        assert len(np.unique(np.asarray(image.convert("L")))) > 20, f"{name} looks blank"
+
+
+def test_fig3c_plots_trials_per_gain_from_the_json(data, figures):
+    ax = figures["fig3c.png"].axes[0]
+    rows = data["fig3c"]
+    gammas, trials = _xy(_line(ax, "ours"))
+    np.testing.assert_array_equal(gammas, [r["gamma"] for r in rows])
+    np.testing.assert_array_equal(trials, _nan(r["trials"] for r in rows))
+    missed = [r["gamma"] for r in rows if r["trials"] is None]
+    assert missed  # the fast grid goes past the edge
+    g, t = _xy(_line(ax, "ours: not converged"))
+    np.testing.assert_array_equal(g, missed)
+    assert set(t) == {paper.FIG3C_MAX_TRIALS + 2}
+    assert _vertical(ax, "paper: stable below 1.8") == data["stability"]["paper_claim"]
+    assert _vertical(ax, "paper: oscillatory above 0.9") == data["stability"]["paper_oscillatory_above"]
+
+
+def test_fig3d_plots_the_eigenvalues_and_rates_of_the_json(data, figures):
+    ax, bx = figures["fig3d.png"].axes
+    st = data["stability"]
+    lam = np.asarray(st["linearised_eigenvalues"], float)
+    assert np.all(np.asarray(st["linearised_eigenvalues_imag"]) == 0)
+    curves = [ln for ln in ax.get_lines() if ln.get_label().startswith("linearised: ")]
+    assert sorted(ln.get_label() for ln in curves) == sorted(f"linearised: 1 - gamma {v:.3g}" for v in lam)
+    gammas = np.asarray(curves[0].get_xdata(), float)
+    drawn = np.sort([np.asarray(ln.get_ydata(), float) for ln in curves], axis=0)
+    np.testing.assert_allclose(drawn, np.sort(1 - np.outer(lam, gammas), axis=0), atol=1e-9)
+    diag = [(k, v) for k, v in enumerate(st["paper_diag_G"]) if v is not None]
+    assert diag
+    for k, value in diag:
+        (line,) = [
+            ln for ln in ax.get_lines() if ln.get_label().startswith(f"paper's diagonal G_{'xyz'[k] * 2} =")
+        ]
+        np.testing.assert_allclose(line.get_ydata(), 1 - gammas * value, atol=1e-12)
+    assert _vertical(ax, f"measured edge {st['measured_bound']:g}") == st["measured_bound"]
+    assert _vertical(ax, "paper: stable below 1.8") == st["paper_claim"]
+    g, rho = _xy(_line(bx, "linearised: max |1 - gamma lambda|"))
+    np.testing.assert_allclose(rho, np.abs(1 - np.outer(g, lam)).max(axis=1), atol=1e-9)
+    g, measured = _xy(_line(bx, "measured rate e_(i+1) / e_i"))
+    np.testing.assert_array_equal(g, [r["gamma"] for r in st["rates"]])
+    np.testing.assert_array_equal(measured, _nan(r["measured"] for r in st["rates"]))
+
+
+def test_fig4_draws_trial_1_and_the_converged_trial_of_each_case(data, figures):
+    fig = figures["fig4.png"]
+    worn = load_robot(URDF / "planar_4link_worn.urdf", "tool")
+    nominal = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
+    plant = KinematicPlant(worn, PlanarTask())
+    nq = nominal.nq
+    assert len(fig.axes) == 2 * (1 + nq)
+    for row, case in enumerate(("no_limits", "limits")):
+        summary = data["fig8"][case]
+        n = summary["trials"]
+        assert n == len(summary["errors"])
+        paths, joints = fig.axes[row * (1 + nq)], fig.axes[row * (1 + nq) + 1 : (row + 1) * (1 + nq)]
+        assert f"gamma {summary['gamma']:g}: {n} trials" in paths.get_title()
+        ref = _path(_line(paths, "reference"))
+        np.testing.assert_allclose(ref, paper.four_link_setup().reference, atol=0)
+        first, conv = _path(_line(paths, "trial 1")), _path(_line(paths, f"trial {n} (converged)"))
+        # the drawn paths are the trials whose mean L1 errors the JSON holds
+        assert norms.table1(first - ref) == pytest.approx(summary["errors"][0], rel=1e-12)
+        assert norms.table1(conv - ref) == pytest.approx(summary["errors"][-1], rel=1e-12)
+        # the joint panels: trial 1 dashed, the converged trial solid; the worn arm at the drawn
+        # converged joints is at the drawn converged path; the grey band is Eq. 23's range
+        theta = {}
+        for k, ax in enumerate(joints):
+            dashed, solid = ax.get_lines()[-2:]
+            assert dashed.get_linestyle() == "--" and solid.get_linestyle() == "-"
+            theta.setdefault("first", []).append(dashed.get_ydata())
+            theta.setdefault("conv", []).append(solid.get_ydata())
+            (band,) = ax.patches
+            assert band.get_y() == pytest.approx(nominal.lower[k])
+            assert band.get_y() + band.get_height() == pytest.approx(nominal.upper[k])
+        first_q, conv_q = (np.asarray(theta[key], float).T for key in ("first", "conv"))  # (N, nq)
+        np.testing.assert_allclose(plant.execute(first_q), first, atol=1e-12)
+        np.testing.assert_allclose(plant.execute(conv_q), conv, atol=1e-12)
+        if case == "limits":
+            at_bound = (conv_q - nominal.lower <= 1e-7) | (nominal.upper - conv_q <= 1e-7)
+            assert int(at_bound.sum()) == summary["active_bounds"] > 0
+            assert list(at_bound.sum(axis=0)) == summary["active_by_joint"]
+            assert nominal.within_bounds(first_q) and nominal.within_bounds(conv_q)
+
+
+def _check_fig5(fig, rows, fig8) -> None:
+    ax = fig.axes[0]
+    for key, label in (("limits", "limits"), ("no_limits", "no limits")):
+        gammas, trials = _xy(_line(ax, label))
+        np.testing.assert_array_equal(gammas, [r["gamma"] for r in rows])
+        np.testing.assert_array_equal(trials, _nan(r[f"trials_{key}"] for r in rows))
+        missed = [r["gamma"] for r in rows if r[f"trials_{key}"] is None]
+        if missed:
+            np.testing.assert_array_equal(_xy(_line(ax, f"{label}: not converged"))[0], missed)
+        bound = fig8[key]["linearised_bound"]
+        assert _vertical(ax, f"linearised bound ({key}) {bound:.2f}") == bound
+
+
+def test_fig5_plots_both_sweeps_and_the_linearised_bounds(data, figures):
+    _check_fig5(figures["fig5.png"], data["fig5"], data["fig8"])
+
+
+def test_fig5_keeps_the_two_sweeps_apart(data):
+    # on the fast grid both sweeps happen to need the same trials: give them different ones
+    rows = [
+        {**r, "trials_limits": None if k == 0 else 3 + k, "trials_no_limits": 10 + k}
+        for k, r in enumerate(data["fig5"])
+    ]
+    _check_fig5(paper_figures.fig5(rows, data["fig8"]), rows, data["fig8"])
+
+
+def test_literal_eq24_draws_the_runs_and_radii_of_the_json(data, figures):
+    lit = data["literal_eq24"]
+    axes = figures["literal_eq24.png"].axes
+    for ax, summary in ((axes[0], lit), (axes[1], lit["partial"])):
+        ref = _path(_line(ax, "reference"))
+        assert len(ref) == lit["n_samples"]
+        errors = summary["errors"]
+        first = _path(_line(ax, "trial 1"))
+        last = _path(_line(ax, f"trial {len(errors)}"))
+        assert norms.table1(first - ref) == pytest.approx(errors[0], rel=1e-12)
+        assert norms.table1(last - ref) == pytest.approx(errors[-1], rel=1e-12)
+        for name in ("nominal_min_radius", "worn_min_radius"):
+            r = lit[name]
+            circle = _path(_line(ax, f"closest approach {name[:4]} {r:.2f} m"))
+            np.testing.assert_allclose(np.hypot(*circle.T), r, rtol=1e-12)
+        unreachable = summary["unreachable_samples"]
+        np.testing.assert_array_equal(_path(_line(ax, "unreachable samples")), ref[unreachable])
+    ref = _path(_line(axes[0], "reference"))
+    assert np.hypot(*ref.T).max() == pytest.approx(lit["reference_max_radius"], rel=1e-12)
+    np.testing.assert_array_equal(ref, figure_eight(scale=1.0, center=(0.0, 0.0)))  # Eq. 24 as printed
+    centre = lit["partial"]["center"]
+    full = figure_eight(scale=lit["partial"]["scale"], center=tuple(centre))
+    np.testing.assert_array_equal(_path(_line(axes[1], "reference")), full)
+    assert f"({centre[0]:g}, {centre[1]:g})" in axes[1].get_title()
+    bx = axes[2]
+    for label, errors in (
+        ("Eq. 24 as printed", lit["errors"]),
+        (f"full size at ({centre[0]:g}, {centre[1]:g})", lit["partial"]["errors"]),
+    ):
+        trial, values = _xy(_line(bx, label))
+        np.testing.assert_array_equal(trial, np.arange(1, len(errors) + 1))
+        np.testing.assert_allclose(values, errors, rtol=1e-12)
+    assert bx.get_title().endswith(f"limit violations: {lit['violations']}")
+
+
+def test_arimoto_figure_plots_each_variant_of_the_json(data, figures):
+    ax, bx = figures["arimoto.png"].axes
+    for variant in ("raw", "clamped"):
+        rows = [r for r in data["arimoto"] if r["variant"] == variant]
+        gammas = [r["gamma"] for r in rows]
+        g, final = _xy(_line(ax, f"{variant}: after the last trial"))
+        np.testing.assert_array_equal(g, gammas)
+        np.testing.assert_array_equal(final, _nan(r["final_error"] for r in rows))
+        g, best = _xy(_line(ax, f"{variant}: smallest over the trials"))
+        np.testing.assert_array_equal(best, _nan(r["min_error"] for r in rows))
+        converged = [r["gamma"] for r in rows if r["converged"]]
+        stars = [ln for ln in ax.get_lines() if ln.get_label() == f"{variant}: converged"]
+        assert [list(ln.get_xdata()) for ln in stars] == ([converged] if converged else [])
+        g, violations = _xy(_line(bx, variant))
+        np.testing.assert_array_equal(g, gammas)
+        np.testing.assert_array_equal(violations, [r["violations"] for r in rows])
+    _, threshold = _xy(_line(ax, f"threshold {paper.FIG8_TOL:g}"))
+    assert set(threshold) == {paper.FIG8_TOL}

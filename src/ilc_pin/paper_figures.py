@@ -1,7 +1,8 @@
-"""The paper's figures (Figs. 3(c), 3(d), 4, 5) and the extras, drawn from our runs as PNG.
+"""The paper's figures (Figs. 3(c), 3(d), 4, 5) and the extras, drawn from our runs.
 
-Each function takes the plain data of one :mod:`ilc_pin.paper` experiment and a path, draws
-with matplotlib's Agg canvas (no display, no global pyplot state) and writes the PNG atomically.
+Each figure function takes the plain data of one :mod:`ilc_pin.paper` experiment and returns a
+matplotlib ``Figure`` on the Agg canvas (no display, no global pyplot state), so what it draws
+can be read back (lines' data, spans); :func:`save` writes a figure as PNG, atomically.
 Lengths in [m], joint angles in [rad]; "trial" is the paper's iteration ``i``.
 """
 
@@ -18,14 +19,20 @@ from matplotlib.figure import Figure
 from . import analysis
 from .files import write_bytes_atomic
 
-__all__ = ["arimoto", "fig3c", "fig3d", "fig4", "fig5", "literal_eq24"]
+__all__ = ["arimoto", "fig3c", "fig3d", "fig4", "fig5", "literal_eq24", "save"]
 
 _PAPER = dict(color="0.45", ls="--", lw=1)
 _DPI = 110
 
 
-def _save(fig: Figure, path: str | Path) -> Path:
+def _figure(width: float, height: float) -> Figure:
+    fig = Figure(figsize=(width, height))
     FigureCanvasAgg(fig)
+    return fig
+
+
+def save(fig: Figure, path: str | Path) -> Path:
+    """Write ``fig`` as PNG (at the figures' resolution) to ``path`` atomically; the path."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=_DPI)
     return write_bytes_atomic(path, buf.getvalue())
@@ -51,9 +58,9 @@ def _trials_axis(ax, gammas, trials, cap: int, **style) -> None:
 
 
 # ---------------------------------------------------------------------------- Fig. 3(c)
-def fig3c(rows: Sequence[Mapping], path: str | Path, *, max_trials: int = 40) -> Path:
+def fig3c(rows: Sequence[Mapping], *, max_trials: int = 40) -> Figure:
     """Fig. 3(c): trials to Table 1's threshold vs gamma (2-link pointing task)."""
-    fig = Figure(figsize=(6.4, 4.2))
+    fig = _figure(6.4, 4.2)
     ax = fig.add_subplot()
     _trials_axis(
         ax,
@@ -73,17 +80,17 @@ def fig3c(rows: Sequence[Mapping], path: str | Path, *, max_trials: int = 40) ->
     ax.set_xlim(0, 2.05)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------------------- Fig. 3(d)
-def fig3d(data: Mapping, path: str | Path) -> Path:
+def fig3d(data: Mapping) -> Figure:
     """Fig. 3(d): eigenvalues of ``I - gamma G`` vs gamma, two ways, and the measured rates."""
     gammas = np.linspace(0.005, 2.0, 400)
     g_lin = np.asarray(data["linearised_G"], float)
     g_diag = np.array([np.nan if v is None else v for v in data["paper_diag_G"]], float)
     eig_lin = analysis.iteration_eigenvalues(g_lin, gammas).real
-    fig = Figure(figsize=(11, 4.4))
+    fig = _figure(11, 4.4)
     ax, bx = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     lam = data["linearised_eigenvalues"]
     for k in range(eig_lin.shape[1]):
@@ -128,7 +135,7 @@ def fig3d(data: Mapping, path: str | Path) -> Path:
     bx.set_title("predicted vs measured rate")
     bx.legend(fontsize=7)
     fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------------------- Fig. 4
@@ -138,14 +145,13 @@ def fig4(
     reference: np.ndarray,
     lower: np.ndarray,
     upper: np.ndarray,
-    path: str | Path,
-) -> Path:
+) -> Figure:
     """Fig. 4: per case (rows: no limits, limits) the reference, trial 1 and converged paths, and
     the joint commands vs sample for trial 1 (dashed) and the converged trial (solid), with the
     Eq. 23 limit bands in grey.
     """
     cases = [c for c in ("no_limits", "limits") if c in summaries]
-    fig = Figure(figsize=(12, 4.6 * len(cases)))
+    fig = _figure(12, 4.6 * len(cases))
     outer = fig.add_gridspec(len(cases), 2, width_ratios=(1, 1.3))
     ref = np.asarray(reference)
     j = np.arange(len(ref))
@@ -189,15 +195,13 @@ def fig4(
                     fontsize=8,
                 )
     fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------------------- Fig. 5
-def fig5(
-    rows: Sequence[Mapping], path: str | Path, fig8: Mapping | None = None, *, max_trials: int = 40
-) -> Path:
+def fig5(rows: Sequence[Mapping], fig8: Mapping | None = None, *, max_trials: int = 40) -> Figure:
     """Fig. 5: trials to mean L1 < 0.05 vs gamma, with (red dots) and without (blue crosses) limits."""
-    fig = Figure(figsize=(6.6, 4.3))
+    fig = _figure(6.6, 4.3)
     ax = fig.add_subplot()
     g = [r["gamma"] for r in rows]
     _trials_axis(
@@ -231,13 +235,13 @@ def fig5(
     ax.set_xlim(0, 2.05)
     ax.legend(fontsize=7)
     fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
 # ---------------------------------------------------------------------------- extras
-def literal_eq24(summary: Mapping, runs: Mapping, path: str | Path) -> Path:
+def literal_eq24(summary: Mapping, runs: Mapping) -> Figure:
     """Eq. 24 as printed and the full-size figure at the default centre: paths and errors."""
-    fig = Figure(figsize=(12, 4.4))
+    fig = _figure(12, 4.4)
     axes = [fig.add_subplot(1, 3, k) for k in (1, 2, 3)]
     phi = np.linspace(0, 2 * np.pi, 200)
     for ax, key, title in (
@@ -277,12 +281,12 @@ def literal_eq24(summary: Mapping, runs: Mapping, path: str | Path) -> Path:
     bx.set_title(f"bounded error, limit violations: {summary['violations']}", fontsize=10)
     bx.legend(fontsize=7)
     fig.tight_layout()
-    return _save(fig, path)
+    return fig
 
 
-def arimoto(rows: Sequence[Mapping], path: str | Path, *, tol: float = 0.05) -> Path:
+def arimoto(rows: Sequence[Mapping], *, tol: float = 0.05) -> Figure:
     """Arimoto's Eq. 2 per gamma: final mean L1 error and limit violations, raw and clamped."""
-    fig = Figure(figsize=(11, 4.2))
+    fig = _figure(11, 4.2)
     ax, bx = fig.add_subplot(1, 2, 1), fig.add_subplot(1, 2, 2)
     for variant, color, marker in (("raw", "C3", "o"), ("clamped", "C0", "s")):
         mine = [r for r in rows if r["variant"] == variant]
@@ -307,4 +311,4 @@ def arimoto(rows: Sequence[Mapping], path: str | Path, *, tol: float = 0.05) -> 
     bx.set_title("limit violations")
     bx.legend(fontsize=8)
     fig.tight_layout()
-    return _save(fig, path)
+    return fig

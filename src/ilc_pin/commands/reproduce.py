@@ -89,13 +89,13 @@ class Context:
     def grid(self, full: tuple[float, ...], fast: tuple[float, ...]) -> tuple[float, ...]:
         return fast if self.fast else full
 
-    def figure(self, name: str, draw: Callable[[Path], object]) -> None:
-        """Draw one PNG into ``out`` (nothing when there is no output directory)."""
+    def figure(self, name: str, draw: Callable[[], object]) -> None:
+        """Write the figure ``draw()`` returns as ``out/name`` (nothing when there is no ``out``)."""
         if self.out is None:
             return
-        path = self.out / name
-        draw(path)
-        self.figures.append(path)
+        from .. import paper_figures
+
+        self.figures.append(paper_figures.save(draw(), self.out / name))
 
 
 def _fmt(value, spec: str = ".3g") -> str:
@@ -155,7 +155,7 @@ def _fig3c(ctx: Context | None = None) -> tuple[object, list[str]]:
     rows = paper.fig3c(gammas, setup=ctx.two, progress=SweepProgress("gamma"))
     from .. import paper_figures
 
-    ctx.figure("fig3c.png", lambda p: paper_figures.fig3c(rows, p))
+    ctx.figure("fig3c.png", lambda: paper_figures.fig3c(rows))
     conv = [r for r in rows if r["trials"] is not None]
     at1 = next((r["trials"] for r in rows if r["gamma"] == 1.0), None)
     lines = [
@@ -176,7 +176,7 @@ def _stability(ctx: Context | None = None) -> tuple[object, list[str]]:
     data = paper.stability(rows, ctx.two)
     from .. import paper_figures
 
-    ctx.figure("fig3d.png", lambda p: paper_figures.fig3d(data, p))
+    ctx.figure("fig3d.png", lambda: paper_figures.fig3d(data))
     lam = data["linearised_eigenvalues"]
     lines = [
         f"stable gamma < {data['linearised_bound']:.3f} (linearised, eig G = {lam[0]:.3f}, {lam[1]:.3f}), "
@@ -211,7 +211,7 @@ def _fig8(ctx: Context | None = None) -> tuple[object, list[str]]:
 
     ctx.figure(
         "fig4.png",
-        lambda p: paper_figures.fig4(out, runs, four.reference, four.nominal.lower, four.nominal.upper, p),
+        lambda: paper_figures.fig4(out, runs, four.reference, four.nominal.lower, four.nominal.upper),
     )
     return out, lines
 
@@ -223,7 +223,7 @@ def _fig5(ctx: Context | None = None) -> tuple[object, list[str]]:
     fig8 = ctx.results.get("fig8", {})
     from .. import paper_figures
 
-    ctx.figure("fig5.png", lambda p: paper_figures.fig5(rows, p, fig8))
+    ctx.figure("fig5.png", lambda: paper_figures.fig5(rows, fig8))
     lines = []
     for key in ("no_limits", "limits"):
         trials = [r[f"trials_{key}"] for r in rows]
@@ -244,7 +244,7 @@ def _literal_eq24(ctx: Context | None = None) -> tuple[object, list[str]]:
     ctx.raw["literal_eq24"] = runs
     from .. import paper_figures
 
-    ctx.figure("literal_eq24.png", lambda p: paper_figures.literal_eq24(summary, runs, p))
+    ctx.figure("literal_eq24.png", lambda: paper_figures.literal_eq24(summary, runs))
     part = summary["partial"]
     lines = [
         f"unreachable samples: {len(summary['unreachable_samples'])}/{summary['n_samples']} "
@@ -269,7 +269,7 @@ def _arimoto(ctx: Context | None = None) -> tuple[object, list[str]]:
     rows = paper.arimoto_sweep(theta0, gammas, setup=ctx.four, progress=SweepProgress("gamma"))
     from .. import paper_figures
 
-    ctx.figure("arimoto.png", lambda p: paper_figures.arimoto(rows, p))
+    ctx.figure("arimoto.png", lambda: paper_figures.arimoto(rows))
     lines = []
     for variant in ("raw", "clamped"):
         mine = [r for r in rows if r["variant"] == variant]
