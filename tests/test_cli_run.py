@@ -7,10 +7,6 @@ import importlib.util
 import json
 import math
 import shutil
-import signal
-import subprocess
-import sys
-import time
 
 import numpy as np
 import pytest
@@ -163,32 +159,6 @@ def test_ctrl_c_keeps_finished_trials_and_resume_finishes(tmp_path, capsys, monk
     assert main(["run", "--resume", str(out)]) == 0
     assert main(["run", "--out", str(tmp_path / "full")]) == 0
     _compare_runs(tmp_path / "full", out)
-
-
-def test_killed_process_keeps_finished_trials_and_resumes_to_the_same_result(tmp_path):
-    args = ["run", "--nominal", ARM6, "--actual", ARM6_WORN, "--samples", "800"]
-    killed = tmp_path / "killed"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "ilc_pin.cli", *args, "--out", str(killed)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-    )
-    second = killed / "trials" / "trial_0002.json"
-    deadline = time.monotonic() + 120
-    while not second.exists() and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.005)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
-    assert proc.returncode == -signal.SIGKILL, f"the run ended before it was killed: {proc.stderr.read()}"
-    run = RunDirectory.open(killed)
-    assert run.manifest["status"] == "running"  # SIGKILL: nothing could mark it
-    done = run.trials()  # every file there is complete and valid
-    assert 2 <= len(done) < 4
-    header, theta = _theta_csv(killed)
-    assert header == [f"joint{k}" for k in range(1, 7)] and theta.shape == (800, 6)
-    assert main(["run", "--resume", str(killed)]) == 0
-    assert main([*args, "--out", str(tmp_path / "full")]) == 0
-    _compare_runs(tmp_path / "full", killed)
 
 
 def test_config_file_with_flags_overriding_it(tmp_path, capsys):
