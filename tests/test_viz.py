@@ -145,16 +145,17 @@ def test_server_listens_on_loopback_only_and_stop_kills_it():
     server.stop()  # idempotent
 
 
-@pytest.mark.parametrize("ending", ["sigterm", "normal_exit"])
+@pytest.mark.parametrize("ending", ["sigterm", "sigkill", "normal_exit"])
 def test_server_dies_with_its_parent(ending):
-    """SIGTERM kills a Python process without atexit handlers; the server must go too."""
+    """SIGTERM and SIGKILL kill a Python process without atexit handlers; the server must go too
+    (README: "stopped ... when the Python process is killed (even by SIGTERM or SIGKILL)")."""
     script = textwrap.dedent(
         """
         import sys, time
         from ilc_pin.viz import MeshcatServer
         server = MeshcatServer()
         print(server.pid, flush=True)
-        if sys.argv[1] == "sigterm":
+        if sys.argv[1] != "normal_exit":
             time.sleep(60)
         sys.stdin.read()  # normal exit when the test closes our stdin
         """
@@ -162,15 +163,16 @@ def test_server_dies_with_its_parent(ending):
     child = subprocess.Popen(
         [sys.executable, "-c", script, ending], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
     )
+    signals = {"sigterm": signal.SIGTERM, "sigkill": signal.SIGKILL}
     server_pid = None
     try:
         server_pid = int(child.stdout.readline())
         assert not pid_gone(server_pid, within=0.0)
-        if ending == "sigterm":
-            child.send_signal(signal.SIGTERM)
+        if ending in signals:
+            child.send_signal(signals[ending])
         else:
             child.stdin.close()
-        assert child.wait(timeout=10) == (-signal.SIGTERM if ending == "sigterm" else 0)
+        assert child.wait(timeout=10) == (-signals[ending] if ending in signals else 0)
         assert pid_gone(server_pid), f"meshcat-server {server_pid} survived its parent ({ending})"
     finally:
         if child.poll() is None:
@@ -433,6 +435,37 @@ def test_replay_errors_are_named(trials, tmp_path):
         write_replay_html(tmp_path / "r.html", WORN4, TASK, REF, trials, fps=-1)
 
 
+def test_no_server_is_left_behind(trials, tmp_path):
+    """Every way this module starts a server stops it again: a viewer closed by its context
+    manager or by close(), viewers and replays whose set-up fails after their server started, a
+    replay that succeeds. our_servers() sees a running one (so its empty list means something)."""
+    assert our_servers() == []
+    with LiveViewer(WORN4, TASK, REF, nominal=NOM4) as viewer:
+        assert our_servers() == [viewer.server.pid]
+    assert our_servers() == []
+    viewer = LiveViewer(WORN4, TASK, REF)
+    assert our_servers() == [viewer.server.pid]
+    viewer.close()
+    assert our_servers() == []
+    bad = tmp_path / "arm.urdf"
+    bad.write_text(
+        """<robot name="arm"><link name="base"/>
+          <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+            <axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+          <link name="l1"><visual><geometry><mesh filename="package://nowhere/l1.stl"/></geometry></visual></link>
+        </robot>"""
+    )
+    with pytest.raises(RobotLoadError) as failed_mesh:  # held: the viewer is not garbage yet
+        LiveViewer(load_robot(bad, "l1"), TASK, np.zeros((3, 2)))
+    with pytest.raises(ConfigurationError, match="joints") as failed_nominal:
+        LiveViewer(WORN4, TASK, REF, nominal=NOM2)
+    with pytest.raises(ConfigurationError, match="joints") as failed_replay:
+        write_replay_html(tmp_path / "r.html", WORN4, TASK, REF, trials, nominal=NOM2)
+    assert our_servers() == [], (failed_mesh, failed_nominal, failed_replay)
+    write_replay_html(tmp_path / "r.html", WORN4, TASK, REF, trials[:1])
+    assert our_servers() == []
+
+
 def our_servers() -> list[int]:
     """meshcat-server processes started by this test process that are still running."""
     children = Path(f"/proc/{os.getpid()}/task/{os.getpid()}/children")
@@ -447,6 +480,13 @@ def our_servers() -> list[int]:
     return alive
 
 
-def test_no_server_is_left_behind():
-    """Every viewer and replay above stopped the server it started."""
-    assert our_servers() == []
+@pytest.fixture(autouse=True)
+def _each_test_stops_its_servers():
+    """After every test of this module: no meshcat-server it started is still running (a leak is
+    killed so that it cannot fail the next test too)."""
+    before = set(our_servers())
+    yield
+    left = sorted(set(our_servers()) - before)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"the test left meshcat-server processes running: {left}"
