@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import math
 import shutil
@@ -13,11 +12,14 @@ import pytest
 from conftest import URDF
 
 from ilc_pin.cli import main
+from ilc_pin.robot import load_robot
+from ilc_pin.robots import load_example_robot
 from ilc_pin.rundir import RUN_FILE, THETA_FILE, RunDirectory, sha256_file
 from ilc_pin.trajectory import figure_eight
 
 ARM6 = str(URDF / "arm6_nominal.urdf")
 ARM6_WORN = str(URDF / "arm6_worn.urdf")
+PLANAR = load_robot(URDF / "planar_4link_nominal.urdf", "tool")  # the default run's arm, Eq. 23's limits
 
 
 @pytest.fixture(autouse=True)
@@ -33,6 +35,27 @@ def _theta_csv(path) -> tuple[list[str], np.ndarray]:
     with (path / THETA_FILE).open() as fh:
         rows = list(csv.reader(fh))
     return rows[0], np.array(rows[1:], dtype=float)
+
+
+def _joints_within_bounds(path, lower, upper) -> tuple[int, int]:
+    """Every trial's joints and theta_learnt.csv within ``[lower, upper]`` (both bounds, the
+    robot's, given independently of run.json) and run.json's bounds equal to them; returns the
+    numbers of (sample, joint) pairs of the learnt trajectory at its lower and at its upper bound
+    (within 1e-7)."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    robot = _manifest(path)["robots"]["nominal"]
+    assert robot["lower"] == lower.tolist() and robot["upper"] == upper.tolist()
+    _, learnt = _theta_csv(path)
+    for name, theta in [("theta_learnt.csv", learnt)] + [
+        (f"trial {t.index}", t.theta) for t in RunDirectory.open(path).trials()
+    ]:
+        assert theta.shape[1] == len(lower), name
+        below, above = theta < lower, theta > upper
+        assert not below.any() and not above.any(), (
+            f"{name}: joints below their lower bound at {np.argwhere(below)[:3].tolist()}, "
+            f"above their upper bound at {np.argwhere(above)[:3].tolist()}"
+        )
+    return int(np.count_nonzero(learnt - lower <= 1e-7)), int(np.count_nonzero(upper - learnt <= 1e-7))
 
 
 def test_default_run_is_example_2_and_writes_the_run_directory(tmp_path, capsys):
@@ -57,7 +80,23 @@ def test_default_run_is_example_2_and_writes_the_run_directory(tmp_path, capsys)
     assert header == ["joint1", "joint2", "joint3", "joint4"] and theta.shape == (61, 4)
     last = RunDirectory.open(out).trials()[-1]
     np.testing.assert_array_equal(theta, last.theta)
-    assert np.all(theta >= np.array(m["robots"]["nominal"]["lower"]))
+    assert (
+        _joints_within_bounds(out, PLANAR.lower, PLANAR.upper)[1] > 0
+    )  # joints 3 and 4 on their upper bounds
+
+
+def test_learnt_joints_hold_a_lower_bound_that_binds(tmp_path, capsys):
+    """The default run presses joints against upper bounds only; a raised lower bound of joint1
+    (-0.1 rad) binds too. The trajectory stays on it (the reference is then out of reach)."""
+    out = tmp_path / "r"
+    assert (
+        main(["run", "--limits", "joint1=-0.1:1.5707963267948966", "--max-trials", "2", "--out", str(out)])
+        == 1
+    )
+    lower = PLANAR.lower.copy()
+    lower[0] = -0.1
+    at_lower, at_upper = _joints_within_bounds(out, lower, PLANAR.upper)
+    assert at_lower > 0 and at_upper > 0
 
 
 def test_trial_cap_exits_1_and_says_why(tmp_path, capsys):
@@ -73,12 +112,15 @@ def test_divergence_exits_1(tmp_path, capsys):
 
 
 def _compare_runs(a, b) -> None:
+    """Run ``b`` (resumed) equals ``a`` (uninterrupted); both are the default planar run."""
+    for path in (a, b):
+        _joints_within_bounds(path, PLANAR.lower, PLANAR.upper)
     ta, tb = RunDirectory.open(a).trials(), RunDirectory.open(b).trials()
     assert len(ta) == len(tb)
     for x, y in zip(ta, tb, strict=True):
-        # the IK's reused QP objects carry solver state, so resumed trials agree to ~1e-12, not bitwise
-        np.testing.assert_allclose(x.theta, y.theta, rtol=0, atol=1e-9)
-        np.testing.assert_allclose(x.y_des, y.y_des, rtol=0, atol=1e-9)
+        # README: resumed trials match an uninterrupted run to within 1e-12 rad
+        np.testing.assert_allclose(y.theta, x.theta, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(y.y_des, x.y_des, rtol=0, atol=1e-12)
     assert _manifest(a)["status"] == _manifest(b)["status"]
 
 
@@ -199,9 +241,12 @@ def test_position_task_with_a_locked_joint_and_limit_overrides(tmp_path, capsys)
     assert main(argv) == 0
     m = _manifest(out)
     assert m["robots"]["nominal"]["joints"] == [f"joint{k}" for k in range(1, 6)]
-    assert m["robots"]["nominal"]["lower"][0] == -1.0 and m["robots"]["nominal"]["upper"][0] == 1.0
+    arm = load_robot(ARM6, "tool")
+    lower, upper = arm.lower[:5].copy(), arm.upper[:5].copy()
+    lower[0], upper[0] = -1.0, 1.0  # --limits joint1=-1:1
+    _joints_within_bounds(out, lower, upper)
     header, theta = _theta_csv(out)
-    assert header == [f"joint{k}" for k in range(1, 6)] and np.all(np.abs(theta[:, 0]) <= 1.0)
+    assert header == [f"joint{k}" for k in range(1, 6)] and theta.shape == (100, 5)
     ref = np.loadtxt(out / "reference.csv", delimiter=",", skiprows=1)
     assert ref.shape == (100, 3)
     np.testing.assert_allclose(np.linalg.norm(ref - ref.mean(axis=0), axis=1), 0.03)
@@ -234,16 +279,11 @@ def test_wear_spec_on_an_example_robot_is_saved_in_the_run(tmp_path, capsys):
     m = _manifest(out)
     assert m["robots"]["actual"]["sha256"] == sha256_file(out / "actual.urdf")
     assert m["robots"]["nominal"]["name"] == "ur5"
+    ur5 = load_example_robot("ur5")
+    _joints_within_bounds(out, ur5.lower, ur5.upper)
 
 
 # ---------------------------------------------------------------------------- the viewer flags
-_HAVE_VIZ = importlib.util.find_spec("ilc_pin.viz") is not None and importlib.util.find_spec("ilc_pin.plots")
-needs_viz = pytest.mark.skipif(
-    not _HAVE_VIZ, reason="ilc_pin.viz / ilc_pin.plots are not in this checkout yet"
-)
-
-
-@needs_viz
 def test_viewer_flags_call_the_viewer_api(tmp_path, capsys, monkeypatch):
     import ilc_pin.plots
     import ilc_pin.viz
@@ -288,7 +328,6 @@ def test_viewer_flags_call_the_viewer_api(tmp_path, capsys, monkeypatch):
     assert calls["plots"][1:] == (n, "xy", "planar_4link_worn")
 
 
-@needs_viz
 def test_viewer_is_closed_when_the_run_is_interrupted(tmp_path, capsys, monkeypatch):
     import ilc_pin.viz
 
@@ -311,7 +350,6 @@ def test_viewer_is_closed_when_the_run_is_interrupted(tmp_path, capsys, monkeypa
     assert closed == [True] and len(RunDirectory.open(tmp_path / "r").trials()) == 1
 
 
-@needs_viz
 def test_html_and_plots_are_written(tmp_path, capsys):
     argv = [
         "run",
