@@ -22,7 +22,8 @@ Always: stop when ``max_j ||e(j)||`` (``--metric max``) is below 1e-6 or after 2
 start configuration seeds trial 1's IK and is the rest posture of the IK's cost (Eq. 9).
 
 Exit codes: 0 converged, 1 stopped without converging (trial cap or divergence; the reason is
-printed), 2 bad input (nothing written), 130 interrupted (finished trials kept; ``--resume``).
+printed), 2 bad input (nothing written), 130 interrupted by SIGINT (Ctrl-C) or SIGTERM (finished
+trials kept; ``--resume``).
 """
 
 from __future__ import annotations
