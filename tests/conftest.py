@@ -1,4 +1,5 @@
-"""Shared test settings: deterministic hypothesis runs, the repository's paths, and no skips in CI.
+"""Shared test settings: deterministic hypothesis runs, the repository's paths, one
+``ilc-pin reproduce --fast`` run for the tests of its JSON, figures and report, and no skips in CI.
 
 Under ``CI=true`` (``.ci/run`` sets it) a skipped test is reported as failed: CI installs every
 dependency of the suite, so a skip there means a broken set-up, never a pass.
@@ -6,6 +7,8 @@ dependency of the suite, so a skip there means a broken set-up, never a pass.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 from pathlib import Path
 
@@ -38,3 +41,26 @@ def pytest_runtest_makereport(item, call):
         reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
         report.outcome = "failed"
         report.longrepr = f"skipped under CI=true, where nothing may skip: {reason}"
+
+
+@pytest.fixture(scope="session")
+def reproduced(tmp_path_factory):
+    """One ``ilc-pin reproduce --fast`` run: ``(out dir, exit code, console text, figures)``,
+    ``figures`` mapping each PNG name to the matplotlib Figure written to it (``paper_figures.save``
+    is wrapped during the run)."""
+    from ilc_pin import paper_figures
+    from ilc_pin.cli import main
+
+    out = tmp_path_factory.mktemp("reproduce")
+    console = io.StringIO()
+    drawn = {}
+    save = paper_figures.save
+
+    def keep(fig, path):
+        drawn[Path(path).name] = fig
+        return save(fig, path)
+
+    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(console):
+        patch.setattr(paper_figures, "save", keep)
+        code = main(["reproduce", "--out", str(out), "--fast"])
+    return out, code, console.getvalue(), drawn

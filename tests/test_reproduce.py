@@ -1,19 +1,17 @@
 """``ilc-pin reproduce``: the JSON contract, figures and REPORT.md, and the values against
 tolerances (one ``--fast`` run shared by the module, plus direct calls of the experiments).
 
-The figures are checked by content: the run's ``paper_figures.save`` is wrapped to keep each
-Figure it writes, and what each one draws (lines' data, spans, limits) is compared with
+The figures are checked by content: the run (``conftest.reproduced``) keeps each Figure it
+writes, and what each one draws (lines' data, spans, limits) is compared with
 ``reproduce.json`` and the bundled robots.
 """
 
 from __future__ import annotations
 
-import contextlib
 import io
 import itertools
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +19,6 @@ from conftest import URDF
 from PIL import Image
 
 from ilc_pin import norms, paper, paper_figures, report
-from ilc_pin.cli import main
 from ilc_pin.commands import reproduce
 from ilc_pin.errors import InvalidGain
 from ilc_pin.plant import KinematicPlant
@@ -31,24 +28,6 @@ from ilc_pin.trajectory import figure_eight
 
 FIG8_KEYS = {"gamma", "trials", "errors", "violations", "active_bounds"}
 WORN_4LINK = (1.25, 0.88, 1.15, 0.92)  # Section 4.1 [m]
-
-
-@pytest.fixture(scope="module")
-def reproduced(tmp_path_factory):
-    """One ``--fast`` run: its directory, exit code, console text and the Figures it saved."""
-    out = tmp_path_factory.mktemp("reproduce")
-    console = io.StringIO()
-    drawn = {}
-    save = paper_figures.save
-
-    def keep(fig, path):
-        drawn[Path(path).name] = fig
-        return save(fig, path)
-
-    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(console):
-        patch.setattr(paper_figures, "save", keep)
-        code = main(["reproduce", "--out", str(out), "--fast"])
-    return out, code, console.getvalue(), drawn
 
 
 @pytest.fixture(scope="module")

@@ -78,6 +78,8 @@ def _table1(res: Mapping, paper_rows: Sequence[Mapping]) -> list[str]:
     # trial 1 of the worn arm if Table 1's caption (l2 = 1.2) were right, at theta = (pi/4, -pi/2)
     x12 = (0.9 + 1.2) * math.cos(math.pi / 4)
     y12 = (0.9 - 1.2) * math.sin(math.pi / 4)
+    first = paper_rows[0]  # the printed trial 1: its error e = y_ref - y, from the printed cells
+    e1 = (first["x_des"] - first["x"], first["y_des"] - first["y"])
     out = ["## Table 1: the 2-link pointing task, gamma = 1", ""]
     out += _table(["i", *[f"{c} (ours / paper)" for c in cols]], body)
     out += [
@@ -97,9 +99,11 @@ def _table1(res: Mapping, paper_rows: Sequence[Mapping]) -> list[str]:
         "numbers belong to the model of Fig. 3 and Section 3.1 instead: nominal 1 m, 1 m; worn 0.9 m, "
         f"1.25 m. With l2 = 1.2 trial 1 would measure ({x12:.3f}, {y12:.3f}), not the printed "
         f"({paper_rows[0]['x']:.3f}, {paper_rows[0]['y']:.3f}).",
-        "* The column e_norm is not Eq. 15 (mean of squared errors): trial 1's error (-0.106, 0.247) "
-        "gives 0.072 by Eq. 15 but 0.353 by the mean L1 norm sum_k |e_k| (printed 0.354). We stop on the "
-        "L1 norm (`ilc_pin.norms.table1`), as the table does.",
+        "* The column e_norm is not Eq. 15 (mean of squared errors): trial 1's error "
+        f"({e1[0]:.3f}, {e1[1]:.3f}) gives {e1[0] ** 2 + e1[1] ** 2:.3f} by Eq. 15 but "
+        f"{abs(e1[0]) + abs(e1[1]):.3f} by the mean L1 norm sum_k |e_k| (printed "
+        f"{paper_rows[0]['e_norm']:.3f}). We stop on the L1 norm (`ilc_pin.norms.table1`), as the table "
+        "does.",
         "* Eq. 22 as printed divides by l1^2 - l2^2 + 2 l1 l2 c2; the identity x^2 + y^2 = l1^2 + l2^2 + "
         "2 l1 l2 c2 needs + l2^2. Table 1 also takes the elbow branch theta2 < 0 although Section 3.2 "
         "assumes both angles positive. Our IK is seeded on that branch; the closed form "
@@ -436,12 +440,15 @@ def _fig5(res: Mapping) -> list[str]:
         edges.get(k) is not None and bounds.get(k) is not None and abs(edges[k] - bounds[k]) <= 0.1
         for k in ("limits", "no_limits")
     )
+    predicted = f"{_f(bounds.get('no_limits'), '.2f')} and {_f(bounds.get('limits'), '.2f')}"
     out += [
         "The paper's caption says 'the solution diverges for gamma > 1'. We measure convergence up to "
         f"gamma {_f(edges.get('no_limits'), 'g')} without limits and {_f(edges.get('limits'), 'g')} with "
-        + ("them, the edges the linearisation predicts " if match else "them (the linearisation predicts ")
-        + f"({_f(bounds.get('no_limits'), '.2f')} and {_f(bounds.get('limits'), '.2f')}"
-        + ("); " if match else ")); ")
+        + (
+            f"them, the edges the linearisation predicts ({predicted}); "
+            if match
+            else f"them (the linearisation predicts {predicted}); "
+        )
         + "beyond them the runs stop as diverged (their error grew "
         "three trials in a row, `run_ilc`'s patience = 3: those runs are the slow ones, their desired poses "
         "leave the workspace; when we ran gains 1.6-2.0 to the 40-trial cap by hand, none reached 0.05, "
