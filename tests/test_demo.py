@@ -1,29 +1,65 @@
 """``ilc-pin demo`` (what ./scripts/demo runs): live viewer URL, per-trial table, replay and plots,
-and a clean exit without a terminal."""
+and a clean exit without a terminal. The outputs are checked by content against the demo's run,
+recomputed here with the settings it prints (bundled arms, figure-eight, gamma 0.9, Eq. 23)."""
 
 from __future__ import annotations
 
 import io
 import re
 
+import numpy as np
+from run_outputs import capture_plots, check_plots, check_replay
 from test_viz import our_servers
 
+from ilc_pin.bundled import bundled_urdf
 from ilc_pin.cli import main
+from ilc_pin.ik import IKSolver
+from ilc_pin.ilc import run_ilc
+from ilc_pin.plant import KinematicPlant
+from ilc_pin.robot import load_robot
+from ilc_pin.task import PlanarTask
+from ilc_pin.trajectory import figure_eight
 
 
-def test_demo_prints_the_url_writes_replay_and_plots_and_exits(tmp_path, capsys, monkeypatch):
+def test_demo_prints_the_url_and_table_and_writes_the_replay_and_plots_of_its_trials(
+    tmp_path, capsys, monkeypatch
+):
     monkeypatch.setattr("sys.stdin", io.StringIO())  # not a terminal: must not wait for Enter
+    drawn = capture_plots(monkeypatch)
     code = main(["demo", "--out", str(tmp_path / "demo"), "--max-trials", "2"])
     out = capsys.readouterr().out
     assert code == 1  # two trials do not reach tol 1e-8: "finished without success"
     assert re.search(r"live viewer: http://127\.0\.0\.1:\d+/static/", out), out
-    assert re.search(r"^\s+1\s+-\s+4\.\d+e-02", out, re.M) and re.search(r"^\s+2\s+0\.9\s", out, re.M)
-    assert "trial_cap" in out
-    html = tmp_path / "demo" / "replay.html"
-    assert html.stat().st_size > 100_000 and f"open {html.resolve().as_uri()}" in out
-    for name in ("errors.png", "paths.png", "joints.png"):
-        assert (tmp_path / "demo" / "plots" / name).stat().st_size > 1000
     assert our_servers() == [], "the viewer's server must be stopped"
+
+    task, reference = PlanarTask(), figure_eight()
+    nominal = load_robot(bundled_urdf("planar_4link_nominal"), "tool")
+    worn = load_robot(bundled_urdf("planar_4link_worn"), "tool")
+    result = run_ilc(
+        IKSolver(nominal, task), KinematicPlant(worn, task), reference, 0.9, tol=1e-8, max_trials=2
+    )
+    trials = result.trials
+    assert len(trials) == 2 and any(t.active_mask.any() for t in trials)  # the limits are hit
+
+    # the table: one row per trial, with that trial's numbers
+    rows = re.findall(r"^ +(\d+) +(\S+) +(\S+) +(\S+) +(\S+) +(\d+) +(\d+)  ", out, re.M)
+    assert [int(r[0]) for r in rows] == [t.index for t in trials]
+    for row, t in zip(rows, trials, strict=True):
+        gamma = "-" if np.all(np.isnan(t.gamma)) else f"{np.mean(t.gamma):.3g}"
+        assert row[1:] == (
+            gamma,
+            f"{t.norms['eq15']:.3e}",
+            f"{t.norms['table1']:.3e}",
+            f"{t.norms['max']:.3e}",
+            str(t.active_bounds),
+            str(t.violations),
+        ), row
+    assert f"{result.status}: {result.reason}; limit violations: {result.violations}" in out
+
+    html = tmp_path / "demo" / "replay.html"
+    assert f"open {html.resolve().as_uri()}" in out
+    check_replay(html, worn, task, reference, trials, nominal=nominal)
+    check_plots(drawn, tmp_path / "demo" / "plots", trials, reference, task, worn)
 
 
 def test_demo_bad_settings_exit_2_with_one_line(tmp_path, capsys):

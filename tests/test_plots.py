@@ -1,4 +1,7 @@
-"""PNG figures of a run: the files, and what each figure plots (read back from matplotlib)."""
+"""PNG figures of a run: the files, and what each figure plots (read back from matplotlib).
+
+``ilc-pin run --plots`` and ``ilc-pin demo`` are checked the same way in test_cli_outputs.py and
+test_demo.py (``run_outputs.check_plots``)."""
 
 from __future__ import annotations
 
@@ -6,6 +9,7 @@ import numpy as np
 import pytest
 from conftest import URDF
 from PIL import Image
+from run_outputs import PLOTS, capture_plots, check_plots
 
 from ilc_pin.errors import ConfigurationError, InvalidReference, OutputError
 from ilc_pin.ik import IKSolver
@@ -28,14 +32,14 @@ def trials():
     return result.trials
 
 
-def test_write_run_plots_writes_three_non_empty_pngs(trials, tmp_path):
+def test_write_run_plots_writes_the_three_figures_of_the_trials(trials, tmp_path, monkeypatch):
+    drawn = capture_plots(monkeypatch)
     paths = write_run_plots(tmp_path / "plots", trials, REF, TASK, WORN4)
-    assert [p.name for p in paths] == ["errors.png", "paths.png", "joints.png"]
+    assert paths == [tmp_path / "plots" / name for name in PLOTS]
+    check_plots(drawn, tmp_path / "plots", trials, REF, TASK, WORN4)  # each file's drawn data
     for path in paths:
-        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
         pixels = np.asarray(Image.open(path).convert("L"))
         assert pixels.shape[0] > 300 and pixels.shape[1] > 400
-        assert len(np.unique(pixels)) > 20, f"{path.name} looks blank"
 
 
 def test_error_figure_is_log_scale_with_every_norm_per_trial(trials):

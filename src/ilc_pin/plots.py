@@ -27,7 +27,7 @@ from .ilc import TrialRecord
 from .robot import Robot
 from .task import Task
 
-__all__ = ["error_figure", "joints_figure", "paths_figure", "write_run_plots"]
+__all__ = ["error_figure", "joints_figure", "paths_figure", "save", "write_run_plots"]
 
 LIMIT_GREY = "0.82"
 REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.4, "label": "reference"}
@@ -171,7 +171,8 @@ def joints_figure(trials: Sequence[TrialRecord], robot: Robot):
     return fig
 
 
-def _save(fig, path: Path) -> Path:
+def save(fig, path: str | Path) -> Path:
+    """Write the figure ``fig`` as PNG to ``path`` atomically; the path."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
     return write_bytes_atomic(path, buf.getvalue())
@@ -198,4 +199,4 @@ def write_run_plots(
         "joints.png": joints_figure(trials, robot),
     }
     directory = ensure_dir(directory)
-    return [_save(fig, directory / name) for name, fig in figures.items()]
+    return [save(fig, directory / name) for name, fig in figures.items()]
