@@ -9,42 +9,19 @@ import pytest
 
 import ilc_pin
 
-MODULES = [
-    "ilc_pin",
-    "ilc_pin.errors",
-    "ilc_pin.robot",
-    "ilc_pin.robots",
-    "ilc_pin.task",
-    "ilc_pin.ik",
-    "ilc_pin.kernels",
-    "ilc_pin.plant",
-    "ilc_pin.trajectory",
-    "ilc_pin.norms",
-    "ilc_pin.ilc",
-    "ilc_pin.arimoto",
-    "ilc_pin.paper",
-    "ilc_pin.files",
-    "ilc_pin.console",
-    "ilc_pin.bundled",
-    "ilc_pin.wear",
-    "ilc_pin.rundir",
-    "ilc_pin.config",
-    "ilc_pin.progress",
-    "ilc_pin.viz",
-    "ilc_pin.plots",
-    "ilc_pin.analysis",
-    "ilc_pin.paper_figures",
-    "ilc_pin.report",
-    "ilc_pin.bench",
-    "ilc_pin.cli",
-]
+MODULES = sorted(
+    ["ilc_pin"]
+    + [
+        m.name
+        for m in pkgutil.walk_packages(ilc_pin.__path__, "ilc_pin.")
+        if m.name.split(".")[1] != "commands"
+    ]
+)
 
 
 def test_every_library_module_is_checked():
-    """Every module of the package except the CLI's sub-command modules is in MODULES."""
-    found = {m.name for m in pkgutil.walk_packages(ilc_pin.__path__, "ilc_pin.")}
-    library = {n for n in found if n.split(".")[1] != "commands"}
-    assert library == set(MODULES) - {"ilc_pin"}
+    """The discovery above sees the package's subpackages and their modules."""
+    assert {"ilc_pin.ik", "ilc_pin.ik.solver", "ilc_pin.ik.kernels.rounds", "ilc_pin.robot"} <= set(MODULES)
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -11,7 +11,8 @@ from conftest import URDF
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from ilc_pin.ik import CONVERGED, UNREACHABLE, IKSolver, _kinematics
+from ilc_pin.ik import CONVERGED, UNREACHABLE, IKSolver
+from ilc_pin.ik.kinematics import make_kinematics
 from ilc_pin.robot import load_robot
 from ilc_pin.robots import load_example_robot
 from ilc_pin.task import PlanarTask, PoseTask, PositionTask
@@ -175,7 +176,7 @@ PANDA_Q = np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785])
 def test_fast_residual_and_curvature_match_the_task_and_finite_differences(task):
     """The solver's own residual equals ``task.residual``; its Lagrangian curvature term
     ``sum lam_i Hess(r_i)`` equals central differences of ``J^T lam`` (pose: at ``r = 0``)."""
-    kin = _kinematics(NOMINAL4, task)
+    kin = make_kinematics(NOMINAL4, task)
     q = np.array([0.3, -0.4, 0.5, 0.2])
     y_des = task.measure(NOMINAL4, q) if task.name == "pose" else task.measure(NOMINAL4, q + 0.1)
     r, jac, j6 = kin.residual(q, kin.target(y_des))
@@ -308,24 +309,24 @@ def test_batched_boxed_qp_is_the_dense_boxed_qp():
     theta[::3, 2] = upper[2]  # some joints start on a bound
     targets = np.array([NOMINAL4.placement(q).translation[:2] for q in theta])
     targets += rng.normal(scale=0.05, size=targets.shape)
-    r, jac, _ = solver._kin.residuals(theta, targets)
-    grad = solver._two_w * (theta - solver.theta_rest)
-    hess = np.repeat(solver._hess0[None], len(theta), axis=0)  # strictly convex: one minimiser
+    r, jac, _ = solver.kinematics.residuals(theta, targets)
+    grad = (2.0 * solver.weights) * (theta - solver.theta_rest)
+    hess = np.repeat(solver.cost_hessian[None], len(theta), axis=0)  # strictly convex: one minimiser
     dense = []
     for j in range(len(theta)):
-        lo, hi = solver._box(theta[j])
-        res = solver._qp_box.solve(hess[j], grad[j], jac[j], -r[j], None, None, None, lo, hi)
+        lo, hi = solver.steps.box(theta[j])
+        res = solver.steps._boxed.solve(hess[j], grad[j], jac[j], -r[j], None, None, None, lo, hi)
         dense.append(np.clip(res.x, lo, hi))
     dense = np.array(dense)
     # the linearised target met inside the box (an infeasible block stalls the whole sparse QP)
     feasible = np.abs(np.einsum("kij,kj->ki", jac, dense) + r).max(axis=1) < 1e-9
     assert feasible.sum() >= 8
     k = np.flatnonzero(feasible)
-    x, _, ok = solver._boxed_steps(hess[k], grad[k], jac[k], r[k], theta[k])
+    x, _, ok = solver._batch.blocks.boxed(hess[k], grad[k], jac[k], r[k], theta[k])
     assert ok.sum() >= len(k) // 2
     on_face = 0
     for i in np.flatnonzero(ok):
-        lo, hi = solver._box(theta[k[i]])
+        lo, hi = solver.steps.box(theta[k[i]])
         assert np.all(x[i] >= lo) and np.all(x[i] <= hi)
         np.testing.assert_allclose(jac[k[i]] @ x[i], -r[k[i]], atol=1e-9)
         np.testing.assert_allclose(x[i], dense[k[i]], atol=1e-7)
@@ -363,15 +364,15 @@ def test_face_step_releases_a_held_joint_its_multiplier_pulls_off_the_bound():
     theta[2] = upper[2]
     target = NOMINAL4.placement(theta).translation[:2] + np.array([0.02, -0.01])
     r, jac = TASK.residual(NOMINAL4, theta, target)
-    grad = solver._two_w * (theta - solver.theta_rest)
-    hess = solver._hess0.copy()
+    grad = (2.0 * solver.weights) * (theta - solver.theta_rest)
+    hess = solver.cost_hessian.copy()
     at_lower, at_upper = np.zeros(4, dtype=bool), np.arange(4) == 2
-    step, mult, guess = solver._face_step(hess, grad, jac, r, theta.copy(), at_lower, at_upper)
+    step, mult, guess = solver.steps.face(hess, grad, jac, r, theta.copy(), at_lower, at_upper)
     assert step is None and mult is None
     assert not guess[0].any() and not guess[1].any()  # joint 2 released, none added
-    step, _, _ = solver._sqp_step(hess, grad, jac, r, theta, (at_lower, at_upper))
-    lo, hi = solver._box(theta)
-    dense = np.clip(solver._qp_box.solve(hess, grad, jac, -r, None, None, None, lo, hi).x, lo, hi)
+    step, _, _ = solver.steps.sqp(hess, grad, jac, r, theta, (at_lower, at_upper))
+    lo, hi = solver.steps.box(theta)
+    dense = np.clip(solver.steps._boxed.solve(hess, grad, jac, -r, None, None, None, lo, hi).x, lo, hi)
     np.testing.assert_allclose(step, dense, atol=1e-7)
     np.testing.assert_allclose(jac @ step, -r, atol=1e-9)
     assert step[2] < -1e-3
@@ -380,7 +381,7 @@ def test_face_step_releases_a_held_joint_its_multiplier_pulls_off_the_bound():
 def test_least_squares_multipliers_certify_kkt_points_only():
     """kernels.ls_stationarity: <= kkt_tol at solve()'s optima (with and without an active bound), and
     of the size of the reduced gradient at a feasible point moved along the null space of J."""
-    from ilc_pin.kernels import ls_stationarity
+    from ilc_pin.ik.kernels import ls_stationarity
 
     lower, upper = NOMINAL4.lower, NOMINAL4.upper
     results = SOLVER4.solve_path(figure_eight())
@@ -388,7 +389,7 @@ def test_least_squares_multipliers_certify_kkt_points_only():
     for y, res in zip(figure_eight(), results, strict=True):
         assert res.converged
         _, jac = TASK.residual(NOMINAL4, res.theta, y)
-        grad = SOLVER4._two_w * (res.theta - SOLVER4.theta_rest)
+        grad = (2.0 * SOLVER4.weights) * (res.theta - SOLVER4.theta_rest)
         at_lower = res.theta - lower <= SOLVER4.active_tol
         at_upper = upper - res.theta <= SOLVER4.active_tol
         with_bound += bool(at_lower.any() or at_upper.any())
@@ -402,7 +403,7 @@ def test_least_squares_multipliers_certify_kkt_points_only():
     null = np.linalg.svd(jac)[2][-1]
     moved = theta + 0.05 * null
     _, jac_m = TASK.residual(NOMINAL4, moved, y)
-    grad_m = SOLVER4._two_w * (moved - SOLVER4.theta_rest)
+    grad_m = (2.0 * SOLVER4.weights) * (moved - SOLVER4.theta_rest)
     none = np.zeros((1, 4), dtype=bool)
     assert ls_stationarity(grad_m[None], jac_m[None], none, none)[0] > 1e-3
 
@@ -466,19 +467,19 @@ def test_a_batch_from_the_last_solutions_reuses_their_kinematics_and_solves_the_
     ref = figure_eight()
     warm = IKSolver(NOMINAL4, TASK)
     first = warm.solve_path(ref)
-    assert warm._last_kin is not None and warm._last_kin[4][1:].all() and not warm._last_kin[4][0]
+    assert warm._batch.last_kinematics is not None and warm._batch.last_kinematics[4][1:].all() and not warm._batch.last_kinematics[4][0]
     moved = ref + 0.05 * np.array([np.cos(np.arange(len(ref))), np.sin(np.arange(len(ref)))]).T
     starts = first.theta.copy()
     starts[7] += 1e-3  # not a last solution: evaluated by Pinocchio
-    value = warm._last_kin[1].copy()
+    value = warm._batch.last_kinematics[1].copy()
     again = warm.solve_batch(moved, starts)
     fresh = IKSolver(NOMINAL4, TASK).solve_batch(moved, starts)
     assert again.status == fresh.status and again.counts() == {CONVERGED: len(ref)}
     np.testing.assert_allclose(again.theta, fresh.theta, atol=1e-12)
     np.testing.assert_allclose(value[1:], ref[1:], atol=1e-10)  # the kept task values: F(theta)
     # the cache is used once and replaced by the new batch's kinematics
-    np.testing.assert_array_equal(warm._last_kin[0], again.theta)
-    assert warm._last_kin[4].all()
+    np.testing.assert_array_equal(warm._batch.last_kinematics[0], again.theta)
+    assert warm._batch.last_kinematics[4].all()
 
 
 def test_cached_kinematics_equal_a_fresh_evaluation():
@@ -487,18 +488,18 @@ def test_cached_kinematics_equal_a_fresh_evaluation():
     starts = solver.solve_path(ref).theta.copy()
     starts[[3, 20]] += 2e-3  # two rows not among the last solutions
     moved = ref[::-1].copy()
-    r, jac, j6 = solver._cached_kinematics(starts, moved)
-    r_ref, jac_ref, j6_ref = solver._kin.residuals(starts, moved)
+    r, jac, j6 = solver._batch._cached_kinematics(starts, moved)
+    r_ref, jac_ref, j6_ref = solver.kinematics.residuals(starts, moved)
     np.testing.assert_allclose(r, r_ref, atol=1e-12)
     np.testing.assert_allclose(jac, jac_ref, atol=1e-15)
     np.testing.assert_allclose(j6, j6_ref, atol=1e-15)
-    assert solver._cached_kinematics(starts, moved) is None  # used once
+    assert solver._batch._cached_kinematics(starts, moved) is None  # used once
     # the returned joints belong to the caller: changing them in place cannot fool the cache
     batch = solver.solve_batch(moved, starts)
     batch.theta[:] += 1e-3
-    assert solver._cached_kinematics(batch.theta, ref) is None  # no row is a last solution
+    assert solver._batch._cached_kinematics(batch.theta, ref) is None  # no row is a last solution
     pose = IKSolver(NOMINAL4, PoseTask())
-    assert pose._kin.cacheable is False
+    assert pose.kinematics.cacheable is False
 
 
 def test_a_start_that_is_already_a_solution_is_returned_as_is():

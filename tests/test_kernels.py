@@ -6,7 +6,8 @@ Every test draws from its own seeded generator: its data does not depend on whic
 import numpy as np
 import pytest
 
-from ilc_pin import kernels
+from ilc_pin.ik import kernels
+from ilc_pin.ik.kernels import linalg, predict
 
 K, N, M = 23, 5, 2
 
@@ -210,7 +211,7 @@ def test_kernels_still_compile_where_numba_cannot_cache():
     """A function numba finds no cache location for (here: no source file) is compiled in memory."""
     namespace: dict = {}
     exec("def double(a):\n    return 2.0 * a\n", namespace)  # noqa: S102 - a function without a file
-    compiled = kernels._compiled(namespace["double"])
+    compiled = linalg.compiled(namespace["double"])
     assert compiled(1.25) == 2.5
     assert compiled.__class__.__name__ == "CPUDispatcher"
 
@@ -241,7 +242,7 @@ def test_position_second_order_term_matches_finite_differences():
             pin.updateFramePlacement(robot.model, robot.data, robot.frame_id)
             j6 = pin.getFrameJacobian(robot.model, robot.data, robot.frame_id, pin.LOCAL_WORLD_ALIGNED)
             out = np.empty(3)
-            kernels._position_second_order(j6, d, 3, out)
+            predict._position_second_order(j6, d, 3, out)
             h = 1e-4
             fd = (pos(q + h * d) + pos(q - h * d) - 2 * pos(q)) / h**2
             np.testing.assert_allclose(out, fd, atol=2e-5 * (1 + np.abs(fd).max()))
@@ -254,22 +255,23 @@ def test_predicted_steps_corrected_to_second_order_land_nearer_the_targets():
     rng = np.random.default_rng(9)
     from conftest import URDF
 
-    from ilc_pin.ik import _PUSH_TOL, _SNAP, IKSolver
+    from ilc_pin.ik import IKSolver
+    from ilc_pin.ik.step import PUSH_TOL, SNAP
     from ilc_pin.robot import load_robot
     from ilc_pin.task import PlanarTask
 
     robot = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
     solver = IKSolver(robot, PlanarTask())
-    kin = solver._kin
+    kin = solver.kinematics
     k = 30
     theta = rng.uniform(robot.lower * 0.8, robot.upper * 0.8, size=(k, robot.nq))
     pos, _, _ = kin.residuals(theta, np.zeros((k, 2)))
     angle = rng.uniform(0, 2 * np.pi, k)
     targets = pos + 0.1 * np.stack([np.cos(angle), np.sin(angle)], axis=1)
     r, jac, j6 = kin.residuals(theta, targets)
-    grad = solver._two_w * (theta - solver.theta_rest)
+    grad = (2.0 * solver.weights) * (theta - solver.theta_rest)
     lam, _ = kernels.ls_multipliers(grad, jac)
-    hess = kin.curvature_many(j6, lam, solver._hess0)
+    hess = kin.curvature_many(j6, lam, solver.cost_hessian)
     use = kernels.convex_on_null_space(hess, jac)
     use[:3] = False
     residual = {}
@@ -285,8 +287,8 @@ def test_predicted_steps_corrected_to_second_order_land_nearer_the_targets():
             robot.lower,
             robot.upper,
             0.5,
-            _SNAP,
-            _PUSH_TOL,
+            SNAP,
+            PUSH_TOL,
             corrections,
             use,
             pred,

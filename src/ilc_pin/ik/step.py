@@ -1,0 +1,201 @@
+"""The QPs of one SQP iteration of one sample, each a reused ProxSuite dense QP.
+
+At the iterate ``theta`` with residual ``r``, Jacobian ``J``, Lagrangian Hessian ``H`` and cost
+gradient ``g``, the SQP step ``d`` solves::
+
+    minimise    1/2 d^T H d + g^T d
+    subject to  J d = -r,   max(theta_min - theta, -Delta) <= d <= min(theta_max - theta, Delta)
+
+in the cheapest form that is provably the same QP (:meth:`SampleSteps.sqp`): without the box
+when its solution lies inside it; with the joints on a bound held there when the multipliers of
+those bounds push inwards (:meth:`SampleSteps.face`: the KKT conditions of the boxed QP); else
+with the full box. When that QP is infeasible, a damped least-squares (Levenberg-Marquardt or
+damped Newton) step on ``1/2 ||r||^2`` in the same box (:meth:`SampleSteps.least_squares`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .qp import SOLVED, ReusedQP, dense_qp
+
+__all__ = ["BOUND", "LM_MIN", "PUSH_TOL", "SNAP", "SampleSteps", "positive_definite"]
+
+BOUND = 1e9  # stands in for an infinite joint bound inside the QP box [rad or m]
+SNAP = 1e-9  # a joint this close to a bound [rad] is held on it by the first QP guess
+PUSH_TOL = 1e-10  # a held joint's bound multiplier may point outwards by this much (round-off)
+LM_MIN = 1e-6  # floor of the Levenberg-Marquardt damping: keeps the least-squares QP well conditioned
+
+
+class SampleSteps:
+    """The step QPs of one sample for a robot's bounds, shared by the single-sample solve and
+    the batch and path solvers (which fall back on them sample by sample).
+
+    Args:
+        lower, upper: joint bounds (nq,) [rad or m], infinite where unbounded.
+        trust: half-width ``Delta`` of the trust box on each step [rad or m].
+        damping: ``mu``, added to the least-squares Hessian's diagonal.
+        m: task rows (equality constraints of the SQP step).
+    """
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, trust: float, damping: float, m: int):
+        n = len(lower)
+        self.lower, self.upper, self.trust, self.damping = lower, upper, trust, damping
+        self._lower, self._upper = np.maximum(lower, -BOUND), np.minimum(upper, BOUND)
+        # the SQP step must meet the linearised task to 1e-12; the least-squares step only has to
+        # lower the residual, and a tight tolerance on its ill-conditioned Hessian costs 1e5 inner
+        # iterations (measured), so it gets a looser one. The equality-only QPs are solved in one
+        # ProxSuite iteration with a tiny equality proximal parameter; a QP that needs more is
+        # left to the boxed one.
+        self._boxed = ReusedQP(dense_qp(n, m, True, 1e-12))
+        self._ls = ReusedQP(dense_qp(n, 0, True, 1e-9))
+        self._free = ReusedQP(dense_qp(n, m, False, 1e-12, mu_eq=1e-9, max_iter=20))
+        self._faces: dict[int, ReusedQP] = {}  # by the number of free joints
+
+    def box(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        lo = np.maximum(self._lower - theta, -self.trust)
+        hi = np.minimum(self._upper - theta, self.trust)
+        return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+
+    def boxes(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`box` of every row of ``theta`` (k, nq)."""
+        lo = np.maximum(self._lower - theta, -self.trust)
+        hi = np.minimum(self._upper - theta, self.trust)
+        return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
+
+    def inside(self, theta: np.ndarray, step: np.ndarray) -> bool:
+        new = theta + step
+        return bool(
+            (new >= self.lower).all()
+            and (new <= self.upper).all()
+            and float(np.abs(step).max()) <= self.trust
+        )
+
+    def sqp(self, hess, grad, jac, r, theta, held):
+        """``(step, multipliers, boxed)``; ``step`` is ``None`` when the QP fails. ``boxed``:
+        the step came from a QP with bounds (so the new iterate may sit on one).
+
+        ``held``: ``(at_lower, at_upper)`` masks of the joints on a bound at ``theta``, or
+        ``None``. Tried in turn: the QP without the box (when no joint is on a bound); the QP
+        with the joints on a bound, or pushed out by the previous try, held on it, less those
+        the previous try's multipliers pull off their bound (at most two guesses, see
+        :meth:`face`); the boxed QP.
+        """
+        guess = held
+        if held is None:
+            res = self._free.solve(hess, grad, jac, -r)
+            if res.info.status == SOLVED:
+                step = res.x
+                if self.inside(theta, step):
+                    return step, res.y, False
+                new = theta + step
+                out = (new < self.lower, new > self.upper)
+                guess = out if out[0].any() or out[1].any() else None
+        for _ in range(2):
+            if guess is None:
+                break
+            step, mult, out = self.face(hess, grad, jac, r, theta, *guess)
+            if step is not None:
+                return step, mult, True
+            guess = out
+        lo, hi = self.box(theta)
+        res = self._boxed.solve(hess, grad, jac, -r, None, None, None, lo, hi)
+        if res.info.status != SOLVED:
+            return None, None, True
+        step = np.clip(res.x, lo, hi)
+        # the equality must really hold: a QP that "solved" an inconsistent system is rejected
+        if np.linalg.norm(jac @ step + r) > 1e-6 * max(1.0, np.linalg.norm(r)):
+            return None, None, True
+        return step, np.array(res.y), True
+
+    def face(self, hess, grad, jac, r, theta, at_lower, at_upper):
+        """The QP with the joints in ``at_lower`` / ``at_upper`` held on that bound (their step
+        is ``c = bound - theta``), the others free and unbounded. It is the boxed QP's solution
+        (and accepted) when the free joints stay in the box and the trust box and every held
+        joint's bound multiplier ``(H d + g + J^T y)_k`` pushes inwards (>= 0 at a lower bound,
+        <= 0 at an upper one): the KKT conditions of the boxed QP. Returns ``(step, y, None)``,
+        or ``(None, None, (at_lower, at_upper))``, the next guess: these masks with the joints the
+        step pushed out of the box added, or else with the held joints whose multiplier pulls
+        them off their bound released; or ``(None, None, None)``."""
+        lower, upper = self.lower, self.upper
+        free = np.flatnonzero(~(at_lower | at_upper))
+        if free.size < len(r):
+            return None, None, None
+        qp = self._faces.get(free.size)
+        if qp is None:
+            qp = self._faces[free.size] = ReusedQP(
+                dense_qp(free.size, len(r), False, 1e-12, mu_eq=1e-9, max_iter=20)
+            )
+        held = np.where(at_lower, lower - theta, 0.0) + np.where(at_upper, upper - theta, 0.0)
+        res = qp.solve(hess[free][:, free], (grad + hess @ held)[free], jac[:, free], -(r + jac @ held))
+        if res.info.status != SOLVED:
+            return None, None, None
+        step = held
+        step[free] = res.x
+        new = theta + step
+        below, above = new < lower, new > upper
+        if below.any() or above.any():
+            return None, None, (at_lower | below, at_upper | above)
+        if float(np.abs(step).max()) > self.trust:
+            return None, None, None
+        mult = res.y
+        push = hess @ step + grad + jac.T @ mult
+        off_lower, off_upper = at_lower & (push < -PUSH_TOL), at_upper & (push > PUSH_TOL)
+        if off_lower.any() or off_upper.any():
+            return None, None, (at_lower & ~off_lower, at_upper & ~off_upper)
+        return step, mult, None
+
+    def least_squares(self, jac, r, lam, lo, hi, curvature=None):
+        """Damped least-squares step in the box: ``(J^T J + C + lambda I) d = -J^T r``.
+
+        ``C = sum_i r_i Hess(r_i)`` (exact, when given) makes it a damped Newton step on
+        ``1/2 ||r||^2`` over the joints free to move both ways (the joints held on a bound,
+        ``lo = hi = 0``, decoupled); where that is not positive definite because of negative
+        curvature along the free joints, their block is shifted by twice its most negative
+        eigenvalue; otherwise the step is Gauss-Newton's. Gauss-Newton alone converges only
+        linearly at a large residual, the case of an unreachable target (measured: ~230
+        iterations per sample of the printed Eq. 24 figure, some ending at the iteration cap).
+        """
+        n = jac.shape[1]
+        hess = jac.T @ jac + (lam + self.damping) * np.eye(n)
+        if curvature is not None:
+            # only the joints free to move in both directions: a joint on a bound stays there
+            # or leaves it, and its curvature must not make the QP non-convex
+            free = (lo < 0.0) & (hi > 0.0)
+            newton = hess.copy()
+            newton[np.ix_(free, free)] += curvature[np.ix_(free, free)]
+            # a joint held on its bound (lo = hi = 0) does not move: its couplings do not change
+            # the QP's solution, and without them the QP is convex when its free block is
+            # (measured: with them the Cholesky test refused Newton at most unreachable samples
+            # of Eq. 24, whose Gauss-Newton steps then converged linearly, ~0.56 per step)
+            held = (lo >= 0.0) & (hi <= 0.0)
+            if held.any():
+                diag = newton.diagonal().copy()
+                newton[held, :] = 0.0
+                newton[:, held] = 0.0
+                newton[held, held] = diag[held]
+            if positive_definite(newton):
+                hess = newton
+            elif free.any():
+                # negative curvature along the free joints (near a maximum or a saddle of the
+                # residual along them): Newton's model with its free block shifted by twice the
+                # most negative eigenvalue leaves at Newton's rate, where Gauss-Newton's steps
+                # grow by a few per cent per iteration (measured: an Eq. 24 sample started
+                # next to such a maximum took 127 iterations)
+                idx = np.flatnonzero(free)
+                low = float(np.linalg.eigvalsh(newton[np.ix_(idx, idx)])[0])
+                if low < 0.0:
+                    newton[idx, idx] -= 2.0 * low
+                    if positive_definite(newton):
+                        hess = newton
+        res = self._ls.solve(hess, jac.T @ r, None, None, None, None, None, lo, hi)
+        return np.clip(res.x, lo, hi)
+
+
+def positive_definite(mat: np.ndarray) -> bool:
+    """Whether the symmetric ``mat`` has a Cholesky factorisation."""
+    try:
+        np.linalg.cholesky(mat)
+    except np.linalg.LinAlgError:
+        return False
+    return True
