@@ -467,7 +467,8 @@ def test_a_batch_from_the_last_solutions_reuses_their_kinematics_and_solves_the_
     ref = figure_eight()
     warm = IKSolver(NOMINAL4, TASK)
     first = warm.solve_path(ref)
-    assert warm._batch.last_kinematics is not None and warm._batch.last_kinematics[4][1:].all() and not warm._batch.last_kinematics[4][0]
+    kept = warm._batch.last_kinematics
+    assert kept is not None and kept[4][1:].all() and not kept[4][0]
     moved = ref + 0.05 * np.array([np.cos(np.arange(len(ref))), np.sin(np.arange(len(ref)))]).T
     starts = first.theta.copy()
     starts[7] += 1e-3  # not a last solution: evaluated by Pinocchio
