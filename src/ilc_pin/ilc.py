@@ -32,8 +32,10 @@ __all__ = [
     "FixedGain",
     "Gain",
     "ILCResult",
+    "Learner",
     "TrialRecord",
     "make_gain",
+    "make_record",
     "paper_gain",
     "run_ilc",
 ]
@@ -194,13 +196,13 @@ def count_violations(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) ->
     return int(np.count_nonzero((theta < lower) | (theta > upper)))
 
 
-def evaluate_trial(
+def make_record(
     index: int,
     gamma: np.ndarray,
     y_ref: np.ndarray,
     y_des: np.ndarray,
     theta: np.ndarray,
-    plant: Plant,
+    y: np.ndarray,
     task,
     lower: np.ndarray,
     upper: np.ndarray,
@@ -209,8 +211,9 @@ def evaluate_trial(
     ik_residual_max: float = 0.0,
     active_tol: float = 1e-7,
 ) -> TrialRecord:
-    """Execute ``theta`` on the plant and build the trial record (shared with the baselines)."""
-    y = np.asarray(plant.execute(theta), dtype=float).reshape(len(theta), task.size)
+    """The record of trial ``index``: commanded ``theta`` (N, nq), measured ``y`` (N * size values),
+    the error ``e = y_ref (-) y`` and every norm of :data:`ilc_pin.norms.NORMS`."""
+    y = np.asarray(y, dtype=float).reshape(len(theta), task.size)
     e = task.errors(y_ref, y)
     values = {name: fn(e) for name, fn in _norms.NORMS.items()}
     values["metric"] = values[metric]
@@ -229,6 +232,28 @@ def evaluate_trial(
         active_mask=mask,
         violations=count_violations(theta, lower, upper),
     )
+
+
+def evaluate_trial(
+    index: int,
+    gamma: np.ndarray,
+    y_ref: np.ndarray,
+    y_des: np.ndarray,
+    theta: np.ndarray,
+    plant: Plant,
+    task,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    metric: str,
+    ik_status: dict[str, int] | None = None,
+    ik_residual_max: float = 0.0,
+    active_tol: float = 1e-7,
+) -> TrialRecord:
+    """Execute ``theta`` on the plant and build the trial record (shared with the baselines)."""
+    return make_record(
+        index, gamma, y_ref, y_des, theta, plant.execute(theta), task, lower, upper, metric, ik_status,
+        ik_residual_max, active_tol,
+    )  # fmt: skip
 
 
 def stop_reason(errors: Sequence[float], tol: float, patience: int) -> tuple[str, str] | None:
@@ -277,6 +302,113 @@ def solve_trial(
     return theta, dict(statuses), worst
 
 
+class Learner:
+    """The learning loop of :func:`run_ilc`, one trial at a time: :meth:`plan` solves the IK of
+    the next trial's desired poses (the joints to command), :meth:`learn` takes what the robot
+    measured, records the trial and applies the learning law (Eq. 14) for the next one::
+
+        learner = Learner(solver, y_ref, gain, tol=1e-6)
+        while learner.stop is None:
+            theta = learner.plan()                    # (N, nq), inside the bounds
+            record = learner.learn(plant.execute(theta))
+        result = learner.result()
+
+    The plant may be anything in between (a robot executing a file, a measurement taken by
+    hand, hours later): the learner holds no reference to it.
+
+    Args: those of :func:`run_ilc` without ``plant``, ``observer`` and ``progress``.
+
+    Attributes:
+        trials: the recorded trials (``history`` first).
+        y_des: the desired poses of the next trial (N, size).
+        warm: the IK's warm starts of the next trial (N, nq), ``None`` before the first trial
+            (then sample to sample from ``theta0``).
+        gamma: the gain of the next correction (dim,), NaN before the first trial.
+        stop: ``(status, reason)`` once the run must stop (converged, diverged, trial cap), else
+            ``None``.
+    """
+
+    def __init__(
+        self,
+        solver: IKSolver,
+        y_ref: np.ndarray,
+        gain: Gain | float = 1.0,
+        *,
+        tol: float = 1e-6,
+        max_trials: int = 20,
+        metric: str = "eq15",
+        patience: int = 3,
+        theta0: np.ndarray | None = None,
+        history: Sequence[TrialRecord] = (),
+    ):
+        task = solver.task
+        self.solver, self.task = solver, task
+        self.y_ref = task.validate(y_ref)
+        self.gain = gain if isinstance(gain, Gain) else FixedGain(gain)
+        if metric not in _norms.NORMS:
+            raise ValueError(f"unknown metric {metric!r}; choose one of {', '.join(_norms.NORMS)}")
+        if max_trials < 1:
+            raise ValueError("max_trials must be >= 1")
+        self.tol, self.max_trials, self.metric, self.patience = tol, max_trials, metric, patience
+        self.theta0 = theta0
+        self.trials: list[TrialRecord] = list(history)
+        self.stop: tuple[str, str] | None = None
+        self._planned: tuple[np.ndarray, dict[str, int], float] | None = None
+        if self.trials:
+            last = self.trials[-1]
+            self.gamma = self.gain.value(last.y_des, last.y, task.dim)
+            self.stop = stop_reason([t.e_norm for t in self.trials], tol, patience)
+            self._advance(last)
+        else:
+            self.gamma = np.full(task.dim, np.nan)
+            self.y_des, self.warm = self.y_ref.copy(), None
+
+    def plan(self, progress: Progress | None = None) -> np.ndarray:
+        """The joints of the next trial (N, nq): the IK of :attr:`y_des`, warm-started from the
+        last trial (or sample to sample from ``theta0`` in trial 1). ``progress(done, N)``."""
+        if self.stop is not None:
+            raise RuntimeError(f"the learning has stopped ({self.stop[0]}): no trial to plan")
+        self._planned = solve_trial(self.solver, self.y_des, self.warm, self.theta0, progress)
+        return self._planned[0]
+
+    def learn(self, y: np.ndarray) -> TrialRecord:
+        """Record the planned trial with its measured tool samples ``y`` (N, size) and prepare the
+        next one: ``y_des <- y_des (+) gamma e`` (Eq. 14), unless the run must stop."""
+        if self._planned is None:
+            raise RuntimeError("learn() needs a planned trial: call plan() first")
+        theta, statuses, worst = self._planned
+        solver = self.solver
+        record = make_record(
+            len(self.trials) + 1, self.gamma, self.y_ref, self.y_des, theta, y, self.task,
+            solver.robot.lower, solver.robot.upper, self.metric, statuses, worst, solver.active_tol,
+        )  # fmt: skip
+        self._planned = None
+        self.trials.append(record)
+        self.stop = stop_reason([t.e_norm for t in self.trials], self.tol, self.patience)
+        self.gamma = self.gain.value(record.y_des, record.y, self.task.dim)
+        self._advance(record)
+        return record
+
+    def _advance(self, last: TrialRecord) -> None:
+        """The next trial's desired poses and warm start after ``last``, or the trial cap."""
+        if self.stop is not None:
+            return
+        if len(self.trials) >= self.max_trials:
+            reason = f"trial cap of {self.max_trials} reached (error {last.e_norm:.3g})"
+            self.stop = (TRIAL_CAP, reason)
+            return
+        # learning law, Eq. 14, on the task's group
+        task, gamma = self.task, self.gamma
+        self.y_des = np.array([task.correct(d, gamma * e) for d, e in zip(last.y_des, last.e, strict=True)])
+        self.warm = last.theta
+
+    def result(self) -> ILCResult:
+        """The trials so far and why the learning stopped (``RuntimeError`` while it goes on)."""
+        if self.stop is None:
+            raise RuntimeError("the learning has not stopped yet")
+        return ILCResult(self.trials, self.stop[0], self.stop[1], self.metric, self.tol, self.gamma)
+
+
 def run_ilc(
     solver: IKSolver,
     plant: Plant,
@@ -308,60 +440,13 @@ def run_ilc(
         observer: called with each :class:`TrialRecord` as soon as it is complete.
         progress: called with ``(samples done, N)`` during each trial's IK.
     """
-    task = solver.task
-    y_ref = task.validate(y_ref)
-    if not isinstance(gain, Gain):
-        gain = FixedGain(gain)
-    if metric not in _norms.NORMS:
-        raise ValueError(f"unknown metric {metric!r}; choose one of {', '.join(_norms.NORMS)}")
-    if max_trials < 1:
-        raise ValueError("max_trials must be >= 1")
-    lower, upper = solver.robot.lower, solver.robot.upper
-    trials = list(history)
-    if trials:
-        last = trials[-1]
-        gamma = gain.value(last.y_des, last.y, task.dim)
-        y_des = np.array([task.correct(d, gamma * e) for d, e in zip(last.y_des, last.e, strict=True)])
-        warm = last.theta
-        stop = stop_reason([t.e_norm for t in trials], tol, patience)
-        if stop is not None:
-            return ILCResult(trials, stop[0], stop[1], metric, tol, gamma)
-    else:
-        gamma = np.full(task.dim, np.nan)
-        y_des = y_ref.copy()
-        warm = None
-    while len(trials) < max_trials:
-        theta, statuses, worst = solve_trial(solver, y_des, warm, theta0, progress)
-        record = evaluate_trial(
-            len(trials) + 1,
-            gamma,
-            y_ref,
-            y_des,
-            theta,
-            plant,
-            task,
-            lower,
-            upper,
-            metric,
-            statuses,
-            worst,
-            solver.active_tol,
-        )
-        trials.append(record)
+    learner = Learner(
+        solver, y_ref, gain, tol=tol, max_trials=max_trials, metric=metric, patience=patience,
+        theta0=theta0, history=history,
+    )  # fmt: skip
+    while learner.stop is None:
+        theta = learner.plan(progress)
+        record = learner.learn(plant.execute(theta))
         if observer is not None:
             observer(record)
-        stop = stop_reason([t.e_norm for t in trials], tol, patience)
-        gamma = gain.value(record.y_des, record.y, task.dim)
-        if stop is not None:
-            return ILCResult(trials, stop[0], stop[1], metric, tol, gamma)
-        # learning law, Eq. 14, on the task's group
-        y_des = np.array([task.correct(d, gamma * e) for d, e in zip(record.y_des, record.e, strict=True)])
-        warm = record.theta
-    return ILCResult(
-        trials,
-        TRIAL_CAP,
-        f"trial cap of {max_trials} reached (error {trials[-1].e_norm:.3g})",
-        metric,
-        tol,
-        gamma,
-    )
+    return learner.result()
