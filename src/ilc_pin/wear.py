@@ -22,7 +22,6 @@ mesh paths are rewritten so that they still resolve from the output file's folde
 
 from __future__ import annotations
 
-import argparse
 import io
 import math
 import os
@@ -40,10 +39,9 @@ __all__ = [
     "UnknownWearJoint",
     "WearSpec",
     "WornURDF",
-    "add_wear_arguments",
     "load_urdf_model",
+    "make_wear_spec",
     "parse_wear_spec",
-    "wear_spec_from_args",
     "wear_urdf",
     "write_worn_urdf",
 ]
@@ -151,64 +149,65 @@ def _parse_offset(text: str) -> tuple[str, tuple[float, float, float]]:
         ) from None
 
 
-def add_wear_arguments(parser: argparse.ArgumentParser) -> None:
-    """The wear flags, shared by ``ilc-pin wear`` and the ``--wear SPEC`` of ``ilc-pin run``."""
-    parser.add_argument(
-        "--scale",
-        action="append",
-        default=[],
-        metavar="JOINT=FACTOR",
-        help="multiply the translation of JOINT's origin (the preceding link) by FACTOR; repeatable",
-    )
-    parser.add_argument(
-        "--offset",
-        action="append",
-        default=[],
-        metavar="JOINT=DX,DY,DZ",
-        help="add (dx, dy, dz) [m] to JOINT's origin, in the parent link frame; repeatable",
-    )
-    parser.add_argument(
-        "--random",
-        type=float,
-        default=0.0,
-        metavar="SIGMA",
-        help="add N(0, SIGMA^2) [m] to every component of every joint origin",
-    )
-    parser.add_argument("--seed", type=int, default=0, help="seed of --random (default: %(default)s)")
+def _parse_number(flag: str, text: str, kind: type):
+    try:
+        return kind(text)
+    except ValueError:
+        what = "an integer" if kind is int else "a number"
+        raise ConfigurationError(f"invalid wear specification: {flag} {text!r} is not {what}") from None
 
 
-def wear_spec_from_args(args: argparse.Namespace) -> WearSpec:
-    """Build a :class:`WearSpec` from parsed :func:`add_wear_arguments` flags."""
-    scale: dict[str, float] = {}
-    for text in args.scale:
+def make_wear_spec(
+    scale: Sequence[str] = (), offset: Sequence[str] = (), sigma: float = 0.0, seed: int = 0
+) -> WearSpec:
+    """A :class:`WearSpec` from ``JOINT=FACTOR`` and ``JOINT=DX,DY,DZ`` items (each joint once)."""
+    scales: dict[str, float] = {}
+    for text in scale:
         joint, factor = _parse_scale(text)
-        if joint in scale:
+        if joint in scales:
             raise ConfigurationError(f"--scale: joint {joint!r} given twice")
-        scale[joint] = factor
-    offset: dict[str, tuple[float, float, float]] = {}
-    for text in args.offset:
+        scales[joint] = factor
+    offsets: dict[str, tuple[float, float, float]] = {}
+    for text in offset:
         joint, delta = _parse_offset(text)
-        if joint in offset:
+        if joint in offsets:
             raise ConfigurationError(f"--offset: joint {joint!r} given twice")
-        offset[joint] = delta
-    return WearSpec(scale, offset, float(args.random), int(args.seed))
+        offsets[joint] = delta
+    return WearSpec(scales, offsets, float(sigma), int(seed))
 
 
-class _SpecParser(argparse.ArgumentParser):
-    def error(self, message: str):  # type: ignore[override]
-        raise ConfigurationError(f"invalid wear specification: {message}")
+_SPEC_FLAGS = ("--scale", "--offset", "--random", "--seed")
 
 
 def parse_wear_spec(spec: str | Sequence[str]) -> WearSpec:
     """Parse a wear specification written with ``ilc-pin wear``'s flags.
 
     ``"--scale joint3=1.02 --offset joint6=0,0,0.003"`` (one string, split like a shell does) or
-    the same as a list of tokens.
+    the same as a list of tokens; ``--scale`` and ``--offset`` repeat, ``--random SIGMA`` and
+    ``--seed N`` once each (the last one counts), ``--flag=value`` works too.
     """
-    tokens = shlex.split(spec) if isinstance(spec, str) else list(spec)
-    parser = _SpecParser(prog="--wear", add_help=False)
-    add_wear_arguments(parser)
-    return wear_spec_from_args(parser.parse_args(tokens))
+    try:
+        tokens = shlex.split(spec) if isinstance(spec, str) else list(spec)
+    except ValueError as exc:
+        raise ConfigurationError(f"invalid wear specification: {exc}") from None
+    items: dict[str, list[str]] = {flag: [] for flag in _SPEC_FLAGS}
+    pos = 0
+    while pos < len(tokens):
+        flag, eq, value = tokens[pos].partition("=")
+        if flag not in items:
+            raise ConfigurationError(
+                f"invalid wear specification: unrecognized {tokens[pos]!r}; expected {', '.join(_SPEC_FLAGS)}"
+            )
+        if not eq:
+            pos += 1
+            if pos == len(tokens) or tokens[pos].startswith("--"):
+                raise ConfigurationError(f"invalid wear specification: {flag} needs a value")
+            value = tokens[pos]
+        items[flag].append(value)
+        pos += 1
+    sigma = _parse_number("--random", items["--random"][-1], float) if items["--random"] else 0.0
+    seed = _parse_number("--seed", items["--seed"][-1], int) if items["--seed"] else 0
+    return make_wear_spec(items["--scale"], items["--offset"], sigma, seed)
 
 
 # ---------------------------------------------------------------------------- wearing

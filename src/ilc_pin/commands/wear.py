@@ -11,7 +11,7 @@ import argparse
 from pathlib import Path
 
 from ..errors import ConfigurationError
-from ..wear import add_wear_arguments, wear_spec_from_args, write_worn_urdf
+from ..wear import make_wear_spec, write_worn_urdf
 
 HELP = "write a worn URDF: scaled links, offset joints, random wear (everything else kept)"
 
@@ -22,11 +22,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "-o", "--output", required=True, metavar="WORN.urdf", help="where to write the worn URDF"
     )
     parser.add_argument("--name", help="robot name in the worn file (default: <name>_worn)")
-    add_wear_arguments(parser)
+    parser.add_argument(
+        "--scale",
+        action="append",
+        default=[],
+        metavar="JOINT=FACTOR",
+        help="multiply the translation of JOINT's origin (the preceding link) by FACTOR; repeatable",
+    )
+    parser.add_argument(
+        "--offset",
+        action="append",
+        default=[],
+        metavar="JOINT=DX,DY,DZ",
+        help="add (dx, dy, dz) [m] to JOINT's origin, in the parent link frame; repeatable",
+    )
+    parser.add_argument(
+        "--random",
+        type=float,
+        default=0.0,
+        metavar="SIGMA",
+        help="add N(0, SIGMA^2) [m] to every component of every joint origin",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of --random (default: %(default)s)")
 
 
 def run(args: argparse.Namespace) -> int:
-    spec = wear_spec_from_args(args)
+    spec = make_wear_spec(args.scale, args.offset, args.random, args.seed)
     if spec.empty:
         raise ConfigurationError("nothing to wear: give --scale, --offset or --random")
     if Path(args.output).absolute() == Path(args.nominal).absolute():
