@@ -48,8 +48,8 @@ def reproduced(tmp_path_factory):
     """One ``ilc-pin reproduce --fast`` run: ``(out dir, exit code, console text, figures)``,
     ``figures`` mapping each PNG name to the matplotlib Figure written to it (``paper_figures.save``
     is wrapped during the run)."""
-    from ilc_pin import paper_figures
     from ilc_pin.cli import main
+    from ilc_pin.paper import figures as paper_figures
 
     out = tmp_path_factory.mktemp("reproduce")
     console = io.StringIO()

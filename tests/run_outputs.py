@@ -13,14 +13,15 @@ import pinocchio as pin
 from PIL import Image
 from test_viz import ROOT, clips, decode_commands, points_of, scene_state
 
-from ilc_pin import plots, viz
+from ilc_pin import viz
+from ilc_pin.viz import plots
 
 PLOTS = ("errors.png", "paths.png", "joints.png")
 REPLAY_FPS = inspect.signature(viz.write_replay_html).parameters["fps"].default
 
 
 def capture_plots(monkeypatch) -> dict:
-    """Wrap ``ilc_pin.plots.save``: the returned dict fills with PNG name -> the Figure written."""
+    """Wrap ``ilc_pin.viz.plots.save``: the returned dict fills with PNG name -> the Figure written."""
     drawn = {}
     save = plots.save
 

@@ -9,9 +9,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from ilc_pin import analysis, paper
+from ilc_pin import analysis
 from ilc_pin.errors import InvalidGain
 from ilc_pin.ik import IKSolver
+from ilc_pin.paper import experiments as paper
 from ilc_pin.task import PlanarTask
 
 # the paper's Example 1: worn / nominal link lengths (Section 3.1)

@@ -14,7 +14,7 @@ MODULES = sorted(
     + [
         m.name
         for m in pkgutil.walk_packages(ilc_pin.__path__, "ilc_pin.")
-        if m.name.split(".")[1] != "commands"
+        if not m.name.endswith(".__main__")  # importing it runs the command line
     ]
 )
 
@@ -22,6 +22,9 @@ MODULES = sorted(
 def test_every_library_module_is_checked():
     """The discovery above sees the package's subpackages and their modules."""
     assert {"ilc_pin.ik", "ilc_pin.ik.solver", "ilc_pin.ik.kernels.rounds", "ilc_pin.robot"} <= set(MODULES)
+    assert {"ilc_pin.cli.run", "ilc_pin.runs.directory", "ilc_pin.viz.live", "ilc_pin.paper.report"} <= set(
+        MODULES
+    )
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 from conftest import URDF
 
-from ilc_pin.arimoto import arimoto_step, run_arimoto
 from ilc_pin.ik import IKSolver
 from ilc_pin.ilc import solve_trial
+from ilc_pin.paper.arimoto import arimoto_step, run_arimoto
 from ilc_pin.plant import KinematicPlant
 from ilc_pin.robot import load_robot
 from ilc_pin.task import PlanarTask

@@ -12,7 +12,7 @@ import pytest
 from conftest import URDF
 
 from ilc_pin.cli import main
-from ilc_pin.rundir import RUN_FILE
+from ilc_pin.runs.directory import RUN_FILE
 
 ARM6 = str(URDF / "arm6_nominal.urdf")
 ARM6_WORN = str(URDF / "arm6_worn.urdf")

@@ -9,7 +9,7 @@ from run_outputs import PLOTS, capture_plots, check_plots, check_replay
 from ilc_pin.bundled import bundled_urdf
 from ilc_pin.cli import main
 from ilc_pin.robot import load_robot
-from ilc_pin.rundir import RunDirectory
+from ilc_pin.runs.directory import RunDirectory
 from ilc_pin.task import PlanarTask
 
 NOMINAL = load_robot(bundled_urdf("planar_4link_nominal"), "tool")

@@ -14,7 +14,7 @@ from conftest import URDF
 from ilc_pin.cli import main
 from ilc_pin.robot import load_robot
 from ilc_pin.robots import load_example_robot
-from ilc_pin.rundir import RUN_FILE, THETA_FILE, RunDirectory, sha256_file
+from ilc_pin.runs.directory import RUN_FILE, THETA_FILE, RunDirectory, sha256_file
 from ilc_pin.trajectory import figure_eight
 
 ARM6 = str(URDF / "arm6_nominal.urdf")
@@ -181,7 +181,7 @@ def test_resume_takes_a_new_max_trials_tol_and_metric(tmp_path, capsys):
 
 
 def test_ctrl_c_keeps_finished_trials_and_resume_finishes(tmp_path, capsys, monkeypatch):
-    import ilc_pin.commands.run as run_cmd
+    import ilc_pin.cli.run as run_cmd
 
     class Interrupting(run_cmd.TrialTable):
         def __call__(self, trial):
@@ -285,8 +285,8 @@ def test_wear_spec_on_an_example_robot_is_saved_in_the_run(tmp_path, capsys):
 
 # ---------------------------------------------------------------------------- the viewer flags
 def test_viewer_flags_call_the_viewer_api(tmp_path, capsys, monkeypatch):
-    import ilc_pin.plots
     import ilc_pin.viz
+    import ilc_pin.viz.plots
 
     calls: dict = {"trials": [], "closed": 0}
 
@@ -315,7 +315,7 @@ def test_viewer_flags_call_the_viewer_api(tmp_path, capsys, monkeypatch):
 
     monkeypatch.setattr(ilc_pin.viz, "LiveViewer", FakeViewer)
     monkeypatch.setattr(ilc_pin.viz, "write_replay_html", fake_html)
-    monkeypatch.setattr(ilc_pin.plots, "write_run_plots", fake_plots)
+    monkeypatch.setattr(ilc_pin.viz.plots, "write_run_plots", fake_plots)
     argv = ["run", "--viz-url", "tcp://127.0.0.1:6123", "--no-ghost", "--html", str(tmp_path / "replay.html")]
     assert main([*argv, "--plots", str(tmp_path / "plots"), "--out", str(tmp_path / "r")]) == 0
     assert FakeViewer.url in capsys.readouterr().out

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from ilc_pin.config import KEYS, load_config, merge, normalise
 from ilc_pin.errors import ConfigurationError
+from ilc_pin.runs.settings import KEYS, load_config, merge, normalise
 
 
 def test_toml_values_are_normalised(tmp_path):

@@ -4,9 +4,15 @@ one direction (no cycles), and no module, class or function outgrows what a read
 from __future__ import annotations
 
 import ast
+import sys
 from pathlib import Path
 
 import pytest
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "ilc_pin"
 EDGES = ("ilc_pin.cli", "ilc_pin.viz", "ilc_pin.paper", "ilc_pin.runs", "ilc_pin.bench")
@@ -48,9 +54,12 @@ def _imports(name: str, *, top_level_only: bool = False) -> set[str]:
     return out
 
 
-def test_the_layout_has_its_subpackages():
-    packages = {m for m, p in MODULES.items() if p.name == "__init__.py" and m != "ilc_pin"}
+def test_the_layout_has_its_subpackages_and_the_wheel_ships_them():
+    packages = {m for m, p in MODULES.items() if p.name == "__init__.py"}
     assert {"ilc_pin.ik", "ilc_pin.runs", "ilc_pin.viz", "ilc_pin.paper", "ilc_pin.cli"} <= packages
+    pyproject = tomllib.loads((PACKAGE.parents[1] / "pyproject.toml").read_text())
+    listed = set(pyproject["tool"]["setuptools"]["packages"])
+    assert packages <= listed, f"pyproject.toml does not ship {sorted(packages - listed)}"
 
 
 @pytest.mark.parametrize("name", CORE)

@@ -7,9 +7,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from ilc_pin import norms, paper
+from ilc_pin import norms
 from ilc_pin.ik import IKSolver
 from ilc_pin.ilc import run_ilc
+from ilc_pin.paper import experiments as paper
 from ilc_pin.plant import KinematicPlant
 from ilc_pin.task import PlanarTask
 from ilc_pin.trajectory import pointing

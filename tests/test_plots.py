@@ -15,10 +15,10 @@ from ilc_pin.errors import ConfigurationError, InvalidReference, OutputError
 from ilc_pin.ik import IKSolver
 from ilc_pin.ilc import evaluate_trial, run_ilc
 from ilc_pin.plant import KinematicPlant
-from ilc_pin.plots import error_figure, joints_figure, paths_figure, write_run_plots
 from ilc_pin.robot import load_robot
 from ilc_pin.task import PlanarTask, PositionTask
 from ilc_pin.trajectory import figure_eight
+from ilc_pin.viz.plots import error_figure, joints_figure, paths_figure, write_run_plots
 
 TASK = PlanarTask()
 NOM4 = load_robot(URDF / "planar_4link_nominal.urdf", "tool")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import io
 
-from ilc_pin.progress import TrialProgress
+from ilc_pin.runs.progress import TrialProgress
 
 
 class _Tty(io.StringIO):

@@ -4,7 +4,7 @@ Every ```python block runs (the blocks that continue the minimal example after i
 namespace) and prints what its comments show; every `ilc-pin` command of the ```bash blocks that
 runs in seconds runs through ``ilc_pin.cli.main`` in a scratch directory, its output compared to
 the output the README shows; the TOML example is a working ``--config`` file; the flags the
-README lists are the parser's; the table of the paper's numbers is what ``ilc_pin.paper``
+README lists are the parser's; the table of the paper's numbers is what ``ilc_pin.paper.experiments``
 computes. The few commands not run are listed in ``NOT_RUN`` with the reason.
 """
 
@@ -23,8 +23,8 @@ import numpy as np
 import pytest
 from conftest import ROOT, URDF
 
-from ilc_pin import paper
 from ilc_pin.cli import build_parser, main
+from ilc_pin.paper import experiments as paper
 
 README = (ROOT / "README.md").read_text()
 PLACEHOLDER = "/path/to/ilc_pin"  # the README's stand-in for the directory a command runs in

@@ -1,4 +1,4 @@
-"""REPORT.md's numbers: every number :func:`ilc_pin.report.render` prints is the JSON value it
+"""REPORT.md's numbers: every number :func:`ilc_pin.paper.report.render` prints is the JSON value it
 stands for, rounded as printed.
 
 The tables and sentences of the rendered report are parsed back (a table by its header, a
@@ -20,8 +20,9 @@ import re
 import numpy as np
 import pytest
 
-from ilc_pin import paper, report
-from ilc_pin.commands import reproduce
+from ilc_pin.cli import reproduce
+from ilc_pin.paper import experiments as paper
+from ilc_pin.paper import report
 
 
 # ---------------------------------------------------------------------------- parsing

@@ -18,9 +18,12 @@ import pytest
 from conftest import URDF
 from PIL import Image
 
-from ilc_pin import norms, paper, paper_figures, report
-from ilc_pin.commands import reproduce
+from ilc_pin import norms
+from ilc_pin.cli import reproduce
 from ilc_pin.errors import InvalidGain
+from ilc_pin.paper import experiments as paper
+from ilc_pin.paper import figures as paper_figures
+from ilc_pin.paper import report
 from ilc_pin.plant import KinematicPlant
 from ilc_pin.robot import load_robot
 from ilc_pin.task import PlanarTask

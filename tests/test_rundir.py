@@ -17,7 +17,7 @@ from ilc_pin.ik import IKSolver
 from ilc_pin.ilc import TrialRecord, make_gain, run_ilc
 from ilc_pin.plant import KinematicPlant
 from ilc_pin.robot import load_robot
-from ilc_pin.rundir import (
+from ilc_pin.runs.directory import (
     RUN_FILE,
     THETA_FILE,
     RunDirectory,

@@ -23,7 +23,7 @@ import pytest
 from conftest import URDF
 
 from ilc_pin.cli import main
-from ilc_pin.rundir import RUN_FILE, THETA_FILE, RunDirectory
+from ilc_pin.runs.directory import RUN_FILE, THETA_FILE, RunDirectory
 
 ARGS = ["run", "--nominal", str(URDF / "arm6_nominal.urdf"), "--actual", str(URDF / "arm6_worn.urdf")]
 ARGS += ["--samples", "400", "--gamma", "0.2", "--tol", "1e-9", "--max-trials", "200"]

@@ -11,7 +11,7 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-from .files import write_text_atomic
+from ..files import write_text_atomic
 
 __all__ = ["FIGURES", "render", "write_report"]
 
@@ -623,7 +623,7 @@ def render(
     figures: Sequence[str] | None = None,
 ) -> str:
     """The Markdown report for the JSON values ``results`` of ``ilc-pin reproduce``."""
-    from . import paper  # the printed constants
+    from . import experiments as paper  # the printed constants
 
     out = [
         "# Reproduction report: task-level ILC with joint limits",

@@ -16,7 +16,7 @@ What the paper prints and what reproduces it (measured, see ``tests/test_paper.p
 Sections 3.4-4 (Figs. 3(c), 3(d), 4, 5, Arimoto): :func:`fig3c`, :func:`stability`,
 :func:`fig8`, :func:`fig5`, :func:`literal_eq24`, :func:`arimoto_sweep`. They share the robots
 and one :class:`IKSolver` per robot through :class:`TwoLinkSetup` / :class:`FourLinkSetup`.
-Readings of the paper they encode (``ilc_pin.report`` explains each beside the numbers):
+Readings of the paper they encode (``ilc_pin.paper.report`` explains each beside the numbers):
 
 * Example 2's threshold 0.05 is applied to Table 1's printed norm (mean L1); Eq. 15 as printed
   is already below 0.05 in trial 1 at the default placement (no learning needed), see
@@ -36,16 +36,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import analysis
-from . import norms as _norms
+from .. import analysis
+from .. import norms as _norms
+from ..bundled import bundled_urdf
+from ..ik import CONVERGED, UNREACHABLE, IKResult, IKSolver
+from ..ilc import ILCResult, run_ilc, solve_trial
+from ..plant import KinematicPlant
+from ..robot import Robot, load_robot
+from ..task import PlanarTask
+from ..trajectory import figure_eight
 from .arimoto import arimoto_step, run_arimoto
-from .bundled import bundled_urdf
-from .ik import CONVERGED, UNREACHABLE, IKResult, IKSolver
-from .ilc import ILCResult, run_ilc, solve_trial
-from .plant import KinematicPlant
-from .robot import Robot, load_robot
-from .task import PlanarTask
-from .trajectory import figure_eight
 
 __all__ = [
     "ARIMOTO_GAMMAS",

@@ -7,7 +7,7 @@ from typing import TextIO
 
 import numpy as np
 
-from .ilc import TrialRecord
+from ..ilc import TrialRecord
 
 __all__ = ["TrialTable", "format_status_counts"]
 

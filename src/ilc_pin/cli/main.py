@@ -1,7 +1,7 @@
 """``ilc-pin``: the command line. ``build_parser()`` and ``main(argv) -> int``; nothing else
 in the package reads ``argv``.
 
-Each sub-command lives in ``ilc_pin.commands.<name>`` and provides ``HELP`` (one line),
+Each sub-command lives in ``ilc_pin.cli.<name>`` and provides ``HELP`` (one line),
 ``add_arguments(parser)`` and ``run(args) -> int``. Exit codes: 0 success (converged), 1 finished
 without success (not converged), 2 bad input (one line on stderr, no traceback), 130 interrupted.
 """
@@ -13,13 +13,13 @@ import importlib
 import sys
 from collections.abc import Sequence
 
-from . import __version__
-from .errors import IlcPinError
+from .. import __version__
+from ..errors import IlcPinError
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
 COMMANDS = ("reproduce", "demo", "info", "wear", "run", "bench")
-"""Sub-commands, in the order ``--help`` lists them (modules under ``ilc_pin.commands``)."""
+"""Sub-commands, in the order ``--help`` lists them (modules under ``ilc_pin.cli``)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:
-        module = importlib.import_module(f"ilc_pin.commands.{name}")
+        module = importlib.import_module(f"ilc_pin.cli.{name}")
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)

@@ -1,6 +1,6 @@
 """The paper's figures (Figs. 3(c), 3(d), 4, 5) and the extras, drawn from our runs.
 
-Each figure function takes the plain data of one :mod:`ilc_pin.paper` experiment and returns a
+Each figure function takes the plain data of one :mod:`ilc_pin.paper.experiments` experiment and returns a
 matplotlib ``Figure`` on the Agg canvas (no display, no global pyplot state), so what it draws
 can be read back (lines' data, spans); :func:`save` writes a figure as PNG, atomically.
 Lengths in [m], joint angles in [rad]; "trial" is the paper's iteration ``i``.
@@ -16,8 +16,8 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from . import analysis
-from .files import write_bytes_atomic
+from .. import analysis
+from ..files import write_bytes_atomic
 
 __all__ = ["arimoto", "fig3c", "fig3d", "fig4", "fig5", "literal_eq24", "save"]
 

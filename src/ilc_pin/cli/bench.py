@@ -14,6 +14,8 @@ from ..bench import SOLVERS, format_report, run_benchmark
 from ..errors import ConfigurationError
 from ..files import write_json_atomic
 
+__all__ = ["HELP", "add_arguments", "run"]
+
 HELP = "time the constrained IK beside SciPy SLSQP and pink (problems A and B), and the learning loop"
 
 

@@ -22,6 +22,8 @@ from ..robot import Robot, load_robot
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir, load_example_robot
 from ..wear import load_urdf_model
 
+__all__ = ["HELP", "add_arguments", "run"]
+
 HELP = "show a URDF's joints, limits, frames (the --ee candidates) and link lengths"
 
 

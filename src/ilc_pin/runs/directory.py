@@ -37,8 +37,8 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ConfigurationError, OutputError
-from .files import (
+from ..errors import ConfigurationError, OutputError
+from ..files import (
     ensure_dir,
     temporary_target,
     to_jsonable,
@@ -46,7 +46,7 @@ from .files import (
     write_json_atomic,
     write_text_atomic,
 )
-from .ilc import ILCResult, TrialRecord
+from ..ilc import ILCResult, TrialRecord
 
 __all__ = [
     "ACTUAL_FILE",

@@ -19,8 +19,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-from .. import paper
 from ..files import ensure_dir, to_jsonable, write_json_atomic
+from ..paper import experiments as paper
+
+__all__ = ["HELP", "add_arguments", "run"]
 
 HELP = "run the paper's experiments (Table 1, Figs. 1, 3-5, Arimoto): reproduce.json, figures, REPORT.md"
 
@@ -93,7 +95,7 @@ class Context:
         """Write the figure ``draw()`` returns as ``out/name`` (nothing when there is no ``out``)."""
         if self.out is None:
             return
-        from .. import paper_figures
+        from ..paper import figures as paper_figures
 
         self.figures.append(paper_figures.save(draw(), self.out / name))
 
@@ -153,7 +155,7 @@ def _fig3c(ctx: Context | None = None) -> tuple[object, list[str]]:
     ctx = ctx or Context()
     gammas = ctx.grid(paper.FIG3C_GAMMAS, FAST_FIG3C)
     rows = paper.fig3c(gammas, setup=ctx.two, progress=SweepProgress("gamma"))
-    from .. import paper_figures
+    from ..paper import figures as paper_figures
 
     ctx.figure("fig3c.png", lambda: paper_figures.fig3c(rows))
     conv = [r for r in rows if r["trials"] is not None]
@@ -174,7 +176,7 @@ def _stability(ctx: Context | None = None) -> tuple[object, list[str]]:
     if rows is None:
         rows = paper.fig3c(ctx.grid(paper.FIG3C_GAMMAS, FAST_FIG3C), setup=ctx.two)
     data = paper.stability(rows, ctx.two)
-    from .. import paper_figures
+    from ..paper import figures as paper_figures
 
     ctx.figure("fig3d.png", lambda: paper_figures.fig3d(data))
     lam = data["linearised_eigenvalues"]
@@ -207,7 +209,7 @@ def _fig8(ctx: Context | None = None) -> tuple[object, list[str]]:
         )
     ctx.raw["fig8"] = runs
     four = ctx.four
-    from .. import paper_figures
+    from ..paper import figures as paper_figures
 
     ctx.figure(
         "fig4.png",
@@ -221,7 +223,7 @@ def _fig5(ctx: Context | None = None) -> tuple[object, list[str]]:
     gammas = ctx.grid(paper.FIG5_GAMMAS, FAST_FIG5)
     rows = paper.fig5(gammas, setup=ctx.four, progress=SweepProgress("gamma"))
     fig8 = ctx.results.get("fig8", {})
-    from .. import paper_figures
+    from ..paper import figures as paper_figures
 
     ctx.figure("fig5.png", lambda: paper_figures.fig5(rows, fig8))
     lines = []
@@ -242,7 +244,7 @@ def _literal_eq24(ctx: Context | None = None) -> tuple[object, list[str]]:
     ctx = ctx or Context()
     summary, runs = paper.literal_eq24(ctx.four, max_trials=3 if ctx.fast else 6)
     ctx.raw["literal_eq24"] = runs
-    from .. import paper_figures
+    from ..paper import figures as paper_figures
 
     ctx.figure("literal_eq24.png", lambda: paper_figures.literal_eq24(summary, runs))
     part = summary["partial"]
@@ -267,7 +269,7 @@ def _arimoto(ctx: Context | None = None) -> tuple[object, list[str]]:
     theta0 = runs["limits"].trials[0].theta if runs else paper.ilc_first_trial(ctx.four)
     gammas = ctx.grid(paper.ARIMOTO_GAMMAS, FAST_ARIMOTO)
     rows = paper.arimoto_sweep(theta0, gammas, setup=ctx.four, progress=SweepProgress("gamma"))
-    from .. import paper_figures
+    from ..paper import figures as paper_figures
 
     ctx.figure("arimoto.png", lambda: paper_figures.arimoto(rows))
     lines = []
@@ -311,7 +313,7 @@ def run(args: argparse.Namespace) -> int:
         timings[key] = time.perf_counter() - start
         print(f"    ({timings[key]:.2f} s)", flush=True)
     path = write_json_atomic(out / "reproduce.json", ctx.results)
-    from .. import report
+    from ..paper import report
 
     report_path = report.write_report(out, ctx.results, fast=ctx.fast, timings=timings)
     print(

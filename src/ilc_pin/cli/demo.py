@@ -14,14 +14,16 @@ import sys
 from pathlib import Path
 
 from ..bundled import bundled_urdf
-from ..console import TrialTable
 from ..errors import ConfigurationError
 from ..ik import IKSolver
 from ..ilc import make_gain, run_ilc
 from ..plant import KinematicPlant
 from ..robot import load_robot
+from ..runs.table import TrialTable
 from ..task import PlanarTask
 from ..trajectory import figure_eight
+
+__all__ = ["HELP", "add_arguments", "run"]
 
 HELP = "the bundled worn 4-link arm learning the figure-eight under its joint limits"
 
@@ -53,8 +55,8 @@ def _interactive() -> bool:
 
 def run(args: argparse.Namespace) -> int:
     from ..files import ensure_dir
-    from ..plots import write_run_plots
     from ..viz import LiveViewer, write_replay_html
+    from ..viz.plots import write_run_plots
 
     if args.max_trials < 1:
         raise ConfigurationError(f"--max-trials must be >= 1, got {args.max_trials}")

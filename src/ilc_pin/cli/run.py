@@ -42,18 +42,15 @@ from typing import Any
 import numpy as np
 
 from ..bundled import bundled_urdf
-from ..config import KEYS, REFERENCE_NAMES, load_config, merge, normalise
-from ..console import TrialTable
 from ..errors import ConfigurationError, InvalidReference, OutputError
 from ..files import to_jsonable
 from ..ik import IKSolver
 from ..ilc import Gain, ILCResult, TrialRecord, make_gain, run_ilc
 from ..norms import NORMS
 from ..plant import KinematicPlant
-from ..progress import TrialProgress
 from ..robot import Robot, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
-from ..rundir import (
+from ..runs.directory import (
     ACTUAL_FILE,
     REFERENCE_FILE,
     THETA_FILE,
@@ -64,6 +61,9 @@ from ..rundir import (
     sha256_bytes,
     sha256_file,
 )
+from ..runs.progress import TrialProgress
+from ..runs.settings import KEYS, REFERENCE_NAMES, load_config, merge, normalise
+from ..runs.table import TrialTable
 from ..task import Task, make_task, se3_to_pose
 from ..trajectory import (
     DEFAULT_FIGURE8_CENTER,
@@ -75,6 +75,8 @@ from ..trajectory import (
     pointing,
 )
 from ..wear import parse_wear_spec, wear_urdf
+
+__all__ = ["HELP", "add_arguments", "run"]
 
 HELP = "learn a joint trajectory for any robot: URDFs or example-robot-data arms, worn models, run dirs"
 
@@ -707,7 +709,7 @@ def run(args: argparse.Namespace) -> int:
             _check_output_file("--html", settings["html"])
             _require("viz", "--html")
         if settings["plots"]:
-            _require("plots", "--plots")
+            _require("viz.plots", "--plots")
             check_plots = Path(settings["plots"])
             if check_plots.exists() and not check_plots.is_dir():
                 raise OutputError(f"--plots {check_plots}: exists and is not a directory")
@@ -825,7 +827,7 @@ def _extras(exp: Experiment, s: dict[str, Any], trials: list[TrialRecord]) -> No
         )
         print(f"replay:  {path}")
     if s["plots"] and trials:
-        from ..plots import write_run_plots
+        from ..viz.plots import write_run_plots
 
         paths = write_run_plots(Path(s["plots"]), trials, exp.reference, exp.task, exp.actual)
         print(f"plots:   {', '.join(str(p) for p in paths)}")

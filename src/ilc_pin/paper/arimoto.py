@@ -13,12 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import norms as _norms
-from .errors import InvalidGain
-from .ilc import TRIAL_CAP, ILCResult, count_violations, evaluate_trial, stop_reason
-from .plant import Plant
-from .robot import Robot
-from .task import Task
+from .. import norms as _norms
+from ..errors import InvalidGain
+from ..ilc import TRIAL_CAP, ILCResult, count_violations, evaluate_trial, stop_reason
+from ..plant import Plant
+from ..robot import Robot
+from ..task import Task
 
 __all__ = ["ArimotoStep", "arimoto_step", "run_arimoto"]
 

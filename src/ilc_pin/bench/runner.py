@@ -1,258 +1,28 @@
-"""How fast the package's constrained IK is, measured beside what a user of the paper would use.
-
-Two problems (:func:`problem_a`, :func:`problem_b`):
-
-* **A** the paper's problem: the nominal 4-link planar arm with Eq. 23's limits, the figure-eight
-  of Eq. 24 at the default placement (61 samples), task ``xy``;
-* **B** the Panda arm, task ``pose`` (SE(3)), a circle of 5 cm radius at fixed orientation
-  (100 samples) around the tool pose at the arm's ``ready`` configuration.
-
-Every solver solves the same samples, warm-started sample to sample from its own previous
-solution (as in the first trial of an ILC run), all from the same start for sample 0: the
-optimum of sample 0 (computed once, untimed). Solvers (:data:`SOLVERS`):
-
-* ``ilc_pin`` - :meth:`ilc_pin.ik.IKSolver.solve_path`, what :func:`ilc_pin.ilc.solve_trial`
-  runs for a trial: its per-sample cost is the amortised cost of the whole trial (the
-  trajectory's time divided by N; its median is that mean);
-* ``ilc_pin.solve`` - :meth:`~ilc_pin.ik.IKSolver.solve` called sample by sample (a per-call
-  time, like the peers'; ``x solve()`` in the report is the peers' ratio to it);
-* ``slsqp`` - SciPy's SLSQP on the paper's problem (Eqs. 9-13): cost ``sum (theta - 1e-3)^2``
-  with its gradient, the task equality written with Pinocchio (finite-difference Jacobian, as
-  the paper gives none), the joint bounds; ``ftol = 1e-12`` so that it reaches 1e-9;
-* ``slsqp+jac`` - the same with the analytic constraint Jacobian (a stronger SLSQP);
-* ``pink`` - pink's ``FrameTask`` (position, plus orientation for B) and a light
-  ``PostureTask`` (cost 1e-3, target the rest posture) with ``ConfigurationLimit`` on proxqp,
-  integrated until the residual is below 1e-9 or stalls (under 10 % progress in an iteration),
-  at most 50 iterations.
-
-Reported per solver: median and 90th percentile of the time per sample [us] over every sample
-of every repeat, the mean (amortised) time per sample, iterations (median), the largest
-residual, the share of samples below 1e-9, the objective reached against SLSQP's
-(``max_j g_solver(j) - g_slsqp(j)`` [rad^2]: positive means worse than SLSQP), joint-limit
-violations (sample-joint pairs outside the bounds), and the speed-up of ``ilc_pin`` over each
-peer (ratio of medians). Every solver runs once untimed first (imports, compiled kernels, QP
-structures). Repeats are interleaved (every repeat runs every solver on both
-problems, in a rotating order), so that the ratios come from the same machine state.
-
-Then the learning loop on A (worn arm as the plant, gain 0.9, tol 1e-8, at most 12 trials):
-the IK time of trial 1 (:meth:`~ilc_pin.ik.IKSolver.solve_path`) and of each warm-started
-trial (:meth:`~ilc_pin.ik.IKSolver.solve_batch` from the previous trial), the run's trials
-replayed in order with one solver as the loop runs them, each also sample by sample, the whole
-learning run, and all of it for 61, 610 and 6100 samples.
-
-The peers are imported only here, lazily; a missing one raises
-:class:`~ilc_pin.errors.ConfigurationError` with the install command.
-"""
+"""The benchmark runs (interleaved repeats, the learning loop) and its report."""
 
 from __future__ import annotations
 
-import importlib
 import math
 import platform
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 
 import numpy as np
-import pinocchio as pin
 
-from .bundled import bundled_urdf
-from .errors import ConfigurationError
-from .ik import IKSolver
-from .ilc import run_ilc, solve_trial
-from .plant import KinematicPlant
-from .robot import Robot, load_robot
-from .robots import load_example_robot
-from .task import PlanarTask, PoseTask, Task, pose_to_se3
-from .trajectory import circle, figure_eight
+from ..bundled import bundled_urdf
+from ..errors import ConfigurationError
+from ..ik import IKSolver
+from ..ilc import run_ilc, solve_trial
+from ..plant import KinematicPlant
+from ..robot import load_robot
+from ..task import PlanarTask
+from ..trajectory import figure_eight
+from .peers import pink_solver, slsqp_solver
+from .problems import REST, TOL, Problem, problem_a, problem_b
 
-__all__ = [
-    "PANDA_READY",
-    "PEERS",
-    "Problem",
-    "SOLVERS",
-    "bench_learning",
-    "bench_problems",
-    "format_report",
-    "problem_a",
-    "problem_b",
-    "run_benchmark",
-]
-
-PANDA_READY = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.pi / 4)
-"""The Panda's ``ready`` configuration [rad]: the centre of problem B's circle is its tool pose."""
+__all__ = ["SOLVERS", "bench_learning", "bench_problems", "format_report", "run_benchmark"]
 
 SOLVERS = ("ilc_pin", "ilc_pin.solve", "slsqp", "slsqp+jac", "pink")
-PEERS = {"scipy": "scipy", "pink": "pin-pink"}
-"""Peer modules and the distributions that provide them."""
-
-_TOL = 1e-9  # residual a sample must reach [task units]
-_REST = 1e-3  # the paper's rest posture [rad]
-
-
-@dataclass(frozen=True)
-class Problem:
-    """One benchmark problem: a robot, a task, the samples and the start of sample 0."""
-
-    name: str
-    label: str
-    robot: Robot
-    task: Task
-    samples: np.ndarray  # (N, task.size)
-    start: np.ndarray  # (nq,) the optimum of sample 0 [rad]
-
-
-def _with_optimal_start(name: str, label: str, robot: Robot, task: Task, samples, seed) -> Problem:
-    first = IKSolver(robot, task).solve(samples[0], seed)
-    if not first.converged:  # pragma: no cover - both problems are reachable
-        raise ConfigurationError(f"benchmark problem {name}: sample 0 is not reachable ({first.status})")
-    return Problem(name, label, robot, task, np.asarray(samples, dtype=float), first.theta)
-
-
-def problem_a(n_samples: int = 61) -> Problem:
-    """The paper's 4-link arm under Eq. 23 on the default figure-eight, ``n_samples`` samples."""
-    robot = load_robot(bundled_urdf("planar_4link_nominal"), "tool")
-    samples = figure_eight(n_intervals=n_samples - 1)
-    label = f"A: planar 4-link, Eq. 23 limits, figure-eight, {n_samples} samples, task xy"
-    return _with_optimal_start("A", label, robot, PlanarTask(), samples, None)
-
-
-def problem_b(n_samples: int = 100, radius: float = 0.05) -> Problem:
-    """The Panda on a circle of ``radius`` [m] at the fixed tool orientation of ``ready``."""
-    robot = load_example_robot("panda")
-    task = PoseTask()
-    ready = np.array(PANDA_READY)
-    pose = task.measure(robot, ready)
-    samples = circle(pose[:3], radius, n_samples, "z", pose[3:])
-    label = f"B: Panda, SE(3) pose, circle r = {radius * 100:g} cm, {n_samples} samples"
-    return _with_optimal_start("B", label, robot, task, samples, ready)
-
-
-# ---------------------------------------------------------------------------- peers
-def _import_peer(module: str):
-    try:
-        return importlib.import_module(module)
-    except ImportError as exc:
-        dist = PEERS[module.split(".")[0]]
-        raise ConfigurationError(
-            f"the benchmark peer {dist} is not installed ({exc}); "
-            f"pip install 'ilc_pin[bench]' (or: pip install {dist})"
-        ) from None
-
-
-def _constraint(problem: Problem, model, data, frame):
-    """The task equality ``F(theta) (-) y`` and its Jacobian, written with Pinocchio."""
-    if problem.task.name == "pose":
-
-        def make(y):
-            target = pose_to_se3(y)
-
-            def fun(q):
-                pin.framesForwardKinematics(model, data, q)
-                return pin.log6(target.actInv(data.oMf[frame])).vector
-
-            def jac(q):
-                pin.computeJointJacobians(model, data, q)
-                delta = target.actInv(pin.updateFramePlacement(model, data, frame))
-                return pin.Jlog6(delta) @ pin.getFrameJacobian(model, data, frame, pin.LOCAL)
-
-            return fun, jac
-
-        return make
-    dim = problem.task.dim
-
-    def make(y):
-        y = np.asarray(y, dtype=float)
-
-        def fun(q):
-            pin.framesForwardKinematics(model, data, q)
-            return data.oMf[frame].translation[:dim] - y
-
-        def jac(q):
-            return pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)[:dim]
-
-        return fun, jac
-
-    return make
-
-
-def _slsqp(problem: Problem, analytic: bool):
-    """``solve(y, theta0) -> (theta, iterations)``: SciPy SLSQP on Eqs. 9-13."""
-    optimize = _import_peer("scipy.optimize")
-    robot = problem.robot
-    model = robot.model
-    data = model.createData()
-    make = _constraint(problem, model, data, robot.frame_id)
-    bounds = optimize.Bounds(robot.lower, robot.upper)
-
-    def cost(q):
-        d = q - _REST
-        return float(d @ d)
-
-    def grad(q):
-        return 2.0 * (q - _REST)
-
-    def solve(y, theta0):
-        fun, jac = make(y)
-        con = {"type": "eq", "fun": fun, "jac": jac} if analytic else {"type": "eq", "fun": fun}
-        out = optimize.minimize(
-            cost,
-            theta0,
-            jac=grad,
-            bounds=bounds,
-            constraints=[con],
-            method="SLSQP",
-            options={"ftol": 1e-12, "maxiter": 200},
-        )
-        return out.x, int(out.nit)
-
-    return solve
-
-
-def _pink(problem: Problem):
-    """``solve(y, theta0) -> (theta, iterations)``: pink's differential IK iterated to rest."""
-    pink = _import_peer("pink")
-    tasks = _import_peer("pink.tasks")
-    limits = _import_peer("pink.limits")
-    robot = problem.robot
-    model = robot.model
-    data = model.createData()
-    if problem.task.name == "pose":
-        frame_task = tasks.FrameTask(robot.frame_name, position_cost=1.0, orientation_cost=1.0)
-    else:
-        frame_task = tasks.FrameTask(robot.frame_name, position_cost=[1.0, 1.0, 0.0], orientation_cost=0.0)
-    posture = tasks.PostureTask(cost=1e-3)
-    posture.set_target(np.full(robot.nq, _REST))
-    limit = limits.ConfigurationLimit(model)
-    dim = problem.task.dim
-
-    def residual(transform, y, target):
-        if problem.task.name == "pose":
-            return float(np.linalg.norm(pin.log6(target.actInv(transform)).vector))
-        return float(np.linalg.norm(transform.translation[:dim] - y))
-
-    def solve(y, theta0):
-        if problem.task.name == "pose":
-            target = pose_to_se3(y)
-        else:
-            target = pin.SE3(np.eye(3), np.array([y[0], y[1], 0.0]))
-        frame_task.set_target(target)
-        config = pink.Configuration(model, data, np.array(theta0, dtype=float))
-        res = residual(config.get_transform_frame_to_world(robot.frame_name), y, target)
-        it = 0
-        for it in range(1, 51):  # noqa: B007 - reported
-            v = pink.solve_ik(
-                config, [frame_task, posture], 1.0, solver="proxqp", limits=[limit], safety_break=False
-            )
-            config.integrate_inplace(v, 1.0)
-            new = residual(config.get_transform_frame_to_world(robot.frame_name), y, target)
-            stalled = new > 0.9 * res
-            res = new
-            if res <= _TOL or stalled:
-                break
-        return np.array(config.q), it
-
-    return solve
 
 
 # ---------------------------------------------------------------------------- timing
@@ -290,12 +60,15 @@ def _runners(problem: Problem, solvers: Sequence[str]) -> dict[str, Callable]:
         res = ik.solve(y, theta0)
         return res.theta, res.iterations
 
+    def sequential(solve):
+        return lambda: _run_sequential(solve, problem)
+
     makers = {
         "ilc_pin": lambda: path,
         "ilc_pin.solve": lambda: lambda: _run_sequential(one, problem),
-        "slsqp": lambda: (lambda s: lambda: _run_sequential(s, problem))(_slsqp(problem, analytic=False)),
-        "slsqp+jac": lambda: (lambda s: lambda: _run_sequential(s, problem))(_slsqp(problem, analytic=True)),
-        "pink": lambda: (lambda s: lambda: _run_sequential(s, problem))(_pink(problem)),
+        "slsqp": lambda: sequential(slsqp_solver(problem, analytic=False)),
+        "slsqp+jac": lambda: sequential(slsqp_solver(problem, analytic=True)),
+        "pink": lambda: sequential(pink_solver(problem)),
     }
     return {name: makers[name]() for name in solvers}
 
@@ -305,7 +78,7 @@ def _quality(problem: Problem, thetas: np.ndarray) -> dict:
     residuals = np.array(
         [np.linalg.norm(task.residual(robot, q, y)[0]) for q, y in zip(thetas, problem.samples, strict=True)]
     )
-    dev = thetas - _REST
+    dev = thetas - REST
     objective = np.einsum("ij,ij->i", dev, dev)
     violations = int(np.count_nonzero((thetas < robot.lower) | (thetas > robot.upper)))
     return {"residuals": residuals, "objective": objective, "violations": violations}
@@ -321,7 +94,7 @@ def _summary(times: list[np.ndarray], iters: np.ndarray, quality: dict, referenc
         "iterations_median": float(np.median(iters)),
         "iterations_max": int(np.max(iters)),
         "residual_max": float(quality["residuals"].max()),
-        "reached_1e-9": float(np.mean(quality["residuals"] < _TOL)),
+        "reached_1e-9": float(np.mean(quality["residuals"] < TOL)),
         "objective_sum": float(quality["objective"].sum()),
         "violations": quality["violations"],
     }
@@ -474,7 +247,7 @@ def run_benchmark(
     problems = [problem_a(samples_a), problem_b(samples_b)]
     out: dict = {
         "machine": {"python": platform.python_version(), "processor": platform.machine(), "cpus": _cpus()},
-        "settings": {"repeats": repeats, "solvers": list(solvers), "tolerance": _TOL},
+        "settings": {"repeats": repeats, "solvers": list(solvers), "tolerance": TOL},
         "problems": bench_problems(problems, solvers, repeats, log),
     }
     if learning:

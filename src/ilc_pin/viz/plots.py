@@ -21,11 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigurationError, InvalidReference
-from .files import ensure_dir, write_bytes_atomic
-from .ilc import TrialRecord
-from .robot import Robot
-from .task import Task
+from ..errors import ConfigurationError, InvalidReference
+from ..files import ensure_dir, write_bytes_atomic
+from ..ilc import TrialRecord
+from ..robot import Robot
+from ..task import Task
 
 __all__ = ["error_figure", "joints_figure", "paths_figure", "save", "write_run_plots"]
 

@@ -13,6 +13,8 @@ from pathlib import Path
 from ..errors import ConfigurationError
 from ..wear import make_wear_spec, write_worn_urdf
 
+__all__ = ["HELP", "add_arguments", "run"]
+
 HELP = "write a worn URDF: scaled links, offset joints, random wear (everything else kept)"
 
 

@@ -1,1 +1,0 @@
-"""Sub-commands of ``ilc-pin``: each module has ``HELP``, ``add_arguments`` and ``run``."""

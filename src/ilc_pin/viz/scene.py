@@ -1,0 +1,320 @@
+"""The scene of a learning run in a meshcat Visualizer, shared by the live viewer and the replay.
+
+Scene layout (MeshCat paths; every pose below ``/meshcat/ilc_pin`` is in the robot's world
+frame, the frame of :meth:`ilc_pin.robot.Robot.link_placements`)::
+
+    /meshcat/ilc_pin                       translated by -c (c: centre of the working area)
+        robot/<link>                       the worn robot (the plant): one node per link frame,
+            robot/<link>/<geometry>        its visuals, fixed relative to the link
+            robot/<link>/limit_<joint>     red marker at the joint, visible when it sits at a limit
+        ghost/<link>/<geometry>            the nominal model at the same joints, translucent
+        paths/reference                    y_ref (green)
+        paths/trial_<k>                    y of trial k, colour ramp pale -> dark blue
+        paths/latest                       y of the latest trial (orange, larger)
+        paths/desired                      y_des of the latest trial: the corrected path the IK got
+
+MeshCat's orbit camera always turns about the three.js origin and meshcat 0.3.2 cannot move its
+target, so the scene (with ``/Grid`` and ``/Axes``) is shifted by ``-c`` instead and the camera is
+placed relative to the origin: looking down ``z`` for planar arms, a three-quarter view for 3-D
+robots.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import ConfigurationError
+from ..ilc import TrialRecord
+from ..robot import Robot
+from ..task import Task
+from .connection import Raw
+from .geometry import Visual, load_visuals, mesh_object, node_name, rgb_int
+
+__all__ = ["POINTS_PER_SEGMENT", "ROOT", "Scene", "View", "send_replay", "working_area"]
+
+ROOT = "ilc_pin"
+"""Name of this package's subtree under ``/meshcat``."""
+
+REFERENCE_RGB = (0.10, 0.70, 0.25)  # drawn with larger points: a band the trials converge into
+DESIRED_RGB = (0.80, 0.20, 0.80)
+LATEST_RGB = (1.00, 0.80, 0.00)
+FIRST_TRIAL_RGB = (0.60, 0.75, 0.95)
+LAST_TRIAL_RGB = (0.05, 0.15, 0.50)
+LIMIT_RGB = (0.90, 0.05, 0.05)
+GHOST_RGBA = (0.55, 0.80, 1.00, 0.35)
+BACKGROUND_RGB = ((0.97, 0.97, 0.98), (0.72, 0.75, 0.82))  # top, bottom: light, for contrast
+REFERENCE_SCALE, LATEST_SCALE = 2.2, 1.4  # point sizes relative to the trial paths
+CAMERA_FOV_DEG = 75.0  # meshcat's default perspective camera
+POINTS_PER_SEGMENT = 8  # paths are drawn as dense points: WebGL lines are 1 px wide
+
+
+def positions(task: Task, samples: np.ndarray) -> np.ndarray:
+    """Task samples -> tool positions, shape (N, 3) [m]; ``xy`` samples are drawn at z = 0."""
+    arr = np.asarray(samples, dtype=float).reshape(len(samples), -1)
+    if task.name == "xy" or arr.shape[1] == 2:
+        return np.column_stack([arr[:, :2], np.zeros(len(arr))])
+    return arr[:, :3].copy()
+
+
+def densify(points: np.ndarray, per_segment: int = POINTS_PER_SEGMENT) -> np.ndarray:
+    """Points along the polyline: ``per_segment`` evenly spaced per segment, plus the last one."""
+    if len(points) < 2:
+        return points.copy()
+    s = np.arange(per_segment) / per_segment
+    seg = points[:-1, None, :] + s[None, :, None] * (points[1:] - points[:-1])[:, None, :]
+    return np.vstack([seg.reshape(-1, 3), points[-1:]])
+
+
+def ramp(k: int, count: int) -> tuple[float, float, float]:
+    """Colour of the ``k``-th of ``count`` trials (0-based): linear from pale (first) to dark (last)."""
+    t = 1.0 if count <= 1 else k / (count - 1)
+    a, b = np.array(FIRST_TRIAL_RGB), np.array(LAST_TRIAL_RGB)
+    return tuple(float(v) for v in a + t * (b - a))  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class View:
+    """Where the camera looks: the working area's centre [m], its radius [m], planar or not."""
+
+    center: np.ndarray  # (3,), world frame
+    radius: float
+    planar: bool
+
+    def camera_position(self) -> list[float]:
+        """Camera position in meshcat's ``/Cameras/default/rotated`` frame (y up) [m].
+
+        The scene is shifted by ``-center``, so the camera sits at ``d u`` from the origin with
+        ``u = (0, -1e-3, 1)`` (down the z axis, world +y up on screen) for planar arms and
+        ``u`` at azimuth -45 deg, elevation 35 deg (three-quarter view) otherwise; ``d`` fits a
+        sphere of ``radius`` into the 75 deg field of view with a 20 % margin. World ``(x, y, z)``
+        is ``(x, z, -y)`` in the rotated frame.
+        """
+        half_fov = math.radians(CAMERA_FOV_DEG / 2)
+        if self.planar:
+            d = 1.2 * self.radius / math.tan(half_fov)
+            u = np.array([0.0, -1e-3, 1.0])
+        else:
+            d = 1.2 * self.radius / math.sin(half_fov)
+            az, el = math.radians(-45.0), math.radians(35.0)
+            u = np.array([math.cos(az) * math.cos(el), math.sin(az) * math.cos(el), math.sin(el)])
+        x, y, z = d * u / np.linalg.norm(u)
+        return [float(x), float(z), float(-y)]
+
+
+def working_area(robot: Robot, task: Task, reference: np.ndarray) -> View:
+    """The region the camera frames: the box around the reference path and the robot's base
+    (plus, for 3-D robots, its frames at rest, so that a standing arm is in view).
+
+    Planar when every frame origin lies in z = 0 at two configurations (rest and a probe
+    configuration 0.3 rad / m off it, clipped to the bounds) and the reference has z = 0.
+    """
+    ref = positions(task, reference)
+    probe = robot.clip(robot.neutral() + 0.3)
+    frames = [
+        np.array([p.translation for p in robot.link_placements(q).values()]) for q in (robot.neutral(), probe)
+    ]
+    extent = float(np.ptp(np.vstack([ref, *frames]), axis=0).max())
+    tol = 1e-9 + 1e-6 * extent
+    planar = bool(np.all(np.abs(np.vstack(frames)[:, 2]) <= tol) and np.all(np.abs(ref[:, 2]) <= tol))
+    base = robot.link_placements(robot.neutral())[robot.model.frames[0].name].translation
+    pts = np.vstack([ref, base[None, :]] if planar else [ref, base[None, :], frames[0]])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    radius = max(0.2, 0.5 * float(np.linalg.norm(hi - lo)))
+    return View(center=0.5 * (lo + hi), radius=radius, planar=planar)
+
+
+class Scene:
+    """Draws a run into a meshcat Visualizer (shared by the live viewer and the replay)."""
+
+    def __init__(
+        self,
+        mc,
+        vis,
+        robot: Robot,
+        task: Task,
+        reference: np.ndarray,
+        nominal: Robot | None,
+        ghost: bool,
+    ):
+        self.mc = mc
+        self.vis = vis
+        self.robot = robot
+        self.task = task
+        self.reference = task.validate(reference)
+        self.nominal = nominal if ghost else None
+        if self.nominal is not None and self.nominal.joint_names != robot.joint_names:
+            raise ConfigurationError(
+                f"the nominal model's joints ({', '.join(self.nominal.joint_names)}) differ from the "
+                f"robot's ({', '.join(robot.joint_names)}); the ghost needs the same joints"
+            )
+        self.view = working_area(robot, task, self.reference)
+        self.point_size = 0.012 * self.view.radius
+        self.marker_radius = float(np.clip(0.045 * self.view.radius, 0.02, 0.15))
+        self.visuals = load_visuals(robot)
+        self.ghost_visuals = load_visuals(self.nominal) if self.nominal is not None else []
+        self.markers = self._marker_hosts(robot)
+        self.links = sorted({v.link for v in self.visuals} | {host for host, _ in self.markers.values()})
+        self.ghost_links = sorted({v.link for v in self.ghost_visuals})
+
+    # -- static parts
+    @staticmethod
+    def _marker_hosts(robot: Robot) -> dict[str, tuple[str, np.ndarray]]:
+        """joint name -> (child link frame, joint-origin offset in that frame (4, 4))."""
+        hosts = {}
+        model = robot.model
+        for joint in robot.joint_names:
+            jid = model.getJointId(joint)
+            for frame in model.frames:
+                if frame.parentJoint == jid and frame.type == pin.FrameType.BODY:
+                    hosts[joint] = (frame.name, frame.placement.inverse().homogeneous)
+                    break
+            else:  # no body frame on this joint: use the joint frame itself
+                hosts[joint] = (joint, np.eye(4))
+        return hosts
+
+    def path(self, *parts: str) -> str:
+        return "/".join((ROOT, *parts))
+
+    def build(self) -> None:
+        """Camera, scene shift, robot, ghost, limit markers and the reference path."""
+        mg = self.mc.geometry
+        shift = np.eye(4)
+        shift[:3, 3] = -self.view.center
+        self.vis[ROOT].delete()
+        self.vis[ROOT].set_transform(shift)
+        self.vis["/Grid"].set_transform(shift)
+        self.vis["/Axes"].set_transform(shift)
+        self.vis["/Background"].set_property("top_color", list(BACKGROUND_RGB[0]))
+        self.vis["/Background"].set_property("bottom_color", list(BACKGROUND_RGB[1]))
+        camera = self.vis["/Cameras/default/rotated/<object>"]
+        camera.set_property("position", self.view.camera_position())
+        far = max(100.0, 20.0 * self.view.radius)
+        camera.set_property("far", far)
+        camera.set_property("near", far * 1e-4)
+        for visual in self.visuals:
+            self._draw_visual("robot", visual, None)
+        for visual in self.ghost_visuals:
+            self._draw_visual("ghost", visual, GHOST_RGBA)
+        for joint, (host, offset) in self.markers.items():
+            node = self.vis[self.path("robot", node_name(host), "limit_" + node_name(joint))]
+            # drawn over everything (no depth test): a joint sits inside its link's geometry
+            marker = mg.MeshPhongMaterial(color=rgb_int(LIMIT_RGB), opacity=0.8, depthTest=False)
+            node.set_object(mg.Sphere(self.marker_radius), marker)
+            node.set_transform(offset)
+            node.set_property("visible", False)
+        self.draw_path("reference", positions(self.task, self.reference), REFERENCE_RGB, REFERENCE_SCALE)
+        self.set_pose(self.robot.neutral(), None)
+
+    def _draw_visual(self, group: str, visual: Visual, rgba) -> None:
+        node = self.vis[self.path(group, node_name(visual.link), node_name(visual.name))]
+        obj = mesh_object(self.mc, visual, rgba)
+        if isinstance(obj, Raw):
+            obj.data = {"type": "set_object", "path": node.path.lower(), "object": obj.data}
+            node.window.send(obj)
+        else:
+            node.set_object(*obj)
+        node.set_transform(visual.transform)
+
+    def draw_path(self, name: str, points: np.ndarray, rgb: Sequence[float], scale: float = 1.0) -> None:
+        mg = self.mc.geometry
+        dense = densify(np.asarray(points, float))
+        color = np.tile(np.asarray(rgb, np.float32)[:, None], (1, len(dense)))
+        self.vis[self.path("paths", name)].set_object(
+            mg.PointsGeometry(dense.T.astype(np.float32), color=color),
+            mg.PointsMaterial(size=self.point_size * scale),
+        )
+
+    # -- per trial
+    def link_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        placements = self.robot.link_placements(q)
+        return {link: placements[link].homogeneous for link in self.links}
+
+    def ghost_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
+        assert self.nominal is not None
+        placements = self.nominal.link_placements(q)
+        return {link: placements[link].homogeneous for link in self.ghost_links}
+
+    def set_pose(self, q: np.ndarray, active: np.ndarray | None) -> None:
+        """Show joints ``q`` on the robot (and the ghost); mark the joints flagged in ``active``."""
+        for link, pose in self.link_poses(q).items():
+            self.vis[self.path("robot", node_name(link))].set_transform(pose)
+        if self.nominal is not None:
+            for link, pose in self.ghost_poses(q).items():
+                self.vis[self.path("ghost", node_name(link))].set_transform(pose)
+        if active is not None:
+            for k, (joint, (host, _)) in enumerate(self.markers.items()):
+                node = self.vis[self.path("robot", node_name(host), "limit_" + node_name(joint))]
+                node.set_property("visible", bool(active[k]))
+
+    def draw_trials(self, trials: Sequence[TrialRecord]) -> None:
+        """Every trial's measured path (ramp), the latest highlighted, the latest desired path."""
+        count = len(trials)
+        for k, trial in enumerate(trials):
+            self.draw_path(f"trial_{trial.index:03d}", positions(self.task, trial.y), ramp(k, count))
+        last = trials[-1]
+        self.draw_path("latest", positions(self.task, last.y), LATEST_RGB, LATEST_SCALE)
+        self.draw_path("desired", positions(self.task, last.y_des), DESIRED_RGB)
+
+    def animate_trial(self, anim, trial: TrialRecord, start: int) -> int:
+        """Key frames ``start .. start + N - 1``: the robot (and ghost) through trial's samples."""
+        for j, q in enumerate(trial.theta):
+            frame = anim.at_frame(self.vis, start + j)
+            for link, pose in self.link_poses(q).items():
+                frame[self.path("robot", node_name(link))].set_transform(pose)
+            if self.nominal is not None:
+                for link, pose in self.ghost_poses(q).items():
+                    frame[self.path("ghost", node_name(link))].set_transform(pose)
+            for k, (joint, (host, _)) in enumerate(self.markers.items()):
+                node = frame[self.path("robot", node_name(host), "limit_" + node_name(joint))]
+                node.set_property("visible", "boolean", bool(trial.active_mask[j, k]))
+        return start + len(trial.theta)
+
+
+def send_replay(scene: Scene, trials: Sequence[TrialRecord], fps: float, hold: float) -> None:
+    """One animation of all trials: the motion of trial k, a pause of ``hold`` seconds, trial k+1.
+
+    Path nodes switch on and off with the trial being played: trial k's measured path appears
+    when trial k starts and stays, the highlighted copy and its desired path show only during
+    trial k. The animation ends on the last trial's final sample.
+    """
+    mc = scene.mc
+    anim = mc.animation.Animation(default_framerate=fps)
+    hold_frames = max(1, int(round(hold * fps)))
+    count = len(trials)
+    scene.vis[scene.path("paths", "latest")].delete()  # the live viewer's static copies
+    scene.vis[scene.path("paths", "desired")].delete()
+    for k, trial in enumerate(trials):
+        name = f"trial_{trial.index:03d}"
+        scene.draw_path(name, positions(scene.task, trial.y), ramp(k, count))
+        scene.draw_path("latest_" + name, positions(scene.task, trial.y), LATEST_RGB, LATEST_SCALE)
+        scene.draw_path("desired_" + name, positions(scene.task, trial.y_des), DESIRED_RGB)
+    starts = []
+    frame = 0
+    for trial in trials:
+        starts.append(frame)
+        end = scene.animate_trial(anim, trial, frame)
+        last = anim.at_frame(scene.vis, end + hold_frames - 1)  # rest on the final sample
+        for link, pose in scene.link_poses(trial.theta[-1]).items():
+            last[scene.path("robot", node_name(link))].set_transform(pose)
+        if scene.nominal is not None:
+            for link, pose in scene.ghost_poses(trial.theta[-1]).items():
+                last[scene.path("ghost", node_name(link))].set_transform(pose)
+        frame = end + hold_frames
+    for i, trial in enumerate(trials):
+        name = f"trial_{trial.index:03d}"
+        stop = starts[i + 1] if i + 1 < count else None
+        for node, visible_until in ((name, None), ("latest_" + name, stop), ("desired_" + name, stop)):
+            path = scene.path("paths", node)
+            if starts[i] > 0:
+                anim.at_frame(scene.vis, 0)[path].set_property("visible", "boolean", False)
+            anim.at_frame(scene.vis, starts[i])[path].set_property("visible", "boolean", True)
+            if visible_until is not None:
+                anim.at_frame(scene.vis, visible_until)[path].set_property("visible", "boolean", False)
+    scene.vis.set_animation(anim, play=True, repetitions=1)
+    last = trials[-1]
+    scene.set_pose(last.theta[-1], last.active_mask[-1])
