@@ -9,9 +9,9 @@ import pytest
 from conftest import URDF
 
 from ilc_pin.cli import main
-from ilc_pin.cli.run import HOME
 from ilc_pin.robots import load_example_robot
 from ilc_pin.runs.directory import RunDirectory
+from ilc_pin.runs.experiment import HOME
 
 # 2 % longer upper arm, 1.5 % shorter forearm, a 3 mm offset at the wrist
 WEAR = {

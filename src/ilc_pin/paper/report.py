@@ -137,29 +137,41 @@ def _stability(res: Mapping) -> list[str]:
     rows, st = res.get("fig3c"), res.get("stability")
     out = ["## Fig. 3(c) and 3(d): gain, convergence and stability (2-link pointing task)", ""]
     if rows:
-        conv = [r["gamma"] for r in rows if r["trials"] is not None]
-        at1 = next((r["trials"] for r in rows if r["gamma"] == 1.0), None)
-        out += [
-            f"Fig. 3(c): {len(rows)} gains from {rows[0]['gamma']:g} to {rows[-1]['gamma']:g}, at most 40 "
-            f"trials, Table 1's rule (mean L1 < 0.01). Converged for gamma in {_ranges(conv)}; "
-            f"trials at gamma = 1: {_f(at1)} (paper: 3).",
-            "",
-        ]
-        out += _table(
-            ["gamma", "trials", "error after 40 trials", "measured rate", "sign flips"],
-            [
-                [
-                    f"{r['gamma']:g}",
-                    _f(r["trials"]),
-                    _f(r["final_error"], ".2e"),
-                    _f(r["rate"], ".4f"),
-                    "yes" if r["oscillatory"] else "no",
-                ]
-                for r in rows
-            ],
-        )
+        out += _fig3c(rows)
     if not st:
         return out
+    return out + _fig3d(st) + _stability_table(st) + _stability_verdicts(st, rows)
+
+
+def _fig3c(rows) -> list[str]:
+    out: list[str] = []
+    conv = [r["gamma"] for r in rows if r["trials"] is not None]
+    at1 = next((r["trials"] for r in rows if r["gamma"] == 1.0), None)
+    out += [
+        f"Fig. 3(c): {len(rows)} gains from {rows[0]['gamma']:g} to {rows[-1]['gamma']:g}, at most 40 "
+        f"trials, Table 1's rule (mean L1 < 0.01). Converged for gamma in {_ranges(conv)}; "
+        f"trials at gamma = 1: {_f(at1)} (paper: 3).",
+        "",
+    ]
+    out += _table(
+        ["gamma", "trials", "error after 40 trials", "measured rate", "sign flips"],
+        [
+            [
+                f"{r['gamma']:g}",
+                _f(r["trials"]),
+                _f(r["final_error"], ".2e"),
+                _f(r["rate"], ".4f"),
+                "yes" if r["oscillatory"] else "no",
+            ]
+            for r in rows
+        ],
+    )
+    return out
+
+
+def _fig3d(st: Mapping) -> list[str]:
+    """The eigenvalues of I - gamma G, by the paper's diagonal G (a) and the linearisation (b)."""
+    out: list[str] = []
     g = st["paper_diag_G"]
     lam = st["linearised_eigenvalues"]
     lg = st["linearised_G"]
@@ -206,8 +218,12 @@ def _stability(res: Mapping) -> list[str]:
         f"{st['linearised_oscillation_onset']:.3f}.",
         "",
     ]
+    return out
+
+
+def _stability_table(st: Mapping) -> list[str]:
     paper_claim = st["paper_claim"]
-    out += _table(
+    return _table(
         ["quantity", "paper", "diagonal G (a)", "linearised (b)", "measured"],
         [
             [
@@ -234,6 +250,12 @@ def _stability(res: Mapping) -> list[str]:
             ],
         ],
     )
+
+
+def _stability_verdicts(st: Mapping, rows) -> list[str]:
+    """Measured contraction rates against the predictions, and where the paper disagrees."""
+    lam = st["linearised_eigenvalues"]
+    out: list[str] = []
     rates = [r for r in st["rates"] if r["measured"] is not None]
     nxt = next((r for r in st["rates"] if r["gamma"] == st["measured_bound_next"]), None)
     nxt_row = next((r for r in rows or [] if r["gamma"] == st["measured_bound_next"]), None)

@@ -1,0 +1,292 @@
+"""The experiment of a run: its settings validated into robots, task, reference, start and gain.
+
+Two sets of defaults, chosen by whether a robot is given:
+
+================  ===============================  ========================================
+setting           no robot given (paper, Ex. 2)    ``nominal`` or ``robot`` given
+================  ===============================  ========================================
+robots            bundled planar_4link nominal /   the nominal; actual = nominal unless
+                  worn, Eq. 23 limits              ``actual`` / ``wear``
+task              xy                               pose
+reference         figure8: Eq. 24 at half size,    circle: radius 0.05 m around the start
+                  centre (1.25, 3.0) m, 61         tool position, normal z, 100 samples,
+                  samples                          orientation fixed at the start's
+start             ``paper``: 1e-3 rad per joint    ``auto``: the example robot's home
+                                                   posture, else the middle of each range
+gamma             0.9                              1
+================  ===============================  ========================================
+
+Always: stop when ``max_j ||e(j)||`` (``metric = "max"``) is below 1e-6 or after 20 trials. The
+start configuration seeds trial 1's IK and is the rest posture of the IK's cost (Eq. 9).
+:func:`build_experiment` checks everything before anything is written; bad input raises an
+:class:`~ilc_pin.errors.IlcPinError` naming the problem.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..bundled import bundled_urdf
+from ..errors import ConfigurationError
+from ..files import to_jsonable
+from ..ilc import Gain, make_gain
+from ..robot import Robot, load_robot, parse_limit_overrides
+from ..robots import EXAMPLE_ROBOTS, example_robot_dir
+from ..task import Task, make_task
+from ..wear import parse_wear_spec, wear_urdf
+from .directory import sha256_bytes, sha256_file
+from .reference import reference_from_settings
+
+__all__ = [
+    "DEFAULTS_COMMON",
+    "DEFAULTS_PAPER",
+    "DEFAULTS_ROBOT",
+    "Experiment",
+    "HOME",
+    "PAPER_START",
+    "build_experiment",
+]
+
+HOME: dict[str, tuple[float, ...]] = {
+    "panda": (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
+    "ur5": (0.0, -1.571, 1.571, -1.571, -1.571, 0.0),
+    "ur10": (0.0, -1.571, 1.571, -1.571, -1.571, 0.0),
+    "talos_arm": (1.5, -1.0, -1.6, 0.1, 0.5, 0.2),
+}
+"""Start postures ``--start auto`` uses for the example robots [rad]: bent, away from limits
+and singularities (smallest singular value of the tool Jacobian >= 0.12)."""
+
+PAPER_START = 1e-3
+"""The paper's rest posture of Eq. 9 [rad], ``--start paper``."""
+
+DEFAULTS_PAPER = {"task": "xy", "reference": "figure8", "start": "paper", "gamma": "0.9"}
+DEFAULTS_ROBOT = {"task": "pose", "reference": "circle", "start": "auto", "gamma": "1"}
+DEFAULTS_COMMON = {"metric": "max", "tol": 1e-6, "max_trials": 20, "normal": "z", "no_limits": False}
+
+
+# ---------------------------------------------------------------------------- experiment
+@dataclass
+class Experiment:
+    """Everything a run needs, validated; built before anything is written."""
+
+    settings: dict[str, Any]  # merged user-level settings (canonical form)
+    resolved: dict[str, Any]  # every setting with its default filled in
+    profile: str  # "paper" | "robot"
+    nominal: Robot  # the IK model, with the bounds the IK enforces
+    actual: Robot
+    nominal_urdf: Path
+    actual_urdf: Path
+    actual_xml: bytes | None  # the worn URDF when made with --wear
+    task: Task
+    reference: np.ndarray  # (N, size)
+    reference_label: str
+    start: np.ndarray  # (nq,)
+    gain: Gain
+    max_trials: int
+    tol: float
+    metric: str
+
+    @property
+    def identity(self) -> dict[str, Any]:
+        """What determines the trials' contents: ``--resume`` refuses when any of it differs."""
+        return to_jsonable(
+            {
+                "nominal_sha256": sha256_file(self.nominal_urdf),
+                "actual_sha256": sha256_bytes(self.actual_xml)
+                if self.actual_xml is not None
+                else sha256_file(self.actual_urdf),
+                "joints": self.nominal.joint_names,
+                "ee": self.nominal.frame_name,
+                "lock": dict(self.nominal.locked),
+                "lower": self.nominal.lower,
+                "upper": self.nominal.upper,
+                "task": self.task.name,
+                "reference_sha256": sha256_bytes(np.ascontiguousarray(self.reference, dtype="<f8").tobytes()),
+                "samples": len(self.reference),
+                "start": self.start,
+                "gamma": self.resolved["gamma"],
+                "wear": self.resolved["wear"],
+            }
+        )
+
+
+def _parse_locks(items: Sequence[str] | None) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items or ():
+        joint, sep, value = item.partition("=")
+        try:
+            if not sep or not joint:
+                raise ValueError
+            number = float(value)
+            if not math.isfinite(number):
+                raise ValueError
+        except ValueError:
+            raise ConfigurationError(f"--lock {item!r}: expected JOINT=VALUE with a finite number") from None
+        out[joint] = number
+    return out
+
+
+def _package_dirs(urdf: Path) -> tuple[str, ...]:
+    """Folders that may hold the packages of ``package://`` URIs: the URDF's folder and 2 parents."""
+    parents = [urdf.parent, *list(urdf.parent.parents)[:2]]
+    return tuple(str(p) for p in parents)
+
+
+def _load_models(s: dict[str, Any], profile: str, tmp: Path) -> tuple[Robot, Robot, Path, Path, bytes | None]:
+    if s["nominal"] and s["robot"]:
+        raise ConfigurationError("give either --nominal URDF or --robot NAME, not both")
+    if s["actual"] and s["wear"]:
+        raise ConfigurationError("give either --actual URDF or --wear SPEC, not both")
+    if s["limits"] and s["no_limits"]:
+        raise ConfigurationError("give either --limits or --no-limits, not both")
+    lock = _parse_locks(s["lock"])
+    limits = parse_limit_overrides(s["limits"]) if s["limits"] else {}
+    ee = s["ee"]
+    if s["robot"]:
+        name = s["robot"]
+        if name not in EXAMPLE_ROBOTS:
+            raise ConfigurationError(f"unknown --robot {name!r}; example robots: {', '.join(EXAMPLE_ROBOTS)}")
+        spec = EXAMPLE_ROBOTS[name]
+        robots = example_robot_dir()
+        nominal_path = robots / spec.urdf
+        package_dirs: tuple[str, ...] = (str(robots.parents[1]),)
+        ee = ee or spec.ee
+        lock = {**spec.lock, **lock}
+        display = name
+    elif s["nominal"]:
+        nominal_path = Path(s["nominal"])
+        package_dirs = _package_dirs(nominal_path)
+        display = None
+    else:
+        nominal_path = bundled_urdf("planar_4link_nominal")
+        package_dirs = ()
+        ee = ee or "tool"
+        display = None
+    nominal = load_robot(nominal_path, ee, package_dirs=package_dirs, lock=lock, name=display)
+    if limits:
+        nominal = nominal.with_limits(limits)
+
+    actual_xml = None
+    if s["wear"]:
+        spec_w = parse_wear_spec(s["wear"])
+        if spec_w.empty:
+            raise ConfigurationError(
+                f"--wear {s['wear']!r} changes nothing; give --scale, --offset or --random"
+            )
+        worn = wear_urdf(nominal_path, spec_w, absolute_meshes=True)
+        actual_xml = worn.xml
+        actual_path = tmp / "actual.urdf"
+        actual_path.write_bytes(worn.xml)
+    elif s["actual"]:
+        actual_path = Path(s["actual"])
+    elif profile == "paper":
+        actual_path = bundled_urdf("planar_4link_worn")
+    else:
+        actual_path = nominal_path
+    actual = load_robot(actual_path, nominal.frame_name, package_dirs=package_dirs, lock=lock)
+    if actual.joint_names != nominal.joint_names:
+        only_n = [j for j in nominal.joint_names if j not in actual.joint_names]
+        only_a = [j for j in actual.joint_names if j not in nominal.joint_names]
+        detail = (
+            f"only in nominal: {', '.join(only_n) or '-'}; only in actual: {', '.join(only_a) or '-'}"
+            if only_n or only_a
+            else f"different order: {', '.join(nominal.joint_names)} vs {', '.join(actual.joint_names)}"
+        )
+        raise ConfigurationError(
+            f"nominal {nominal_path} and actual {actual_path} have different joints ({detail})"
+        )
+    return nominal, actual, nominal_path, actual_path, actual_xml
+
+
+def _start(s: dict[str, Any], robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
+    """The start configuration and how it was chosen; ``limited`` has the URDF(/overridden) bounds."""
+    value = s["start"]
+    if value == "paper":
+        return robot.clip(np.full(robot.nq, PAPER_START)), f"paper ({PAPER_START} rad per joint)"
+    if value == "auto":
+        if (
+            s["robot"] in HOME
+            and len(HOME[s["robot"]]) == robot.nq
+            and limited.within_bounds(HOME[s["robot"]])
+        ):
+            return np.array(HOME[s["robot"]], dtype=float), f"{s['robot']} home posture"
+        lo, hi = limited.lower, limited.upper
+        mid = np.where(np.isfinite(lo) & np.isfinite(hi), (lo + hi) / 2, np.where(np.isfinite(lo), lo, 0.0))
+        mid = np.where(~np.isfinite(lo) & np.isfinite(hi), hi, mid)
+        return robot.clip(mid), "middle of each joint range"
+    q = np.asarray(value, dtype=float)
+    if q.shape != (robot.nq,):
+        raise ConfigurationError(
+            f"--start needs {robot.nq} values ({', '.join(robot.joint_names)}), got {len(q)}"
+        )
+    for name, v, lo, hi in zip(robot.joint_names, q, robot.lower, robot.upper, strict=True):
+        if not lo <= v <= hi:
+            raise ConfigurationError(f"--start: joint {name} = {v} is outside its limits [{lo}, {hi}]")
+    return q, "given"
+
+
+def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
+    """Validate every setting and load everything; raises an :class:`IlcPinError` on bad input."""
+    s = dict(settings)
+    profile = "robot" if (s["nominal"] or s["robot"]) else "paper"
+    defaults = {**DEFAULTS_COMMON, **(DEFAULTS_PAPER if profile == "paper" else DEFAULTS_ROBOT)}
+    nominal, actual, nominal_path, actual_path, actual_xml = _load_models(s, profile, tmp)
+    limited = nominal
+    ik_robot = nominal.without_limits() if s["no_limits"] else nominal
+    task = make_task(s["task"] or defaults["task"])
+    s_start = {**s, "start": s["start"] or defaults["start"]}
+    start, start_label = _start(s_start, ik_robot, limited)
+    gamma = s["gamma"] or defaults["gamma"]
+    gain = make_gain(gamma)
+    r: dict[str, Any] = {
+        "task": task.name,
+        "start": to_jsonable(start),
+        "start_from": start_label,
+        "gamma": gamma,
+    }
+    reference, label = reference_from_settings(s, defaults, profile, task, ik_robot, start, r)
+    gain.value(reference[:1], reference[:1], task.dim)  # a per-component gain of the wrong size fails now
+    max_trials = s["max_trials"] if s["max_trials"] is not None else defaults["max_trials"]
+    tol = s["tol"] if s["tol"] is not None else defaults["tol"]
+    metric = s["metric"] or defaults["metric"]
+    if max_trials < 1:
+        raise ConfigurationError(f"--max-trials must be >= 1, got {max_trials}")
+    if not (math.isfinite(tol) and tol > 0):
+        raise ConfigurationError(f"--tol must be a finite number > 0, got {tol}")
+    r.update(
+        profile=profile,
+        nominal=str(nominal_path),
+        actual=None if actual_xml is not None else str(actual_path),
+        wear=s["wear"],
+        ee=nominal.frame_name,
+        lock=dict(nominal.locked),
+        no_limits=bool(s["no_limits"]),
+        limits=s["limits"] or [],
+        max_trials=max_trials,
+        tol=tol,
+        metric=metric,
+    )
+    return Experiment(
+        settings=s,
+        resolved=r,
+        profile=profile,
+        nominal=ik_robot,
+        actual=actual,
+        nominal_urdf=nominal_path,
+        actual_urdf=actual_path,
+        actual_xml=actual_xml,
+        task=task,
+        reference=reference,
+        reference_label=label,
+        start=start,
+        gain=gain,
+        max_trials=max_trials,
+        tol=tol,
+        metric=metric,
+    )
