@@ -53,6 +53,7 @@ def _section(title: str) -> str:
 PYTHON_BLOCKS = {
     "minimal": ("worn = load_robot(bundled_urdf(", None),
     "ik": ("ik = IKSolver(nominal, task)", "minimal"),
+    "session": ("RunSession.open(settings, work)", None),
     "viewer": ("LiveViewer(", "minimal"),  # "task, nominal, worn: the minimal example above"
 }
 
@@ -114,6 +115,20 @@ def test_minimal_example_converges_and_prints_status_and_eq15_per_trial():
     assert theta.shape == (int(shape.group(1)), int(shape.group(2)))
     np.testing.assert_array_equal(theta, result.trials[-1].theta)
     assert np.all(np.abs(theta) <= EQ23_UPPER)
+
+
+def test_session_block_runs_trial_by_trial_into_its_run_directory(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    ns, printed = _run_python("session")
+    result = ns["result"]
+    assert _print_comments("session") == [f"{result.status} {len(result.trials)}"] == printed
+    assert result.status == "converged"
+    run = tmp_path / "runs" / "lib"
+    stored = sorted(p.name for p in (run / "trials").iterdir())
+    assert stored == [f"trial_{k:04d}.json" for k in range(1, len(result.trials) + 1)]
+    assert json.loads((run / "run.json").read_text())["status"] == "converged"
+    shape = re.search(r"theta = session.plan\(\)  # \((\d+), (\d+)\) joints", _python_block("session")[1])
+    assert shape and ns["theta"].shape == (int(shape.group(1)), int(shape.group(2)))
 
 
 def test_constrained_ik_block_prints_what_its_comment_shows():

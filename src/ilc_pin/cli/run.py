@@ -40,10 +40,6 @@ HELP = "learn a joint trajectory for any robot: URDFs or example-robot-data arms
 
 
 # ---------------------------------------------------------------------------- arguments
-def _flag(key: str) -> str:
-    return "--" + key.replace("_", "-")
-
-
 EPILOG = """\
 defaults                  no robot given (paper, Ex. 2)           --nominal / --robot given
   robots                  bundled planar_4link nominal / worn     actual = nominal unless --actual/--wear

@@ -42,7 +42,7 @@ from .directory import (
     package_versions,
 )
 from .experiment import Experiment, build_experiment
-from .settings import KEYS, merge
+from .settings import KEYS, merge, normalise
 
 __all__ = ["PER_INVOCATION", "RunSession", "default_out"]
 
@@ -163,10 +163,13 @@ class RunSession:
 
     @classmethod
     def open(cls, settings: Mapping[str, Any], workdir: str | Path, *, resume: str | Path | None = None):
-        """Validate ``settings`` (:func:`~ilc_pin.runs.settings.merge`'s form; on resume, over the
-        stored run's) into an :class:`~ilc_pin.runs.experiment.Experiment` and check the output
-        directory, or the stored trials when resuming. Writes nothing but the worn URDF of a
-        ``wear`` setting, into ``workdir`` (a temporary folder the caller owns)."""
+        """Validate ``settings`` (the keys of :data:`~ilc_pin.runs.settings.KEYS` with the values a
+        TOML file or the flags would give, e.g. ``{"nominal": "arm.urdf", "wear": "--scale
+        j3=1.02", "max_trials": 8}``; on resume, over the stored run's) into an
+        :class:`~ilc_pin.runs.experiment.Experiment`, and check the output directory, or the
+        stored trials when resuming. Writes nothing but the worn URDF of a ``wear`` setting, into
+        ``workdir`` (a temporary folder the caller owns)."""
+        settings = {key: normalise(key, value) for key, value in settings.items()}
         if resume is None:
             exp = build_experiment(merge(settings), Path(workdir))
             out = check_writable(exp.settings["out"]) if exp.settings["out"] else default_out()

@@ -28,7 +28,7 @@ __all__ = [
 def held_blocks(
     hess, grad, jac, r, theta, lower, upper, at_lower, at_upper, h_out, g_out, a_out, b_out, c_out
 ):
-    """The QP blocks of ``IKSolver._block_steps`` with the joints in ``at_lower`` / ``at_upper``
+    """The QP blocks of ``blocks.BlockSteps.steps`` with the joints in ``at_lower`` / ``at_upper``
     held on that bound: their step ``c = bound - theta`` moved to the right-hand side, their rows
     and columns of ``H`` replaced by the identity's, their columns of ``J`` zeroed::
 
@@ -67,7 +67,7 @@ def held_blocks(
 
 @compiled
 def blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper, trust, solved, push_tol):
-    """``IKSolver._blocks_ok``: (k,) mask of the steps ``x`` that solve their sample's boxed QP.
+    """``blocks.BlockSteps.ok``: (k,) mask of the steps ``x`` that solve their sample's boxed QP.
 
     ``theta + x`` inside the joint box, ``|x| <= trust``, ``s = H x + g + J^T y`` pushing every
     held joint inwards (``s >= -push_tol`` at a lower bound, ``<= push_tol`` at an upper one);
@@ -120,7 +120,7 @@ def blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper,
 
 @compiled
 def converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt_tol, res_out, grad_out):
-    """The convergence test of a batched round (``IKSolver._rounds``), per sample:
+    """The convergence test of a batched round (``batch.BatchSolver._chunk``), per sample:
     ``||r|| <= tol`` and either ``max|x| <= step_tol`` or the projected Lagrangian gradient
     ``P(g + J^T y)`` (``P``: at a lower bound only negative components count, at an upper one
     only positive ones) at most ``kkt_tol``, or else the same with the free joints'
@@ -170,7 +170,7 @@ def converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt
 
 @compiled
 def face_guesses(hess, grad, jac, theta, x, y, at_lower, at_upper, lower, upper, trust, push_tol, rows):
-    """The next active-set guess of the batched round (``IKSolver._rounds``) for the samples
+    """The next active-set guess of the batched round (``batch.BatchSolver._chunk``) for the samples
     ``rows`` whose step was refused: the held joints, less those whose bound multiplier
     ``s = H x + g + J^T y`` pulls them off their bound (``s < -push_tol`` at a lower bound,
     ``s > push_tol`` at an upper one), plus the joints the step pushed out of the box.
