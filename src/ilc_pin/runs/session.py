@@ -153,7 +153,7 @@ class RunSession:
     ):
         exp = experiment
         self.experiment, self.out, self.resumed = exp, out, stored is not None
-        self.directory = None
+        self.directory: RunDirectory | None = None
         self._stored = stored
         self.learner = Learner(
             IKSolver(exp.nominal, exp.task, theta_rest=exp.start), exp.reference, exp.gain,
