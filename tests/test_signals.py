@@ -190,3 +190,25 @@ def test_sigkill_keeps_the_finished_trials_and_resume_clears_what_it_left(tmp_pa
     for name in mine:
         (out / name).unlink()
     _resume_to_the_uninterrupted_result(tmp_path, out, done)
+
+
+def test_deferred_interrupts_raise_only_where_checked_and_at_once_on_a_second_signal():
+    """The first SIGINT or SIGTERM is recorded, not raised (a KeyboardInterrupt raised inside
+    numba's loading of a kernel came out as a SystemError and exit 1); check() raises it."""
+    from ilc_pin.runs.interrupts import DeferredInterrupts
+
+    seen = []
+    before = {signum: signal.getsignal(signum) for signum in (signal.SIGINT, signal.SIGTERM)}
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        with DeferredInterrupts() as interrupts:
+            os.kill(os.getpid(), signum)
+            time.sleep(0.05)  # delivered: nothing raised here
+            assert interrupts.requested == signum
+            progress = interrupts.progress(lambda done, total: seen.append(done))
+            with pytest.raises(KeyboardInterrupt):
+                progress(1, 10)
+            assert seen == []  # checked before the inner callback
+            with pytest.raises(KeyboardInterrupt):
+                os.kill(os.getpid(), signum)
+                time.sleep(0.05)  # the second signal raises at once
+    assert {signum: signal.getsignal(signum) for signum in before} == before  # restored

@@ -14,7 +14,6 @@ kept; ``--resume``).
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 import tempfile
 from collections.abc import Callable
@@ -29,6 +28,7 @@ from ..norms import NORMS
 from ..robots import EXAMPLE_ROBOTS
 from ..runs.directory import THETA_FILE
 from ..runs.experiment import Experiment
+from ..runs.interrupts import DeferredInterrupts
 from ..runs.progress import TrialProgress
 from ..runs.session import RunSession
 from ..runs.settings import KEYS, load_config, merge, normalise
@@ -179,10 +179,6 @@ def _require(module: str, flag: str) -> None:
         raise ConfigurationError(f"{flag} needs ilc_pin.{module}, which cannot be imported ({exc})") from None
 
 
-def _sigterm(signum, frame):  # pragma: no cover - exercised by the subprocess test
-    raise KeyboardInterrupt
-
-
 _METRIC_NAMES = {
     "max": "max error max_j ||e(j)||",
     "eq15": "Eq. 15 norm",
@@ -250,38 +246,36 @@ def run(args: argparse.Namespace) -> int:
         exp = session.experiment
         _check_outputs(exp.settings)
         viewer = None
-        try:
-            old_handler = signal.signal(signal.SIGTERM, _sigterm)
-        except ValueError:  # not the main thread
-            old_handler = None
-        try:
-            if exp.settings["viz"] or exp.settings["viz_url"]:
-                viewer = _open_viewer(exp, exp.settings)
-                print(f"viewer:  {viewer.url}", flush=True)
-            session.start()
-            _describe(exp, session.out, resuming=session.resumed)
-            _singularity_warning(exp)
-            session.observers.append(TrialTable())
-            if viewer is not None:
-                session.observers.append(_Guarded(viewer, "viewer"))
-            for record in session.trials:  # the resumed trials, shown again (not written again)
-                for observer in session.observers:
-                    observer(record)
+        with DeferredInterrupts() as interrupts:
             try:
-                result = session.run(progress=TrialProgress(first_trial=len(session.trials) + 1))
-            except KeyboardInterrupt:
-                done = session.interrupted()
-                print(
-                    f"ilc-pin: stopped; {done} finished trials kept in {session.out}; continue with: "
-                    f"ilc-pin run --resume {session.out}",
-                    file=sys.stderr,
-                )
-                raise
-        finally:
-            if old_handler is not None:
-                signal.signal(signal.SIGTERM, old_handler)
-            if viewer is not None:
-                viewer.close()
+                if exp.settings["viz"] or exp.settings["viz_url"]:
+                    viewer = _open_viewer(exp, exp.settings)
+                    print(f"viewer:  {viewer.url}", flush=True)
+                session.start()
+                _describe(exp, session.out, resuming=session.resumed)
+                _singularity_warning(exp)
+                session.observers.append(TrialTable())
+                if viewer is not None:
+                    session.observers.append(_Guarded(viewer, "viewer"))
+                for record in session.trials:  # the resumed trials, shown again (not written again)
+                    for observer in session.observers:
+                        observer(record)
+                session.observers.append(interrupts.check)  # a signal stops the run after a saved trial
+                progress = interrupts.progress(TrialProgress(first_trial=len(session.trials) + 1))
+                try:
+                    interrupts.check()
+                    result = session.run(progress=progress)
+                except KeyboardInterrupt:
+                    done = session.interrupted()
+                    print(
+                        f"ilc-pin: stopped; {done} finished trials kept in {session.out}; continue with: "
+                        f"ilc-pin run --resume {session.out}",
+                        file=sys.stderr,
+                    )
+                    raise
+            finally:
+                if viewer is not None:
+                    viewer.close()
         _extras(exp, exp.settings, result.trials)
     print(f"{result.status}: {result.reason}; limit violations: {result.violations}")
     if result.trials:
