@@ -127,17 +127,6 @@ def test_urdf_without_movable_joint(tmp_path):
         load_robot(path)
 
 
-def test_continuous_joint_is_reported_unsupported(tmp_path):
-    path = tmp_path / "cont.urdf"
-    path.write_text(
-        '<robot name="r"><link name="a"/><link name="b"/>'
-        '<joint name="spin" type="continuous"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/></joint>'
-        "</robot>"
-    )
-    with pytest.raises(UnsupportedRobot, match="spin"):
-        load_robot(path)
-
-
 def test_locking_a_joint_removes_it_from_the_model():
     robot = load_robot(URDF / "planar_4link_nominal.urdf", "tool", lock={"joint4": 0.3})
     assert robot.joint_names == ["joint1", "joint2", "joint3"]

@@ -9,9 +9,8 @@ import pytest
 from conftest import URDF
 
 from ilc_pin.cli import main
-from ilc_pin.robots import load_example_robot
+from ilc_pin.robots import EXAMPLE_ROBOTS, load_example_robot
 from ilc_pin.runs.directory import RunDirectory
-from ilc_pin.runs.experiment import HOME
 
 # 2 % longer upper arm, 1.5 % shorter forearm, a 3 mm offset at the wrist
 WEAR = {
@@ -63,11 +62,14 @@ def test_bundled_arm6_learns_its_worn_twin(tmp_path, capsys):
     _check_learnt(out, 4)  # the README's table in "Your own robot": converged at trial 4
 
 
-@pytest.mark.parametrize("name", sorted(HOME))
+@pytest.mark.parametrize("name", sorted(EXAMPLE_ROBOTS))
 def test_home_postures_are_inside_the_limits_and_away_from_singularities(name):
+    spec = EXAMPLE_ROBOTS[name]
     robot = load_example_robot(name)
-    q = np.array(HOME[name])
-    span = robot.upper - robot.lower
+    q = np.array(spec.home)
+    assert q.shape == (robot.nq,)
+    span = np.where(np.isfinite(robot.upper - robot.lower), robot.upper - robot.lower, 2 * np.pi)
     assert np.all(q - robot.lower >= 0.05 * span) and np.all(robot.upper - q >= 0.05 * span)
     _, jac = robot.placement_and_jacobian(q)
-    assert np.linalg.svd(jac, compute_uv=False)[-1] > 0.1
+    rows = 3 if spec.task == "position" else 6  # the task's rows of the Jacobian
+    assert np.linalg.svd(jac[:rows], compute_uv=False)[-1] > 0.1

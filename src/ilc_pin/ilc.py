@@ -26,6 +26,7 @@ from . import norms as _norms
 from .errors import InvalidGain
 from .ik import IKSolver
 from .plant import Plant
+from .task import fitting_task
 
 __all__ = [
     "AdaptiveGain",
@@ -43,6 +44,7 @@ __all__ = [
 CONVERGED = "converged"
 TRIAL_CAP = "trial_cap"
 DIVERGED = "diverged"
+UNDERACTUATED = "underactuated"
 
 
 # ---------------------------------------------------------------------------- gains
@@ -268,6 +270,30 @@ def stop_reason(errors: Sequence[float], tol: float, patience: int) -> tuple[str
     return None
 
 
+def underactuated_reason(robot, task, trials: Sequence[TrialRecord]) -> tuple[str, str] | None:
+    """``(UNDERACTUATED, reason)`` when the arm has fewer joints than the task has dimensions (a
+    6-D pose on a 5-joint chain), the last trial's IK left samples unreachable, and learning has
+    stopped winning: the error fell by less than 10 % since the trial before. Learning cannot add
+    the motions the joints do not give, so the run stops there instead of trying until the error
+    grows. A degenerate but consistent task (the planar arm's pose, whose out-of-plane
+    coordinates never change) keeps learning: its error falls by 23 % or more per trial even
+    while its IK reports samples out of the nominal model's reach. ``None`` otherwise."""
+    record = trials[-1]
+    unreachable = record.ik_status.get("unreachable", 0)
+    if not unreachable or robot.nq >= task.dim or len(trials) < 2:
+        return None
+    before, now = trials[-2].e_norm, record.e_norm
+    if not (math.isfinite(before) and math.isfinite(now)) or now < 0.9 * before:
+        return None
+    fit = fitting_task(task, robot.nq)
+    return UNDERACTUATED, (
+        f"{unreachable} of {len(record.theta)} samples unreachable in trial {record.index} and the error "
+        f"no longer falls ({before:.3g} -> {now:.3g}): the {task.name} task asks for {task.dim} "
+        f"independent tool motions and the chain to {robot.frame_name!r} has {robot.nq} joints"
+        + (f"; the {fit} task fits it" if fit else "")
+    )
+
+
 # ---------------------------------------------------------------------------- the loop
 def solve_trial(
     solver: IKSolver,
@@ -365,11 +391,17 @@ class Learner:
 
     def plan(self, progress: Progress | None = None) -> np.ndarray:
         """The joints of the next trial (N, nq): the IK of :attr:`y_des`, warm-started from the
-        last trial (or sample to sample from ``theta0`` in trial 1). ``progress(done, N)``."""
+        last trial (or sample to sample from ``theta0`` in trial 1), the angles of unbounded
+        continuous joints unwrapped along the samples (:meth:`Robot.unwrap
+        <ilc_pin.robot.Robot.unwrap>`). ``progress(done, N)``."""
         if self.stop is not None:
             raise RuntimeError(f"the learning has stopped ({self.stop[0]}): no trial to plan")
-        self._planned = solve_trial(self.solver, self.y_des, self.warm, self.theta0, progress)
-        return self._planned[0]
+        theta, statuses, worst = solve_trial(self.solver, self.y_des, self.warm, self.theta0, progress)
+        robot = self.solver.robot
+        if robot.continuous:  # no 2 pi jump between neighbouring samples
+            theta = robot.unwrap(theta)
+        self._planned = (theta, statuses, worst)
+        return theta
 
     def learn(self, y: np.ndarray) -> TrialRecord:
         """Record the planned trial with its measured tool samples ``y`` (N, size) and prepare the
@@ -385,6 +417,8 @@ class Learner:
         self._planned = None
         self.trials.append(record)
         self.stop = stop_reason([t.e_norm for t in self.trials], self.tol, self.patience)
+        if self.stop is None:
+            self.stop = underactuated_reason(solver.robot, self.task, self.trials)
         self.gamma = self.gain.value(record.y_des, record.y, self.task.dim)
         self._advance(record)
         return record

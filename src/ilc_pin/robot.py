@@ -5,6 +5,25 @@ user's side: changing the limits or the frame gives a new :class:`Robot` that sh
 
 Conventions: joint values in [rad] (revolute) or [m] (prismatic); poses are
 ``transform_tool_to_world`` (``pin.SE3``); Jacobians are ``(6, nv)`` with the linear part first.
+
+Any URDF a user brings, as measured on example-robot-data's arms:
+
+* **continuous joints** become revolute joints with an unbounded angle (``lower = -inf``,
+  ``upper = +inf``, one coordinate in [rad]), the representation mink uses: Pinocchio's own
+  continuous joint has two coordinates (cos, sin) and one velocity, which every array of a run
+  (IK, trial records, CSVs) would have to carry and convert; an angle never wraps, so a learnt
+  trajectory is continuous along its samples, and its kinematics and Jacobian are those of the
+  continuous joint. ``--limits`` may bound one like any revolute joint.
+* **frames by name**: a body or operational frame is preferred to a joint frame of the same name
+  (they coincide for fixed joints; z1's ``gripperStator``, SO-100's ``gripper``), see
+  :func:`find_frame`.
+* **the tool's chain only**: joints that do not move the end-effector frame (the other arm,
+  the head, the wheels, the grippers of a tree robot) are locked, at zero projected onto their
+  bounds (Pinocchio's neutral configuration for joints of more coordinates) and listed in
+  :attr:`Robot.off_chain`.
+* **mimic joints** are honoured through Pinocchio (``mimic=True``: a follower has no coordinate
+  of its own and moves with its leader); a floating or planar joint on the tool's chain is
+  refused with one line.
 """
 
 from __future__ import annotations
@@ -26,7 +45,7 @@ from .errors import (
     UnsupportedRobot,
 )
 
-__all__ = ["Robot", "load_robot", "parse_limit_overrides"]
+__all__ = ["Robot", "find_frame", "load_robot", "parse_limit_overrides"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,8 +59,11 @@ class Robot:
         upper: upper joint bounds, shape (nq,), [rad] or [m]; ``+inf`` when unbounded.
         urdf_path: the URDF the model came from, if any.
         package_dirs: folders used to resolve ``package://`` mesh paths.
-        locked: joints removed from the model and the values they are locked at.
+        locked: joints removed from the model at the user's request and their values.
         name: a human-readable name for tables and plots.
+        continuous: names of the URDF's continuous joints kept in the model (one unbounded angle
+            each, [rad]; a ``--limits`` override may bound them).
+        off_chain: joints removed because they do not move the end-effector frame.
     """
 
     model: pin.Model
@@ -52,10 +74,11 @@ class Robot:
     package_dirs: tuple[str, ...] = ()
     locked: Mapping[str, float] = field(default_factory=dict)
     name: str = "robot"
+    continuous: tuple[str, ...] = ()
+    off_chain: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        if not self.model.existFrame(self.frame_name):
-            raise FrameNotFound(self.frame_name, self.frame_names)
+        frame_id = find_frame(self.model, self.frame_name)
         lower = np.array(self.lower, dtype=float).reshape(-1)
         upper = np.array(self.upper, dtype=float).reshape(-1)
         if lower.shape != (self.model.nq,) or upper.shape != (self.model.nq,):
@@ -70,7 +93,7 @@ class Robot:
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)
         object.__setattr__(self, "_data", self.model.createData())
-        object.__setattr__(self, "_frame_id", self.model.getFrameId(self.frame_name))
+        object.__setattr__(self, "_frame_id", frame_id)
 
     # ------------------------------------------------------------------ description
     @property
@@ -85,8 +108,9 @@ class Robot:
 
     @property
     def joint_names(self) -> list[str]:
-        """Names of the movable joints, in configuration order."""
-        return list(self.model.names)[1:]
+        """Names of the joints with a coordinate, in configuration order (mimic followers have
+        none: they move with their leader)."""
+        return _coordinate_joints(self.model)
 
     @property
     def frame_names(self) -> list[str]:
@@ -157,8 +181,46 @@ class Robot:
         return self.with_bounds(np.full(self.nq, -np.inf), np.full(self.nq, np.inf))
 
     def with_frame(self, frame_name: str) -> Robot:
-        """A copy whose end-effector is ``frame_name``."""
+        """A copy whose end-effector is ``frame_name`` (on the same joints)."""
         return replace(self, frame_name=frame_name)
+
+    def unwrap(self, theta: np.ndarray) -> np.ndarray:
+        """``theta`` (N, nq) with each unbounded continuous joint's angle moved by multiples of
+        2 pi so that neighbouring samples differ by at most pi (the same tool poses)."""
+        theta = np.array(theta, dtype=float)
+        names = self.joint_names
+        for joint in self.continuous:
+            k = names.index(joint)
+            if np.isinf(self.lower[k]) and np.isinf(self.upper[k]) and len(theta) > 1:
+                steps = np.diff(theta[:, k])
+                shift = np.concatenate([[0.0], np.cumsum(-2 * np.pi * np.round(steps / (2 * np.pi)))])
+                theta[:, k] += shift
+        return theta
+
+
+_FRAME_PREFERENCE = (
+    pin.FrameType.BODY,
+    pin.FrameType.OP_FRAME,
+    pin.FrameType.FIXED_JOINT,
+    pin.FrameType.JOINT,
+)
+
+
+def find_frame(model: pin.Model, name: str) -> int:
+    """The index of frame ``name``: a body frame if there is one of that name, else an operational
+    frame, a fixed-joint frame, a joint frame (URDFs may give a joint and its child link the same
+    name). :class:`FrameNotFound` (listing every frame) when none has that name."""
+    ids = [i for i, frame in enumerate(model.frames) if frame.name == name]
+    if not ids:
+        raise FrameNotFound(name, [f.name for f in model.frames])
+    rank = {kind: r for r, kind in enumerate(_FRAME_PREFERENCE)}
+    return min(ids, key=lambda i: (rank.get(model.frames[i].type, len(rank)), i))
+
+
+def _coordinate_joints(model: pin.Model) -> list[str]:
+    """Names of the joints that have coordinates, in the order of the configuration vector."""
+    joints = [j for j in range(1, model.njoints) if model.joints[j].nq > 0]
+    return [model.names[j] for j in sorted(joints, key=lambda j: model.joints[j].idx_q)]
 
 
 def _check_urdf_file(path: Path) -> ET.Element:
@@ -203,40 +265,42 @@ def load_robot(
     """
     path = Path(urdf)
     root = _check_urdf_file(path)
+    continuous = _continuous_as_revolute(root)
     try:
-        full = pin.buildModelFromUrdf(str(path))
+        full = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"), mimic=True)
     except Exception as exc:  # noqa: BLE001 - pinocchio raises bare RuntimeError/ValueError
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise RobotLoadError(str(path), f"Pinocchio could not parse it ({first})") from None
     if full.nq == 0:
         raise UnsupportedRobot(f"{path}: the URDF has no movable joint")
-    movable = list(full.names)[1:]
-    multi = [n for n in movable if full.joints[full.getJointId(n)].nq != 1]
+    movable = _coordinate_joints(full)
+    ee = ee or full.frames[len(full.frames) - 1].name
+    chain = [j for j in full.supports[full.frames[find_frame(full, ee)].parentJoint] if j > 0]
+    multi = [full.names[j] for j in chain if full.joints[j].nq > 1]
     if multi:
+        kinds = ", ".join(
+            f"{full.names[j]} ({full.joints[j].shortname()})" for j in chain if full.joints[j].nq > 1
+        )
         raise UnsupportedRobot(
-            f"{path}: joints {', '.join(multi)} have more than one coordinate "
-            "(continuous/floating/planar); ilc_pin handles revolute and prismatic joints: "
-            "give them a <limit> and type 'revolute'"
+            f"{path}: joints {kinds} on the chain to {ee!r} have more than one coordinate (floating or "
+            "planar); ilc_pin handles revolute, prismatic, continuous and mimic joints"
         )
     lower = np.array(full.lowerPositionLimit, dtype=float)
     upper = np.array(full.upperPositionLimit, dtype=float)
-    model = full
+    for joint in continuous:
+        k = full.joints[full.getJointId(joint)].idx_q
+        lower[k], upper[k] = -np.inf, np.inf
     lock = dict(lock or {})
-    if lock:
-        q_ref = np.clip(np.zeros(full.nq), lower, upper)
-        ids = []
-        for joint, value in lock.items():
-            if joint not in movable:
-                raise JointNotFound(joint, movable)
-            jid = full.getJointId(joint)
-            q_ref[full.joints[jid].idx_q] = float(value)
-            ids.append(jid)
-        keep = [full.joints[j].idx_q for j in range(1, full.njoints) if j not in ids]
-        model = pin.buildReducedModel(full, ids, q_ref)
-        lower, upper = lower[keep], upper[keep]
+    for joint in lock:  # a mimic follower may be named too (it has no value of its own)
+        if joint not in list(full.names)[1:]:
+            raise JointNotFound(joint, movable)
+    off_chain = [
+        full.names[j] for j in range(1, full.njoints) if j not in chain and full.names[j] not in lock
+    ]
+    model, lower, upper = _reduce(full, path, lower, upper, lock, off_chain)
     if model.nq == 0:
-        raise UnsupportedRobot(f"{path}: every movable joint is locked")
-    ee = ee or model.frames[len(model.frames) - 1].name
+        raise UnsupportedRobot(f"{path}: every movable joint of the chain to {ee!r} is locked")
+    kept = set(_coordinate_joints(model))
     robot = Robot(
         model=model,
         frame_name=ee,
@@ -246,8 +310,51 @@ def load_robot(
         package_dirs=tuple(str(p) for p in package_dirs),
         locked=lock,
         name=name or root.get("name", path.stem),
+        continuous=tuple(j for j in continuous if j in kept),
+        off_chain=tuple(j for j in off_chain if j in movable),
     )
     return robot.with_limits(limits) if limits else robot
+
+
+def _continuous_as_revolute(root: ET.Element) -> list[str]:
+    """Turn every ``continuous`` joint of the URDF tree into a revolute joint (in place; its
+    bounds are set to +-inf after loading) and return their names."""
+    names = []
+    for joint in root.iter("joint"):
+        if joint.get("type") == "continuous":
+            joint.set("type", "revolute")
+            limit = joint.find("limit")
+            if limit is None:
+                limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
+            limit.set("lower", "-1e10")  # replaced by -inf / +inf: an unbounded angle
+            limit.set("upper", "1e10")
+            names.append(joint.get("name", ""))
+    return names
+
+
+def _reduce(full: pin.Model, path: Path, lower, upper, lock: Mapping[str, float], off_chain: Sequence[str]):
+    """The model with the ``lock`` joints (at their values) and the ``off_chain`` ones (at zero
+    projected onto their bounds, Pinocchio's neutral configuration for joints of several
+    coordinates, no coordinate for mimic followers) removed; ``(model, lower, upper)``."""
+    if not lock and not off_chain:
+        return full, lower, upper
+    q_ref = pin.neutral(full)
+    ids = []
+    for joint in (*off_chain, *lock):
+        jmodel = full.joints[full.getJointId(joint)]
+        if jmodel.nq == 1:
+            k = jmodel.idx_q
+            q_ref[k] = float(lock[joint]) if joint in lock else min(max(0.0, lower[k]), upper[k])
+        ids.append(full.getJointId(joint))
+    try:
+        model = pin.buildReducedModel(full, sorted(ids), q_ref)
+    except Exception as exc:  # noqa: BLE001 - pinocchio raises bare RuntimeError/ValueError
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise UnsupportedRobot(
+            f"{path}: cannot lock {', '.join(lock) or 'the joints off the tool chain'} ({first})"
+        ) from None
+    keep = [full.joints[full.getJointId(j)].idx_q for j in _coordinate_joints(model)]
+    return model, lower[keep], upper[keep]
 
 
 def parse_limit_overrides(specs: Sequence[str]) -> dict[str, tuple[float, float]]:

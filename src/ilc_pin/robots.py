@@ -22,11 +22,23 @@ __all__ = ["EXAMPLE_ROBOTS", "ExampleRobot", "example_robot_dir", "load_example_
 
 @dataclass(frozen=True)
 class ExampleRobot:
-    """Where an example-robot-data arm lives and how it is used by default."""
+    """Where an example-robot-data arm lives and how it is used by default.
 
-    urdf: str  # relative to the robots folder
-    ee: str  # default end-effector frame
-    lock: Mapping[str, float] = field(default_factory=dict)  # joints locked by default
+    Attributes:
+        urdf: the URDF, relative to the robots folder.
+        ee: the default end-effector frame.
+        lock: joints on the tool's chain locked by default (grippers, fingers) and their values.
+        home: the start posture ``--start auto`` uses [rad or m]: bent, inside the limits, away
+            from singularities (the smallest singular value of the task Jacobian >= 0.1; a test
+            checks it), with room for a 5 cm circle around the tool.
+        task: the default task when the arm cannot do the 6-D ``pose`` (fewer than 6 joints).
+    """
+
+    urdf: str
+    ee: str
+    lock: Mapping[str, float] = field(default_factory=dict)
+    home: tuple[float, ...] = ()
+    task: str | None = None
 
 
 EXAMPLE_ROBOTS: dict[str, ExampleRobot] = {
@@ -34,13 +46,49 @@ EXAMPLE_ROBOTS: dict[str, ExampleRobot] = {
         "panda_description/urdf/panda.urdf",
         "panda_hand_tcp",
         {"panda_finger_joint1": 0.0, "panda_finger_joint2": 0.0},
+        (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
     ),
-    "ur5": ExampleRobot("ur_description/urdf/ur5_robot.urdf", "tool0"),
-    "ur10": ExampleRobot("ur_description/urdf/ur10_robot.urdf", "tool0"),
+    "ur5": ExampleRobot(
+        "ur_description/urdf/ur5_robot.urdf", "tool0", home=(0.0, -1.571, 1.571, -1.571, -1.571, 0.0)
+    ),
+    "ur10": ExampleRobot(
+        "ur_description/urdf/ur10_robot.urdf", "tool0", home=(0.0, -1.571, 1.571, -1.571, -1.571, 0.0)
+    ),
+    "ur3": ExampleRobot(
+        "ur_description/urdf/ur3_robot.urdf", "tool0", home=(0.0, -1.571, 1.571, -1.571, -1.571, 0.0)
+    ),
     "talos_arm": ExampleRobot(
         "talos_data/robots/talos_left_arm.urdf",
         "gripper_left_base_link",
         {"gripper_left_joint": 0.0},
+        (1.5, -1.0, -1.6, 0.1, 0.5, 0.2),
+    ),
+    "kinova": ExampleRobot(
+        "kinova_description/robots/kinova.urdf",
+        "j2s6s200_end_effector",
+        home=(1.33, 4.28, 1.14, 0.06, 5.25, -0.76),
+    ),
+    "xarm7": ExampleRobot(
+        "xarm_description/urdf/xarm7.urdf", "link_eef", home=(-1.04, -1.56, -0.35, 0.85, 2.06, 0.96, 0.77)
+    ),
+    "z1": ExampleRobot(
+        "z1_description/urdf/z1.urdf", "gripperStator", home=(-1.31, 1.92, -0.96, 1.0, 0.02, 0.65)
+    ),
+    "so101": ExampleRobot(
+        "so_arm_description/urdf/so101.urdf",
+        "gripper_frame_link",
+        home=(-0.34, 0.0, -0.31, 1.34, 0.67),
+        task="position",
+    ),
+    "baxter_left": ExampleRobot(
+        "baxter_description/urdf/baxter.urdf",
+        "left_gripper",
+        home=(0.83, 0.42, -0.79, 2.16, -0.17, 1.64, 0.1),
+    ),
+    "tiago_arm": ExampleRobot(
+        "tiago_description/robots/tiago.urdf",
+        "arm_tool_link",
+        home=(0.28, 1.75, 0.72, -3.17, 1.02, 1.44, -0.98, -1.3),
     ),
 }
 """The arms ``--robot NAME`` knows."""

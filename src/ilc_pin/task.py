@@ -30,7 +30,9 @@ __all__ = [
     "PositionTask",
     "TASK_NAMES",
     "Task",
+    "fitting_task",
     "make_task",
+    "motion_deficit",
     "pose_to_se3",
     "se3_to_pose",
 ]
@@ -181,3 +183,32 @@ def make_task(name: str) -> Task:
     if name not in tasks:
         raise InvalidTask(f"unknown task {name!r}; choose one of {', '.join(TASK_NAMES)}")
     return tasks[name]()
+
+
+def motion_deficit(task: Task, robot: Robot, q: np.ndarray, targets: np.ndarray) -> tuple[int, float]:
+    """What the arm at ``q`` cannot do of what ``targets`` (N, size) ask, to first order:
+    ``(rank of the task Jacobian J at q, max_j ||(I - J J^+) r_j|| / ||r_j||)`` with ``r_j`` the
+    task residual of target ``j`` at ``q`` (the share of each displacement outside the motions the
+    joints give; 0 when every target is reachable by a first-order step). Rank tolerance
+    ``1e-6 sigma_max``."""
+    q = np.asarray(q, dtype=float)
+    _, jac = task.residual(robot, q, targets[0])
+    sigma = np.linalg.svd(jac, compute_uv=False)
+    rank = int(np.count_nonzero(sigma > 1e-6 * max(float(sigma[0]), 1e-300))) if sigma.size else 0
+    proj = jac @ np.linalg.pinv(jac, rcond=1e-6)
+    worst = 0.0
+    for target in targets:
+        r = task.residual(robot, q, target)[0]
+        size = float(np.linalg.norm(r))
+        if size > 1e-12:
+            worst = max(worst, float(np.linalg.norm(r - proj @ r)) / size)
+    return rank, worst
+
+
+def fitting_task(task: Task, joints: int) -> str | None:
+    """The largest built-in task smaller than ``task`` that ``joints`` joints can perform in
+    general: ``position`` for a pose, ``xy`` for a position; ``None`` when there is none."""
+    for name, dim in (("position", 3), ("xy", 2)):
+        if dim < task.dim and joints >= dim:
+            return name
+    return None

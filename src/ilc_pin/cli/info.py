@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import ConfigurationError, FrameNotFound
+from ..errors import ConfigurationError
 from ..files import to_jsonable
 from ..robot import Robot, load_robot
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir, load_example_robot
@@ -43,7 +43,7 @@ def _chain(urdf, robot: Robot) -> list[dict[str, Any]]:
     by_child = {j.child: j for j in urdf.robot.joints}
     joint_names = {j.name: j for j in urdf.robot.joints}
     link = robot.frame_name
-    if link in joint_names:
+    if link not in {k.name for k in urdf.robot.links} and link in joint_names:  # a joint's frame
         link = joint_names[link].child
     chain = []
     seen = set()
@@ -90,6 +90,7 @@ def describe(robot: Robot, urdf_path: Path) -> dict[str, Any]:
         "ee": robot.frame_name,
         "joints": movable,
         "locked": dict(robot.locked),
+        "off_chain": list(robot.off_chain),
         "fixed_joints": [j.name for j in urdf.robot.joints if j.type == "fixed"],
         "chain": chain,
         "reach": float(sum(c["length"] for c in chain)),
@@ -103,12 +104,16 @@ def _print_text(info: dict[str, Any]) -> None:
     width = max(len(j["name"]) for j in info["joints"])
     for k, j in enumerate(info["joints"], start=1):
         axis = " ".join(f"{v:g}" for v in j["axis"]) if j["axis"] is not None else "-"
-        print(
-            f"  {k:>2}  {j['name']:<{width}}  {j['type']:<9}  axis {axis:<10}  "
-            f"[{j['lower']:+.4f}, {j['upper']:+.4f}]"
-        )
+        unbounded = j["lower"] == -np.inf and j["upper"] == np.inf
+        bounds = "unbounded" if unbounded else f"[{j['lower']:+.4f}, {j['upper']:+.4f}]"
+        print(f"  {k:>2}  {j['name']:<{width}}  {j['type']:<10}  axis {axis:<10}  {bounds}")
     if info["locked"]:
         print("locked: " + ", ".join(f"{k} = {v:g}" for k, v in info["locked"].items()))
+    if info["off_chain"]:
+        print(
+            f"off the chain to {info['ee']!r} (they do not move it; locked, left out of the IK): "
+            + ", ".join(info["off_chain"])
+        )
     print("fixed joints: " + (", ".join(info["fixed_joints"]) or "none"))
     print(f"chain to {info['ee']!r} (joint origin xyz in the parent link frame, length = ||xyz||):")
     cum = 0.0
@@ -117,7 +122,7 @@ def _print_text(info: dict[str, Any]) -> None:
         cum += c["length"]
         xyz = " ".join(f"{v:+.4f}" for v in c["xyz"])
         print(
-            f"  {c['joint']:<{cw}}  {c['type']:<9}  {c['parent']} -> {c['child']}: xyz {xyz}  "
+            f"  {c['joint']:<{cw}}  {c['type']:<10}  {c['parent']} -> {c['child']}: xyz {xyz}  "
             f"length {c['length']:.4f} m  (sum {cum:.4f} m)"
         )
     print(f"sum of link lengths to the end-effector: {info['reach']:.4f} m")
@@ -137,8 +142,6 @@ def run(args: argparse.Namespace) -> int:
     else:
         path = Path(args.urdf)
         robot = load_robot(path, args.ee)
-    if args.ee and not robot.model.existFrame(args.ee):  # pragma: no cover - load_robot checks it
-        raise FrameNotFound(args.ee, robot.frame_names)
     info = describe(robot, path)
     if args.json:
         print(json.dumps(to_jsonable(info), indent=2))

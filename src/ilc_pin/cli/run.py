@@ -204,6 +204,14 @@ def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
             ", --limits overrides)" if exp.settings["limits"] else ")"
         )
     print(f"limits:  {limits}; locked: {', '.join(f'{k}={v:g}' for k, v in nom.locked.items()) or 'none'}")
+    if nom.off_chain:
+        names = ", ".join(nom.off_chain[:6]) + (", ..." if len(nom.off_chain) > 6 else "")
+        print(
+            f"chain:   {nom.nq} joints move {nom.frame_name!r}; {len(nom.off_chain)} others do not and are "
+            f"locked ({names})"
+        )
+    if nom.continuous:
+        print(f"continuous: {', '.join(nom.continuous)} (unbounded angles [rad], unwrapped along samples)")
     print(f"task:    {exp.task.name}; reference: {exp.reference_label}")
     print(f"start:   {exp.resolved['start_from']}: {np.round(exp.start, 4).tolist()}")
     metric = _METRIC_NAMES.get(exp.metric, exp.metric)

@@ -202,11 +202,10 @@ class IKSolver:
         (finite bounds only), both projected onto the bounds; empty when ``restarts=False``."""
         if not self.restarts:
             return []
-        centre = np.where(
-            np.isfinite(self.robot.lower) & np.isfinite(self.robot.upper),
-            0.5 * (self.robot.lower + self.robot.upper),
-            self.theta_rest,
-        )
+        lower, upper = self.robot.lower, self.robot.upper
+        bounded = np.isfinite(lower) & np.isfinite(upper)
+        centre = self.theta_rest.copy()
+        centre[bounded] = 0.5 * (lower[bounded] + upper[bounded])  # -inf + inf is no centre
         return [self.robot.clip(self.theta_rest), self.robot.clip(centre)]
 
     # ------------------------------------------------------------------ helpers

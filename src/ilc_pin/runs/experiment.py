@@ -38,7 +38,7 @@ from ..files import to_jsonable
 from ..ilc import Gain, make_gain
 from ..robot import Robot, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
-from ..task import Task, make_task
+from ..task import Task, fitting_task, make_task, motion_deficit
 from ..wear import parse_wear_spec, wear_urdf
 from .directory import sha256_bytes, sha256_file
 from .reference import reference_from_settings
@@ -48,19 +48,9 @@ __all__ = [
     "DEFAULTS_PAPER",
     "DEFAULTS_ROBOT",
     "Experiment",
-    "HOME",
     "PAPER_START",
     "build_experiment",
 ]
-
-HOME: dict[str, tuple[float, ...]] = {
-    "panda": (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
-    "ur5": (0.0, -1.571, 1.571, -1.571, -1.571, 0.0),
-    "ur10": (0.0, -1.571, 1.571, -1.571, -1.571, 0.0),
-    "talos_arm": (1.5, -1.0, -1.6, 0.1, 0.5, 0.2),
-}
-"""Start postures ``--start auto`` uses for the example robots [rad]: bent, away from limits
-and singularities (smallest singular value of the tool Jacobian >= 0.12)."""
 
 PAPER_START = 1e-3
 """The paper's rest posture of Eq. 9 [rad], ``--start paper``."""
@@ -210,14 +200,13 @@ def _start(s: dict[str, Any], robot: Robot, limited: Robot) -> tuple[np.ndarray,
     if value == "paper":
         return robot.clip(np.full(robot.nq, PAPER_START)), f"paper ({PAPER_START} rad per joint)"
     if value == "auto":
-        if (
-            s["robot"] in HOME
-            and len(HOME[s["robot"]]) == robot.nq
-            and limited.within_bounds(HOME[s["robot"]])
-        ):
-            return np.array(HOME[s["robot"]], dtype=float), f"{s['robot']} home posture"
+        home = EXAMPLE_ROBOTS[s["robot"]].home if s["robot"] in EXAMPLE_ROBOTS else ()
+        if len(home) == robot.nq and limited.within_bounds(home):
+            return np.array(home, dtype=float), f"{s['robot']} home posture"
         lo, hi = limited.lower, limited.upper
-        mid = np.where(np.isfinite(lo) & np.isfinite(hi), (lo + hi) / 2, np.where(np.isfinite(lo), lo, 0.0))
+        bounded = np.isfinite(lo) & np.isfinite(hi)
+        mid = np.where(np.isfinite(lo), lo, 0.0)
+        mid[bounded] = (lo[bounded] + hi[bounded]) / 2  # continuous joints (unbounded): 0
         mid = np.where(~np.isfinite(lo) & np.isfinite(hi), hi, mid)
         return robot.clip(mid), "middle of each joint range"
     q = np.asarray(value, dtype=float)
@@ -231,6 +220,23 @@ def _start(s: dict[str, Any], robot: Robot, limited: Robot) -> tuple[np.ndarray,
     return q, "given"
 
 
+def _check_task_fits(task: Task, robot: Robot, start: np.ndarray, reference: np.ndarray) -> None:
+    """Refuse a task with more dimensions than the chain has joints when the reference asks, from a
+    non-singular start, for motions the joints do not give (to first order, more than 5 % of a
+    sample's displacement); a degenerate but consistent task (the planar arm's pose) passes."""
+    if robot.nq >= task.dim:
+        return
+    rank, outside = motion_deficit(task, robot, start, reference)
+    if rank < robot.nq or outside <= 0.05:  # a singular start says nothing; the trials will tell
+        return
+    fit = fitting_task(task, robot.nq)
+    raise ConfigurationError(
+        f"the {task.name} task asks for {task.dim} independent tool motions and the chain to "
+        f"{robot.frame_name!r} has {robot.nq} joints: the reference asks for motions they do not give "
+        f"({outside:.0%} of a sample's displacement)" + (f"; use --task {fit}" if fit else "")
+    )
+
+
 def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     """Validate every setting and load everything; raises an :class:`IlcPinError` on bad input."""
     s = dict(settings)
@@ -239,7 +245,8 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     nominal, actual, nominal_path, actual_path, actual_xml = _load_models(s, profile, tmp)
     limited = nominal
     ik_robot = nominal.without_limits() if s["no_limits"] else nominal
-    task = make_task(s["task"] or defaults["task"])
+    robot_task = EXAMPLE_ROBOTS[s["robot"]].task if s["robot"] in EXAMPLE_ROBOTS else None
+    task = make_task(s["task"] or robot_task or defaults["task"])
     s_start = {**s, "start": s["start"] or defaults["start"]}
     start, start_label = _start(s_start, ik_robot, limited)
     gamma = s["gamma"] or defaults["gamma"]
@@ -252,6 +259,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     }
     reference, label = reference_from_settings(s, defaults, profile, task, ik_robot, start, r)
     gain.value(reference[:1], reference[:1], task.dim)  # a per-component gain of the wrong size fails now
+    _check_task_fits(task, ik_robot, start, reference)
     max_trials = s["max_trials"] if s["max_trials"] is not None else defaults["max_trials"]
     tol = s["tol"] if s["tol"] is not None else defaults["tol"]
     metric = s["metric"] or defaults["metric"]
