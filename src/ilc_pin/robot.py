@@ -147,12 +147,13 @@ class Robot:
         """Tool placement and its frame Jacobian, shape (6, nv), in ``reference``.
 
         With ``LOCAL_WORLD_ALIGNED`` the first three rows are d(position in world)/dq [m/rad];
-        with ``LOCAL`` the rows are the tool twist in the tool frame.
+        with ``LOCAL`` the rows are the tool twist in the tool frame. (6, 1) for a single joint
+        (Pinocchio hands that back as a vector).
         """
         q = np.asarray(q, dtype=float)
         pin.computeJointJacobians(self.model, self.data, q)
         pin.updateFramePlacements(self.model, self.data)
-        jac = pin.getFrameJacobian(self.model, self.data, self.frame_id, reference)
+        jac = pin.getFrameJacobian(self.model, self.data, self.frame_id, reference).reshape(6, self.model.nv)
         return pin.SE3(self.data.oMf[self.frame_id]), jac
 
     def link_placements(self, q: np.ndarray) -> dict[str, pin.SE3]:

@@ -44,7 +44,7 @@ def _constraint(problem: Problem, model, data, frame):
             def jac(q):
                 pin.computeJointJacobians(model, data, q)
                 delta = target.actInv(pin.updateFramePlacement(model, data, frame))
-                return pin.Jlog6(delta) @ pin.getFrameJacobian(model, data, frame, pin.LOCAL)
+                return pin.Jlog6(delta) @ pin.getFrameJacobian(model, data, frame, pin.LOCAL).reshape(6, -1)
 
             return fun, jac
 

@@ -59,6 +59,7 @@ class VectorKinematics:
         self.model, self.data, self.frame = robot.model, robot.data, robot.frame_id
         self.dim = dim
         n = robot.nq
+        self._j6_shape = (6, n)  # Pinocchio returns a (6,) vector for a single joint
         self._zero = np.zeros((n, n))
         # Q.flat as a linear map of the multipliers: Q.flat = lambda @ q_map (one entry per column)
         idx, src, sgn = self.q_tables
@@ -74,7 +75,7 @@ class VectorKinematics:
         model, data, frame = self.model, self.data, self.frame
         pin.computeJointJacobians(model, data, q)
         pos = pin.updateFramePlacement(model, data, frame).translation
-        j6 = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED)
+        j6 = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED).reshape(self._j6_shape)
         return pos[: self.dim] - target, j6[: self.dim], j6
 
     def curvature(self, j6, lam):
@@ -106,7 +107,7 @@ class VectorKinematics:
             joint_jacobians(model, data, q)
             pos.append(frame_placement(model, data, frame).translation)
             j6s.append(frame_jacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED))
-        j6 = np.array(j6s)
+        j6 = np.array(j6s).reshape(len(j6s), *self._j6_shape)
         return np.array(pos)[:, : self.dim] - targets, j6[:, : self.dim], j6
 
 
@@ -129,7 +130,7 @@ class PoseKinematics(VectorKinematics):
         model, data, frame = self.model, self.data, self.frame
         pin.computeJointJacobians(model, data, q)
         delta = target.actInv(pin.updateFramePlacement(model, data, frame))
-        j6 = pin.getFrameJacobian(model, data, frame, pin.LOCAL)
+        j6 = pin.getFrameJacobian(model, data, frame, pin.LOCAL).reshape(self._j6_shape)
         return pin.log6(delta).vector, pin.Jlog6(delta) @ j6, j6
 
     def targets(self, y_des):
@@ -150,7 +151,7 @@ class PoseKinematics(VectorKinematics):
             rs.append(log6(delta).vector)
             jlogs.append(jlog6(delta))
             j6s.append(frame_jacobian(model, data, frame, pin.LOCAL))
-        j6 = np.array(j6s)
+        j6 = np.array(j6s).reshape(len(j6s), *self._j6_shape)
         return np.array(rs), np.array(jlogs) @ j6, j6
 
 
