@@ -357,6 +357,16 @@ def test_the_zoo_learns_a_5cm_circle_from_the_shell(tmp_path, capsys, name):
     )
     assert manifest["reference"]["samples"] == 100 and manifest["resolved"]["radius"] == 0.05
     assert manifest["resolved"]["task"] == (EXAMPLE_ROBOTS[name].task or "pose")
+    out = capsys.readouterr().out
+    robot = load_example_robot(name)
+    if robot.off_chain:  # the settings printout says how many joints were locked, and why
+        ee = EXAMPLE_ROBOTS[name].ee
+        assert (
+            f"chain:   {robot.nq} joints move {ee!r}; {len(robot.off_chain)} others do not and are locked"
+            in out
+        )
+    if robot.continuous:
+        assert f"continuous: {', '.join(robot.continuous)} (unbounded angles [rad]" in out
 
 
 def test_a_ur3_with_a_continuous_wrist_learns_from_its_file(tmp_path):
@@ -388,3 +398,15 @@ def test_a_chain_of_one_joint_solves(tmp_path):
     np.testing.assert_allclose(path.theta[:, 0], t, atol=1e-9)
     again = solver.solve_batch(4.0 * np.column_stack([np.cos(t + 0.05), np.sin(t + 0.05)]), path.theta)
     np.testing.assert_allclose(again.theta[:, 0], t + 0.05, atol=1e-9)
+
+
+def test_the_viewer_draws_an_arm_with_continuous_joints_and_a_tree_robot_arm():
+    from ilc_pin.viz.geometry import load_visuals
+
+    kinova = load_visuals(load_example_robot("kinova"))
+    assert {f"j2s6s200_link_{k}" for k in range(1, 7)} <= {v.link for v in kinova}
+    assert {v.kind for v in kinova} == {"mesh"}
+    baxter = load_example_robot("baxter_left")
+    links = {v.link for v in load_visuals(baxter)}
+    assert {"left_upper_shoulder", "left_lower_forearm", "right_upper_shoulder"} <= links  # the whole robot
+    assert links <= set(baxter.frame_names)
