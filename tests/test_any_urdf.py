@@ -289,15 +289,27 @@ def test_a_degenerate_but_consistent_pose_task_still_converges(tmp_path, capsys)
 
 
 # ---------------------------------------------------------------------------- the zoo
-ZOO = {  # the arm, and the wear: a 2 % longer link and a 3 mm offset at the wrist
-    "kinova": ("j2s6s200_joint_3", "j2s6s200_joint_6"),
-    "z1": ("joint3", "joint6"),
-    "xarm7": ("joint3", "joint6"),
-    "baxter_left": ("left_e0", "left_w1"),
-    "tiago_arm": ("arm_3_joint", "arm_6_joint"),
-    "ur3": ("elbow_joint", "wrist_3_joint"),
-    "so101": ("elbow_flex", "wrist_flex"),
-}
+def _robot_table() -> dict[str, dict[str, str]]:
+    """The README's table of the arms ``--robot`` knows, by name."""
+    text = (ROOT / "README.md").read_text()
+    start = text.index("| `--robot` | tool frame |")
+    lines = text[start:].split("\n\n")[0].splitlines()
+    header = [c.strip().strip("`") for c in lines[0].strip("|").split("|")]
+    rows = [[c.strip().strip("`") for c in line.strip("|").split("|")] for line in lines[2:]]
+    return {row[0]: dict(zip(header, row, strict=True)) for row in rows}
+
+
+ZOO = _robot_table()
+
+
+def test_the_readme_table_lists_every_robot():
+    assert sorted(ZOO) == sorted(EXAMPLE_ROBOTS)
+    for name, row in ZOO.items():
+        robot = load_example_robot(name)
+        assert row["tool frame"] == EXAMPLE_ROBOTS[name].ee and int(row["joints"]) == robot.nq
+        assert int(row["continuous"]) == len(robot.continuous)
+        assert int(row["locked off the chain"]) == len(robot.off_chain)
+        assert row["task"] == (EXAMPLE_ROBOTS[name].task or "pose")
 
 
 def _native_tool_pose(urdf, ee, names, q) -> pin.SE3:
@@ -350,17 +362,19 @@ def _zoo_run(tmp_path, argv, task):
 
 @pytest.mark.parametrize("name", sorted(ZOO))
 def test_the_zoo_learns_a_5cm_circle_from_the_shell(tmp_path, capsys, name):
-    scaled, offset = ZOO[name]
-    wear = f"--scale {scaled}=1.02 --offset {offset}=0.003,0,0"
-    manifest = _zoo_run(
-        tmp_path, ["run", "--robot", name, "--wear", wear], EXAMPLE_ROBOTS[name].task or "pose"
-    )
+    """Each row of the README's robot table, run as it says, gives the table's numbers."""
+    row = ZOO[name]
+    wear = f"--scale {row['J (scaled)']}=1.02 --offset {row['K (offset)']}=0.003,0,0"
+    manifest = _zoo_run(tmp_path, ["run", "--robot", name, "--wear", wear], row["task"])
     assert manifest["reference"]["samples"] == 100 and manifest["resolved"]["radius"] == 0.05
-    assert manifest["resolved"]["task"] == (EXAMPLE_ROBOTS[name].task or "pose")
+    assert manifest["resolved"]["task"] == row["task"]
+    assert len(manifest["trials"]) == int(row["trials"])
+    assert manifest["summary"]["errors"][-1] == pytest.approx(float(row["final max error"]), rel=0.05)
+    assert sum(t["violations"] for t in manifest["trials"]) == int(row["violations"])
     out = capsys.readouterr().out
     robot = load_example_robot(name)
     if robot.off_chain:  # the settings printout says how many joints were locked, and why
-        ee = EXAMPLE_ROBOTS[name].ee
+        ee = row["tool frame"]
         assert (
             f"chain:   {robot.nq} joints move {ee!r}; {len(robot.off_chain)} others do not and are locked"
             in out
