@@ -5,10 +5,10 @@ The views only place geometry; every number they draw comes from the trial recor
 models (forward kinematics for link poses) and the reference. meshcat is imported lazily.
 Modules: :mod:`.server` (the meshcat-server process, loopback only), :mod:`.connection` (its
 ZeroMQ protocol with timeouts), :mod:`.geometry` (a robot's visuals), :mod:`.scene` (what is
-drawn where), :mod:`.live` (:class:`LiveViewer`), :mod:`.replay` (:func:`write_replay_html`),
-:mod:`.plots` (PNG figures). Nothing here waits for a browser (no ``vis.wait()``, no
-``get_image()``); every request to the server has a timeout, after which the live view switches
-itself off and the run goes on.
+drawn where), :mod:`.legend` (the colour key, fixed to the camera), :mod:`.live`
+(:class:`LiveViewer`), :mod:`.replay` (:func:`write_replay_html`), :mod:`.plots` (PNG figures).
+Nothing here waits for a browser (no ``vis.wait()``, no ``get_image()``); every request to the
+server has a timeout, after which the live view switches itself off and the run goes on.
 """
 
 from .connection import ViewerDisconnected

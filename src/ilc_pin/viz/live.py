@@ -26,7 +26,7 @@ class LiveViewer:
     ``LiveViewer(robot, task, reference, nominal=None, url=None, ghost=True)`` starts a
     meshcat-server on 127.0.0.1 (or, with ``url="tcp://127.0.0.1:6000"``, attaches to a running
     one), draws the worn ``robot`` (the plant), the ``nominal`` model as a translucent ghost at
-    the same joints when ``ghost`` is true, and the reference path. Each call ``viewer(trial)``
+    the same joints when ``ghost`` is true, the reference path and a legend. Each call ``viewer(trial)``
     draws the trial's measured path (colour ramp first -> last, the latest highlighted), its
     desired path, sends a browser-side animation of the robot through the trial's samples at
     ``fps`` frames per second (the robot rests at the last sample) and marks the joints at a

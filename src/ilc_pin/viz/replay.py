@@ -36,7 +36,8 @@ def write_replay_html(
     The page embeds the viewer's JavaScript and every mesh, needs no network and opens from
     file://. It plays the robot (and the ``nominal`` ghost, when given) through each trial's
     samples at ``fps`` frames per second with ``hold`` seconds between trials, and shows the
-    reference, the measured paths (ramp), and the current trial's highlighted and desired paths.
+    reference, the measured paths (ramp), and the current trial's highlighted and desired paths,
+    with a legend of the colours.
     The MeshCat controls (top right, "Animations") play, pause and scrub it.
 
     Raises:

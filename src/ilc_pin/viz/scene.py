@@ -10,13 +10,16 @@ frame, the frame of :meth:`ilc_pin.robot.Robot.link_placements`)::
         ghost/<link>/<geometry>            the nominal model at the same joints, translucent
         paths/reference                    y_ref (green)
         paths/trial_<k>                    y of trial k, colour ramp pale -> dark blue
-        paths/latest                       y of the latest trial (orange, larger)
+        paths/latest                       y of the latest trial (yellow, larger)
         paths/desired                      y_des of the latest trial: the corrected path the IK got
+    /Grid                                  the floor at the base's height, translated by -c too
+    /Cameras/default/rotated/<object>/ilc_pin_legend   the legend, fixed to the camera (.legend)
 
 MeshCat's orbit camera always turns about the three.js origin and meshcat 0.3.2 cannot move its
 target, so the scene (with ``/Grid`` and ``/Axes``) is shifted by ``-c`` instead and the camera is
-placed relative to the origin: looking down ``z`` for planar arms, a three-quarter view for 3-D
-robots.
+placed relative to the origin: looking down ``z`` at the reference and the base for planar arms;
+for 3-D robots a three-quarter view of the paths, close enough that they fill a good part of the
+picture, from beyond them so that the arm reaches towards the camera.
 """
 
 from __future__ import annotations
@@ -34,8 +37,9 @@ from ..robot import Robot
 from ..task import Task
 from .connection import Raw
 from .geometry import Visual, load_visuals, mesh_object, node_name, rgb_int
+from .legend import LegendRow, draw_legend
 
-__all__ = ["POINTS_PER_SEGMENT", "ROOT", "Scene", "View", "send_replay", "working_area"]
+__all__ = ["POINTS_PER_SEGMENT", "ROOT", "Scene", "View", "floor_grid", "send_replay", "working_area"]
 
 ROOT = "ilc_pin"
 """Name of this package's subtree under ``/meshcat``."""
@@ -50,7 +54,13 @@ GHOST_RGBA = (0.55, 0.80, 1.00, 0.35)
 BACKGROUND_RGB = ((0.97, 0.97, 0.98), (0.72, 0.75, 0.82))  # top, bottom: light, for contrast
 REFERENCE_SCALE, LATEST_SCALE = 2.2, 1.4  # point sizes relative to the trial paths
 CAMERA_FOV_DEG = 75.0  # meshcat's default perspective camera
+CAMERA_AZIMUTH_DEG, CAMERA_ELEVATION_DEG = 60.0, 30.0  # 3-D: right of the reach direction, above
 POINTS_PER_SEGMENT = 8  # paths are drawn as dense points: WebGL lines are 1 px wide
+PATH_MARGIN = 2.0  # 3-D: the framed sphere's radius over the paths' half-diagonal ...
+ARM_SHARE = 0.2  # ... and at least this share of the robot's size, so that the arm shows
+PATH_ORDER = {"reference": 10, "trial": 11, "desired": 12, "latest": 13}  # three.js renderOrder
+GRID_CELLS = 15  # floor cells on each side of the base
+GRID_RGB = (0.53, 0.53, 0.53)  # meshcat's grid lines
 
 
 def positions(task: Task, samples: np.ndarray) -> np.ndarray:
@@ -79,20 +89,29 @@ def ramp(k: int, count: int) -> tuple[float, float, float]:
 
 @dataclass(frozen=True)
 class View:
-    """Where the camera looks: the working area's centre [m], its radius [m], planar or not."""
+    """Where the camera looks and where the floor lies, in the world frame [m].
 
-    center: np.ndarray  # (3,), world frame
+    ``center`` (3,) is the orbit target, ``radius`` the radius of the sphere about it that the
+    camera frames, ``base`` (3,) the robot's base (the floor's centre and height), ``reach`` the
+    half-diagonal of the box around the base, the reference and (3-D) the robot at rest.
+    """
+
+    center: np.ndarray  # (3,)
     radius: float
     planar: bool
+    base: np.ndarray  # (3,)
+    reach: float
 
     def camera_position(self) -> list[float]:
         """Camera position in meshcat's ``/Cameras/default/rotated`` frame (y up) [m].
 
         The scene is shifted by ``-center``, so the camera sits at ``d u`` from the origin with
-        ``u = (0, -1e-3, 1)`` (down the z axis, world +y up on screen) for planar arms and
-        ``u`` at azimuth -45 deg, elevation 35 deg (three-quarter view) otherwise; ``d`` fits a
-        sphere of ``radius`` into the 75 deg field of view with a 20 % margin. World ``(x, y, z)``
-        is ``(x, z, -y)`` in the rotated frame.
+        ``u = (0, -1e-3, 1)`` (down the z axis, world +y up on screen) for planar arms; for 3-D
+        robots ``u`` is at elevation 30 deg and azimuth ``a - 60`` deg, ``a`` the heading of the
+        centre seen from the base (0 when it is above the base): the camera stands beyond the
+        paths, off to the side, and looks back at the arm reaching towards them. ``d`` fits the
+        sphere of ``radius`` into the 75 deg field of view with a 20 % margin. World
+        ``(x, y, z)`` is ``(x, z, -y)`` in the rotated frame.
         """
         half_fov = math.radians(CAMERA_FOV_DEG / 2)
         if self.planar:
@@ -100,18 +119,23 @@ class View:
             u = np.array([0.0, -1e-3, 1.0])
         else:
             d = 1.2 * self.radius / math.sin(half_fov)
-            az, el = math.radians(-45.0), math.radians(35.0)
+            dx, dy = (self.center - self.base)[:2]
+            heading = math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-3 * self.reach else 0.0
+            az, el = heading - math.radians(CAMERA_AZIMUTH_DEG), math.radians(CAMERA_ELEVATION_DEG)
             u = np.array([math.cos(az) * math.cos(el), math.sin(az) * math.cos(el), math.sin(el)])
         x, y, z = d * u / np.linalg.norm(u)
         return [float(x), float(z), float(-y)]
 
 
 def working_area(robot: Robot, task: Task, reference: np.ndarray) -> View:
-    """The region the camera frames: the box around the reference path and the robot's base
-    (plus, for 3-D robots, its frames at rest, so that a standing arm is in view).
+    """The region the camera frames.
 
-    Planar when every frame origin lies in z = 0 at two configurations (rest and a probe
-    configuration 0.3 rad / m off it, clipped to the bounds) and the reference has z = 0.
+    Planar arms (every frame origin in z = 0 at two configurations, rest and a probe 0.3 rad / m
+    off it clipped to the bounds, and the reference in z = 0): the box around the reference
+    and the base, radius at least 0.2 m. 3-D robots: the reference's box, with radius
+    ``max(PATH_MARGIN r_path, ARM_SHARE reach)`` (``r_path`` its half-diagonal, ``reach`` the
+    half-diagonal of the box around the reference, the base and the frames at rest): the
+    paths fill a good part of the picture and the arm stays in view around them.
     """
     ref = positions(task, reference)
     probe = robot.clip(robot.neutral() + 0.3)
@@ -121,11 +145,38 @@ def working_area(robot: Robot, task: Task, reference: np.ndarray) -> View:
     extent = float(np.ptp(np.vstack([ref, *frames]), axis=0).max())
     tol = 1e-9 + 1e-6 * extent
     planar = bool(np.all(np.abs(np.vstack(frames)[:, 2]) <= tol) and np.all(np.abs(ref[:, 2]) <= tol))
-    base = robot.link_placements(robot.neutral())[robot.model.frames[0].name].translation
+    base = robot.link_placements(robot.neutral())[robot.model.frames[0].name].translation.copy()
     pts = np.vstack([ref, base[None, :]] if planar else [ref, base[None, :], frames[0]])
     lo, hi = pts.min(axis=0), pts.max(axis=0)
-    radius = max(0.2, 0.5 * float(np.linalg.norm(hi - lo)))
-    return View(center=0.5 * (lo + hi), radius=radius, planar=planar)
+    reach = 0.5 * float(np.linalg.norm(hi - lo))
+    if planar:
+        return View(center=0.5 * (lo + hi), radius=max(0.2, reach), planar=True, base=base, reach=reach)
+    lo, hi = ref.min(axis=0), ref.max(axis=0)
+    radius = max(PATH_MARGIN * 0.5 * float(np.linalg.norm(hi - lo)), ARM_SHARE * reach, 1e-3)
+    return View(center=0.5 * (lo + hi), radius=radius, planar=False, base=base, reach=reach)
+
+
+def floor_grid(view: View) -> np.ndarray:
+    """The floor: a square grid in the plane z = base z, centred on the base, world frame.
+
+    Returns the end points of its segments, shape (2 M, 3) [m]. The cell is the largest 1-2-5
+    step [m] not above ``reach / 3`` (0.5 m for the planar 4-link arm, as meshcat's own grid;
+    0.1 m for the Panda), :data:`GRID_CELLS` cells on each side of the base. Every line is cut
+    at each cell: chromium's software renderer (SwiftShader, no GPU) drops a whole line segment
+    that passes behind the camera, so the long lines of meshcat's own 20 m grid vanish around a
+    camera close to the robot and only the far edge of the floor was left, a band near the top.
+    """
+    target = max(view.reach, 1e-3) / 3
+    exponent = math.floor(math.log10(target))
+    step = max(m * 10.0**exponent for m in (1, 2, 5) if m * 10.0**exponent <= target * (1 + 1e-9))
+    ticks = step * np.arange(-GRID_CELLS, GRID_CELLS + 1)  # (L,)
+    cuts = np.stack([ticks[:-1], ticks[1:]], axis=1)  # (L - 1, 2): each cell's ends
+    seg = np.zeros((2, len(ticks), len(cuts), 2, 3))  # (direction, line, cell, end, xyz)
+    seg[0, :, :, :, 0] = cuts  # lines along x, one per y tick
+    seg[0, :, :, :, 1] = ticks[:, None, None]
+    seg[1, :, :, :, 1] = cuts  # lines along y, one per x tick
+    seg[1, :, :, :, 0] = ticks[:, None, None]
+    return seg.reshape(-1, 3) + view.base
 
 
 class Scene:
@@ -187,6 +238,12 @@ class Scene:
         shift[:3, 3] = -self.view.center
         self.vis[ROOT].delete()
         self.vis[ROOT].set_transform(shift)
+        floor = mg.LineSegments(
+            mg.PointsGeometry(floor_grid(self.view).T.astype(np.float32)),
+            mg.LineBasicMaterial(color=rgb_int(GRID_RGB)),
+        ).lower()
+        floor["object"]["renderOrder"] = -1  # first: /Axes, on the same lines, stays visible
+        self.vis["/Grid"].window.send(Raw({"type": "set_object", "path": "/Grid", "object": floor}))
         self.vis["/Grid"].set_transform(shift)
         self.vis["/Axes"].set_transform(shift)
         self.vis["/Background"].set_property("top_color", list(BACKGROUND_RGB[0]))
@@ -196,6 +253,7 @@ class Scene:
         far = max(100.0, 20.0 * self.view.radius)
         camera.set_property("far", far)
         camera.set_property("near", far * 1e-4)
+        draw_legend(self.vis, self.legend_rows(), CAMERA_FOV_DEG / 2)
         for visual in self.visuals:
             self._draw_visual("robot", visual, None)
         for visual in self.ghost_visuals:
@@ -210,6 +268,19 @@ class Scene:
         self.draw_path("reference", positions(self.task, self.reference), REFERENCE_RGB, REFERENCE_SCALE)
         self.set_pose(self.robot.neutral(), None)
 
+    def legend_rows(self) -> list[LegendRow]:
+        """What the legend lists: every path's colour, the limit marker and (when drawn) the ghost."""
+        rows = [
+            LegendRow("reference", "reference", (REFERENCE_RGB,)),
+            LegendRow("trials", "measured, 1st->last", tuple(ramp(k, 4) for k in range(4))),
+            LegendRow("latest", "current trial", (LATEST_RGB,)),
+            LegendRow("desired", "desired (IK input)", (DESIRED_RGB,)),
+            LegendRow("limit", "joint at a limit", (LIMIT_RGB,), sphere=True),
+        ]
+        if self.nominal is not None:
+            rows.append(LegendRow("ghost", "nominal model", (GHOST_RGBA[:3],), opacity=GHOST_RGBA[3]))
+        return rows
+
     def _draw_visual(self, group: str, visual: Visual, rgba) -> None:
         node = self.vis[self.path(group, node_name(visual.link), node_name(visual.name))]
         obj = mesh_object(self.mc, visual, rgba)
@@ -221,13 +292,22 @@ class Scene:
         node.set_transform(visual.transform)
 
     def draw_path(self, name: str, points: np.ndarray, rgb: Sequence[float], scale: float = 1.0) -> None:
+        """Points along ``points`` (N, 3) [m], drawn over the robot (no depth test).
+
+        The robot's hand sits on the path it traces and would hide most of it from a close
+        camera; paths draw in the order reference, trials, desired, latest (``PATH_ORDER``).
+        """
         mg = self.mc.geometry
         dense = densify(np.asarray(points, float))
         color = np.tile(np.asarray(rgb, np.float32)[:, None], (1, len(dense)))
-        self.vis[self.path("paths", name)].set_object(
+        obj = mg.Points(
             mg.PointsGeometry(dense.T.astype(np.float32), color=color),
             mg.PointsMaterial(size=self.point_size * scale),
-        )
+        ).lower()
+        obj["materials"][0]["depthTest"] = False
+        obj["object"]["renderOrder"] = PATH_ORDER[name.split("_", 1)[0]]
+        node = self.vis[self.path("paths", name)]
+        node.window.send(Raw({"type": "set_object", "path": node.path.lower(), "object": obj}))
 
     # -- per trial
     def link_poses(self, q: np.ndarray) -> dict[str, np.ndarray]:
