@@ -28,7 +28,7 @@ from ilc_pin.plant import KinematicPlant
 from ilc_pin.robot import load_robot
 from ilc_pin.robots import load_example_robot
 from ilc_pin.task import PlanarTask, PositionTask
-from ilc_pin.trajectory import figure_eight
+from ilc_pin.trajectory import circle, figure_eight
 from ilc_pin.viz import LiveViewer, MeshcatServer, write_replay_html
 
 TASK = PlanarTask()
@@ -37,6 +37,8 @@ WORN4 = load_robot(URDF / "planar_4link_worn.urdf", "tool")
 NOM2 = load_robot(URDF / "planar_2link_nominal.urdf", "tool")
 REF = figure_eight()
 ROOT = "/meshcat/ilc_pin"
+CAMERA = "/Cameras/default/rotated/<object>"
+LEGEND = CAMERA + "/ilc_pin_legend"
 
 
 @pytest.fixture(scope="module")
@@ -86,6 +88,32 @@ def colors_of(node: dict) -> np.ndarray:
     """Vertex colours (M, 3) of a Points object."""
     packed = node["object"]["geometries"][0]["data"]["attributes"]["color"]["array"]
     return np.frombuffer(packed.data, dtype=np.float32).reshape(-1, 3).astype(float)
+
+
+def project(camera: list[float], center: np.ndarray, points: np.ndarray, aspect: float = 4 / 3) -> np.ndarray:
+    """Normalised device coordinates (N, 2) of world points ``points`` (N, 3) [m] in meshcat's
+    view: the scene shifted by ``-center``, the camera at ``camera`` (rotated frame, y up)
+    looking at the origin with three.js's up vector +y and a 75 deg vertical field of view."""
+    p = np.asarray(camera, float)
+    s = np.asarray(points, float) - center
+    rel = np.column_stack([s[:, 0], s[:, 2], -s[:, 1]]) - p  # world -> three.js (x, z, -y)
+    forward = -p / np.linalg.norm(p)
+    right = np.cross(forward, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    depth, t = rel @ forward, math.tan(math.radians(75.0 / 2))
+    assert np.all(depth > 0), "behind the camera"
+    return np.column_stack([(rel @ right) / (depth * t * aspect), (rel @ up) / (depth * t)])
+
+
+def legend_parts(state: dict) -> dict[str, dict]:
+    """Legend part (``<row>/swatch_<k>``, ``<row>/label``, ``panel``) -> its object."""
+    prefix = LEGEND + "/"
+    return {
+        p[len(prefix) :]: node["object"]
+        for p, node in state.items()
+        if p.startswith(prefix) and node["object"]
+    }
 
 
 def leaf(path: str) -> str:
@@ -267,6 +295,48 @@ def test_live_scene_holds_robot_ghost_paths_markers_and_the_last_pose(trials):
         assert np.linalg.norm(p - center[:2]) < half_view
     assert np.ptp(REF[:, 0]) > 0.1 * half_view, "and the path is not a speck"
     np.testing.assert_allclose(state["/Grid"]["transform"], shift)
+    grid = points_of(state["/Grid"])  # the floor, in the plane of the base
+    np.testing.assert_allclose(grid[:, 2], 0.0)
+    assert grid[:, :2].min() < -5 and grid[:, :2].max() > 5  # all around the arm (0.5 m cells)
+
+    # the legend names the colour of every path, the limit marker and the ghost, as drawn
+    parts = legend_parts(state)
+    drawn = {
+        "reference": colors_of(state[ROOT + "/paths/reference"])[:1],
+        "trials": np.array([colors_of(state[f"{ROOT}/paths/trial_{t.index:03d}"])[0] for t in trials]),
+        "latest": colors_of(state[ROOT + "/paths/latest"])[:1],
+        "desired": colors_of(state[ROOT + "/paths/desired"])[:1],
+    }
+    markers = [state[p]["object"]["materials"][0] for p in state if "/limit_" in p and state[p]["object"]]
+    ghost = next(m for m in ghost_materials if m["opacity"] < 1)
+    for row, label in LEGEND_LABELS.items():
+        swatches = sorted(k for k in parts if k.startswith(row + "/swatch_"))
+        colors = np.array([_rgb(parts[k]["materials"][0]["color"]) for k in swatches])
+        texture = parts[row + "/label"]["textures"][0]
+        assert texture["type"] == "_text" and texture["text"].strip() == label, row
+        if row in drawn:  # the ramp: its first and last swatch are the first and last trial's colour
+            np.testing.assert_allclose(colors[[0, -1]], drawn[row][[0, -1]], atol=1 / 255, err_msg=row)
+        elif row == "limit":
+            assert colors[0].tolist() == _rgb(markers[0]["color"]).tolist()
+        else:
+            assert colors[0].tolist() == _rgb(ghost["color"]).tolist()
+            assert parts[row + "/swatch_0"]["materials"][0]["opacity"] == ghost["opacity"]
+    assert len([k for k in parts if k.startswith("trials/swatch_")]) >= 3
+    assert all(obj["materials"][0]["depthTest"] is False for obj in parts.values())  # drawn on top
+
+
+LEGEND_LABELS = {
+    "reference": "reference",
+    "trials": "measured, 1st->last",
+    "latest": "current trial",
+    "desired": "desired (IK input)",
+    "limit": "joint at a limit",
+    "ghost": "nominal model",
+}
+
+
+def _rgb(color: int) -> np.ndarray:
+    return np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255]) / 255
 
 
 def test_replay_on_the_live_viewer_plays_every_trial(trials):
@@ -386,11 +456,47 @@ def test_panda_meshes_resolve_and_the_locked_fingers_follow_the_hand():
         link = state[paths[0].rsplit("/", 1)[0]]["transform"]
         np.testing.assert_allclose(link @ node["transform"], gdata.oMg[k].homogeneous, atol=1e-12)
 
-    # a 3-D robot gets a three-quarter view: azimuth -45 deg, elevation 35 deg (camera frame: y up)
-    x, up, minus_y = state["/Cameras/default/rotated/<object>"]["props"]["position"]
+
+def test_3d_view_frames_the_5cm_circle_close_up_with_the_arm_and_the_floor_under_it():
+    """The Panda's 5 cm circle (the CLI's default reference around the home posture's tool): the
+    camera looks at the circle's centre from beyond it, 30 deg above, 60 deg right of the
+    direction the arm reaches in; the circle spans >= 15 % of an 800 x 600 picture's width, the
+    hand and more links are in view, and the floor lies at the base, under the robot."""
+    panda, task = load_example_robot("panda"), PositionTask()
+    home = panda.clip(np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]))
+    start = panda.placement(home).translation
+    reference = circle(start, 0.05, n=100)
+    with LiveViewer(panda, task, reference, ghost=False) as viewer:
+        state = scene_state(server_commands(viewer.zmq_url))
+    camera = state[CAMERA]["props"]["position"]
+    shift = state[ROOT]["transform"]
+    center = -shift[:3, 3]
+    np.testing.assert_allclose(center, 0.5 * (reference.min(axis=0) + reference.max(axis=0)), atol=1e-12)
+    x, up, minus_y = camera
     r = math.sqrt(x * x + up * up + minus_y * minus_y)
-    assert math.degrees(math.asin(up / r)) == pytest.approx(35.0)
-    assert math.degrees(math.atan2(-minus_y, x)) == pytest.approx(-45.0)
+    assert math.degrees(math.asin(up / r)) == pytest.approx(30.0)
+    heading = math.degrees(math.atan2(center[1], center[0]))  # the base is the world origin
+    assert math.degrees(math.atan2(-minus_y, x)) == pytest.approx(heading - 60.0)
+
+    ndc = project(camera, center, reference)
+    assert np.all(np.abs(ndc) < 0.9), "the whole circle is in the picture"
+    share = np.ptp(ndc[:, 0]) / 2
+    assert share >= 0.15, f"the circle spans {share:.1%} of the width"
+    links = panda.link_placements(home)
+    origins = np.array([links[name].translation for name in links])
+    inside = np.all(np.abs(project(camera, center, origins)) < 1, axis=1)
+    assert inside[list(links).index("panda_hand")] and inside.sum() >= 4, dict(
+        zip(links, inside, strict=True)
+    )
+
+    np.testing.assert_allclose(state["/Grid"]["transform"], shift)  # the floor moves with the scene
+    grid = points_of(state["/Grid"])
+    np.testing.assert_allclose(grid[:, 2], links["panda_link0"].translation[2], atol=1e-7)
+    assert grid[:, :2].min() <= -1.0 and grid[:, :2].max() >= 1.0  # under the whole reach
+    segments = np.linalg.norm(grid[1::2] - grid[::2], axis=1)
+    assert segments.max() <= 0.1 + 1e-6, "cut at every cell (long lines vanish near the camera)"
+    assert set(legend_parts(state)) >= {"panel", "reference/label", "desired/swatch_0"}
+    assert not any(k.startswith("ghost/") for k in legend_parts(state)), "no ghost, no ghost row"
 
 
 # ---------------------------------------------------------------------------- HTML replay

@@ -27,6 +27,15 @@ from ilc_pin.robot import load_robot
 from ilc_pin.task import PlanarTask
 from ilc_pin.trajectory import figure_eight
 from ilc_pin.viz import LiveViewer, write_replay_html
+from ilc_pin.viz.geometry import rgb_int
+from ilc_pin.viz.scene import (
+    DESIRED_RGB,
+    FIRST_TRIAL_RGB,
+    LAST_TRIAL_RGB,
+    LATEST_RGB,
+    LIMIT_RGB,
+    REFERENCE_RGB,
+)
 
 CHROMIUM_NAMES = ("chromium", "chromium-browser")  # looked up on PATH, in this order
 CHROMIUM_FALLBACK = Path("/usr/bin/chromium")  # Debian's, when PATH does not have it
@@ -149,15 +158,117 @@ def changed_pixels(a: np.ndarray, b: np.ndarray) -> int:
     return int(np.count_nonzero(np.abs(a - b).max(axis=2) > 24))
 
 
-def set_robot_visible(page, visible: bool) -> None:
+def set_visible(page, path: list[str], visible: bool) -> None:
+    """Show or hide the scene node at ``path`` and wait for the picture to follow."""
     page.evaluate(
         """async ([path, visible]) => {
             ilcNode(path).object.visible = visible;
             viewer.set_dirty();
             await ilcFrames(3);
         }""",
-        [[*ROOT, "robot"], visible],
+        [path, visible],
     )
+
+
+def set_robot_visible(page, visible: bool) -> None:
+    set_visible(page, [*ROOT, "robot"], visible)
+
+
+def changed_box(a: np.ndarray, b: np.ndarray) -> tuple[int, int, int, int, int]:
+    """``(count, left, top, right, bottom)`` of the pixels that differ between two screenshots."""
+    rows, cols = np.nonzero(np.abs(a - b).max(axis=2) > 24)
+    if len(rows) == 0:
+        return 0, 0, 0, 0, 0
+    return len(rows), int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max())
+
+
+LEGEND_PATH = ["Cameras", "default", "rotated", "<object>", "ilc_pin_legend"]
+
+# What the camera sees, from the page's own three.js camera: per path node its visibility and the
+# box of its points in normalised device coordinates (-1..1, y up), the same for every link
+# origin and legend part (with its colour), the floor grid's vertex heights in the ilc_pin root
+# frame (the robot's world frame), the orbit target in that frame and the view direction.
+JS_VIEW = """([root, legend]) => {
+    viewer.scene.updateMatrixWorld(true);
+    const cam = viewer.camera;
+    cam.updateMatrixWorld(true);
+    const rootNode = ilcNode(root).object;
+    const toRoot = rootNode.matrixWorld.clone().invert();
+    const v = rootNode.position.clone();
+    const box = (obj) => {
+        const lo = [Infinity, Infinity], hi = [-Infinity, -Infinity];
+        obj.traverse((o) => {
+            const pos = o.geometry && o.geometry.attributes.position;
+            if (!pos) return;
+            for (let i = 0; i < pos.count; i++) {
+                v.fromBufferAttribute(pos, i).applyMatrix4(o.matrixWorld).project(cam);
+                lo[0] = Math.min(lo[0], v.x); lo[1] = Math.min(lo[1], v.y);
+                hi[0] = Math.max(hi[0], v.x); hi[1] = Math.max(hi[1], v.y);
+            }
+        });
+        return {lo: lo, hi: hi};
+    };
+    const paths = {};
+    for (const [name, node] of Object.entries(ilcNode([...root, "paths"]).children)) {
+        paths[name] = {visible: node.object.visible, ...box(node.children["<object>"].object)};
+    }
+    const links = {};
+    for (const [name, node] of Object.entries(ilcNode([...root, "robot"]).children)) {
+        v.setFromMatrixPosition(node.object.matrixWorld).project(cam);
+        links[name] = [v.x, v.y, v.z];
+    }
+    const parts = {}, legendNode = ilcNode(legend);
+    if (legendNode) legendNode.object.traverse((o) => {
+        if (!o.isMesh) return;
+        const name = o.parent.parent.name + "/" + o.parent.name;  // <row>/<part>, or .../panel
+        parts[name] = {color: o.material.color.getHex(), texture: !!o.material.map, ...box(o)};
+    });
+    const grid = ilcNode(["Grid", "<object>"]).object, pos = grid.geometry.attributes.position;
+    const z = [Infinity, -Infinity];
+    for (let i = 0; i < pos.count; i++) {
+        v.fromBufferAttribute(pos, i).applyMatrix4(grid.matrixWorld).applyMatrix4(toRoot);
+        z[0] = Math.min(z[0], v.z); z[1] = Math.max(z[1], v.z);
+    }
+    const target = rootNode.position.clone().set(0, 0, 0).applyMatrix4(toRoot);
+    const dir = rootNode.position.clone();
+    cam.getWorldDirection(dir);
+    return {paths: paths, links: links, legend: parts, grid_z: z, target: [target.x, target.y, target.z],
+            direction: [dir.x, dir.y, dir.z]};
+}"""
+
+
+def visible_paths_box(view: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper corner (NDC) of every visible path's points."""
+    shown = [p for p in view["paths"].values() if p["visible"]]
+    return np.min([p["lo"] for p in shown], axis=0), np.max([p["hi"] for p in shown], axis=0)
+
+
+def check_legend(page, view: dict, rows: list[str], shown: np.ndarray) -> None:
+    """The legend's swatches have the colours of what they name, it sits in the top-left
+    quarter of the picture, and it is drawn there (hiding it changes pixels there only)."""
+    parts = view["legend"]
+    assert parts, "no legend in the scene"
+    expected = {
+        "reference/swatch_0": REFERENCE_RGB,
+        "trials/swatch_0": FIRST_TRIAL_RGB,
+        "trials/swatch_3": LAST_TRIAL_RGB,
+        "latest/swatch_0": LATEST_RGB,
+        "desired/swatch_0": DESIRED_RGB,
+        "limit/swatch_0": LIMIT_RGB,
+    }
+    for part, rgb in expected.items():
+        assert parts[part]["color"] == rgb_int(rgb), part
+    assert {name.split("/")[0] for name in parts if name.endswith("/label")} == set(rows)
+    assert all(parts[f"{row}/label"]["texture"] for row in rows)
+    solid = [p for name, p in parts.items() if not name.endswith("/label")]  # labels: mostly clear canvas
+    lo = np.min([p["lo"] for p in solid], axis=0)
+    hi = np.max([p["hi"] for p in solid], axis=0)
+    assert lo[0] > -1 and hi[1] < 1 and hi[0] < 0 and lo[1] > 0, (lo, hi)  # top-left quarter
+    set_visible(page, LEGEND_PATH, False)
+    count, left, top, right, bottom = changed_box(shown, screenshot(page))
+    set_visible(page, LEGEND_PATH, True)
+    width, height = VIEWPORT["width"], VIEWPORT["height"]
+    assert count > 2000 and right < width / 2 and bottom < height / 2, (count, left, top, right, bottom)
 
 
 def test_live_viewer_in_chromium(page, viewer):
@@ -254,6 +365,26 @@ def test_replay_html_renders_offline_from_file(page, tmp_path):
     assert len(np.unique(shown.reshape(-1, 3), axis=0)) > 50
     set_robot_visible(page, False)
     assert changed_pixels(shown, screenshot(page)) > 300
+    set_robot_visible(page, True)
+
+    # the planar view as before: straight down z at the box around the reference and the base,
+    # the figure-eight a fifth of the picture wide; the floor in the plane z = 0, drawn all over
+    view = page.evaluate(JS_VIEW, [ROOT, LEGEND_PATH])
+    np.testing.assert_allclose(view["direction"], [0, -1, 0], atol=1e-3)  # three.js: y up
+    box = np.vstack([REF, [[0.0, 0.0]]])  # the reference and the base
+    np.testing.assert_allclose(view["target"], [*(0.5 * (box.min(axis=0) + box.max(axis=0))), 0.0], atol=1e-6)
+    lo, hi = visible_paths_box(view)
+    assert np.all(lo > -1) and np.all(hi < 1) and (hi[0] - lo[0]) / 2 >= 0.15, (lo, hi)
+    assert all(np.all(np.abs(p[:2]) < 1) for p in view["links"].values())
+    np.testing.assert_allclose(view["grid_z"], [0.0, 0.0], atol=1e-9)
+    set_visible(page, ["Grid"], False)
+    count, *_ = changed_box(shown, screenshot(page))
+    set_visible(page, ["Grid"], True)
+    assert count > 3000, count
+    check_legend(page, view, ["reference", "trials", "latest", "desired", "limit", "ghost"], shown)
+    legend = view["legend"]["ilc_pin_legend/panel"]  # and it does not cover the reference
+    ref = view["paths"]["reference"]
+    assert legend["hi"][0] < ref["lo"][0] or legend["lo"][1] > ref["hi"][1], (legend, ref)
     assert page.errors == []
 
 
@@ -361,9 +492,42 @@ def test_panda_replay_draws_its_meshes_offline(browser, tmp_path):
         shown = screenshot(page)
         set_robot_visible(page, False)
         assert changed_pixels(shown, screenshot(page)) > 1000
+        set_robot_visible(page, True)
+        check_panda_view(page, reference, shown)
         assert errors == []
     finally:
         context.close()
+
+
+def check_panda_view(page, reference: np.ndarray, shown: np.ndarray) -> None:
+    """The 5 cm circle fills a good part of the picture, drawn over the hand; the arm is in view;
+    the floor is at the base, drawn under the robot (not a far-off band); the legend. ``shown``:
+    a screenshot of the page as it is."""
+    width, height = VIEWPORT["width"], VIEWPORT["height"]
+    view = page.evaluate(JS_VIEW, [ROOT, LEGEND_PATH])
+    centre = 0.5 * (reference.min(axis=0) + reference.max(axis=0))
+    np.testing.assert_allclose(view["target"], centre, atol=1e-6)  # the camera orbits the paths
+    lo, hi = visible_paths_box(view)
+    share = (hi[0] - lo[0]) / 2  # of the picture's width
+    assert np.all(lo > -1) and np.all(hi < 1) and share >= 0.15, (lo, hi, share)
+    links = [name for name, (x, y, z) in view["links"].items() if abs(x) < 1 and abs(y) < 1 and abs(z) < 1]
+    assert "panda_hand" in links and len(links) >= 4, links  # the arm reaching to the circle
+
+    set_visible(page, [*ROOT, "paths"], False)  # the paths are seen, not hidden behind the hand
+    count, left, top, right, bottom = changed_box(shown, screenshot(page))
+    set_visible(page, [*ROOT, "paths"], True)
+    assert count > 500 and right - left >= 0.9 * share * width, (count, left, right, share)
+
+    # the floor: at the height of the base (the world origin: panda_link0), drawn in the lower
+    # half of the picture, under the robot
+    np.testing.assert_allclose(view["grid_z"], [0.0, 0.0], atol=1e-6)
+    set_visible(page, ["Grid"], False)
+    hidden = screenshot(page)
+    set_visible(page, ["Grid"], True)
+    lower = slice(height // 2, height)
+    count = changed_pixels(shown[lower], hidden[lower])
+    assert count > 3000, f"{count} floor pixels in the lower half"
+    check_legend(page, view, ["reference", "trials", "latest", "desired", "limit"], shown)
 
 
 # ---------------------------------------------------------------------------- finding the browser
