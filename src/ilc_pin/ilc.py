@@ -23,8 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import norms as _norms
+from .calibration import apply_changes
 from .errors import InvalidGain
 from .ik import IKSolver
+from .laws import Plan, make_law
 from .plant import Plant
 from .task import fitting_task
 
@@ -152,6 +154,8 @@ class TrialRecord:
     active_bounds: int  # (sample, joint) pairs at a bound
     active_mask: np.ndarray  # (N, nq) bool
     violations: int  # commanded joint values outside the bounds (0 for this algorithm)
+    law: str = "paper"  # how y_des was made: "paper" (Eq. 14), "model", or the fallback's reason
+    model: dict[str, float] | None = None  # the identified parameter changes the IK used ("joint.kind")
 
     @property
     def e_norm(self) -> float:
@@ -366,6 +370,7 @@ class Learner:
         patience: int = 3,
         theta0: np.ndarray | None = None,
         history: Sequence[TrialRecord] = (),
+        law: str = "paper",
     ):
         task = solver.task
         self.solver, self.task = solver, task
@@ -377,17 +382,27 @@ class Learner:
             raise ValueError("max_trials must be >= 1")
         self.tol, self.max_trials, self.metric, self.patience = tol, max_trials, metric, patience
         self.theta0 = theta0
+        self.law = make_law(law)
         self.trials: list[TrialRecord] = list(history)
         self.stop: tuple[str, str] | None = None
         self._planned: tuple[np.ndarray, dict[str, int], float] | None = None
         if self.trials:
             last = self.trials[-1]
+            self._plan = self._stored_plan(last)
             self.gamma = self.gain.value(last.y_des, last.y, task.dim)
             self.stop = stop_reason([t.e_norm for t in self.trials], tol, patience)
             self._advance(last)
         else:
             self.gamma = np.full(task.dim, np.nan)
+            self._plan = Plan(self.y_ref.copy(), solver, "paper")
             self.y_des, self.warm = self.y_ref.copy(), None
+
+    def _stored_plan(self, record: TrialRecord) -> Plan:
+        """The plan a stored trial ran (its model rebuilt from the recorded parameter changes)."""
+        if not record.model:
+            return Plan(record.y_des, self.solver, record.law)
+        robot = apply_changes(self.solver.robot, record.model)
+        return Plan(record.y_des, self.solver.for_robot(robot), record.law, record.model)
 
     def plan(self, progress: Progress | None = None) -> np.ndarray:
         """The joints of the next trial (N, nq): the IK of :attr:`y_des`, warm-started from the
@@ -396,7 +411,7 @@ class Learner:
         <ilc_pin.robot.Robot.unwrap>`). ``progress(done, N)``."""
         if self.stop is not None:
             raise RuntimeError(f"the learning has stopped ({self.stop[0]}): no trial to plan")
-        theta, statuses, worst = solve_trial(self.solver, self.y_des, self.warm, self.theta0, progress)
+        theta, statuses, worst = solve_trial(self._plan.solver, self.y_des, self.warm, self.theta0, progress)
         robot = self.solver.robot
         if robot.continuous:  # no 2 pi jump between neighbouring samples
             theta = robot.unwrap(theta)
@@ -414,6 +429,7 @@ class Learner:
             len(self.trials) + 1, self.gamma, self.y_ref, self.y_des, theta, y, self.task,
             solver.robot.lower, solver.robot.upper, self.metric, statuses, worst, solver.active_tol,
         )  # fmt: skip
+        record.law, record.model = self._plan.label, self._plan.model
         self._planned = None
         self.trials.append(record)
         self.stop = stop_reason([t.e_norm for t in self.trials], self.tol, self.patience)
@@ -431,9 +447,9 @@ class Learner:
             reason = f"trial cap of {self.max_trials} reached (error {last.e_norm:.3g})"
             self.stop = (TRIAL_CAP, reason)
             return
-        # learning law, Eq. 14, on the task's group
-        task, gamma = self.task, self.gamma
-        self.y_des = np.array([task.correct(d, gamma * e) for d, e in zip(last.y_des, last.e, strict=True)])
+        # the learning law (Eq. 14, on the task's group; or on the identified model)
+        self._plan = self.law.next(self.solver, self._plan, self.trials, self.gamma)
+        self.y_des = self._plan.y_des
         self.warm = last.theta
 
     def result(self) -> ILCResult:
@@ -457,6 +473,7 @@ def run_ilc(
     history: Sequence[TrialRecord] = (),
     observer: Observer | None = None,
     progress: Progress | None = None,
+    law: str = "paper",
 ) -> ILCResult:
     """Learn ``y_des`` so that the plant tracks ``y_ref``; see the module docstring.
 
@@ -473,10 +490,12 @@ def run_ilc(
         history: trials already done (resume); learning continues after the last one.
         observer: called with each :class:`TrialRecord` as soon as it is complete.
         progress: called with ``(samples done, N)`` during each trial's IK.
+        law: ``"paper"`` (Eq. 14) or ``"model"`` (Eq. 14 on the model identified from the trials
+            so far, :mod:`ilc_pin.laws`).
     """
     learner = Learner(
         solver, y_ref, gain, tol=tol, max_trials=max_trials, metric=metric, patience=patience,
-        theta0=theta0, history=history,
+        theta0=theta0, history=history, law=law,
     )  # fmt: skip
     while learner.stop is None:
         theta = learner.plan(progress)

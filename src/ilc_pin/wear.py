@@ -6,6 +6,8 @@ frame in its parent link's frame, i.e. the preceding link's length and direction
     t' = s_J t + d_J + n_J          s_J from --scale JOINT=FACTOR    (dimensionless, default 1)
                                     d_J from --offset JOINT=dx,dy,dz [m], default 0
                                     n_J ~ N(0, SIGMA^2 I_3)          from --random SIGMA [m]
+    R' = R Rot(axis_J, z_J)         z_J from --zero-offset JOINT=RAD  (a revolute or continuous
+                                    joint's encoder offset: its origin turned about its own axis)
 
 Random wear draws ``n_J`` for every joint of the file in document order, three components per
 joint, from ``numpy.random.default_rng(seed)``: the same seed gives the same worn robot. Joint
@@ -42,6 +44,7 @@ __all__ = [
     "load_urdf_model",
     "make_wear_spec",
     "parse_wear_spec",
+    "patch_urdf",
     "wear_urdf",
     "write_worn_urdf",
 ]
@@ -65,12 +68,14 @@ class WearSpec:
         offset: ``{joint: (dx, dy, dz)}`` added to the translation, in the parent link frame [m].
         sigma: standard deviation of the random offset of every joint origin [m] (0: none).
         seed: seed of the random offsets.
+        zero_offset: ``{joint: z}``, a rotation of a revolute joint's origin about its axis [rad].
     """
 
     scale: Mapping[str, float] = field(default_factory=dict)
     offset: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
     sigma: float = 0.0
     seed: int = 0
+    zero_offset: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for joint, factor in self.scale.items():
@@ -81,11 +86,16 @@ class WearSpec:
                 raise ConfigurationError(f"--offset {joint}={delta}: need three finite numbers dx,dy,dz [m]")
         if not (math.isfinite(self.sigma) and self.sigma >= 0):
             raise ConfigurationError(f"--random {self.sigma}: SIGMA must be a finite number >= 0 [m]")
+        for joint, angle in self.zero_offset.items():
+            if not math.isfinite(angle):
+                raise ConfigurationError(
+                    f"--zero-offset {joint}={angle}: the angle must be a finite number [rad]"
+                )
 
     @property
     def empty(self) -> bool:
         """True when the specification changes nothing."""
-        return not self.scale and not self.offset and self.sigma == 0
+        return not self.scale and not self.offset and self.sigma == 0 and not self.zero_offset
 
     def to_args(self) -> list[str]:
         """The specification as ``ilc-pin wear`` flags (a canonical form, for run.json)."""
@@ -94,6 +104,8 @@ class WearSpec:
             out += ["--scale", f"{joint}={factor!r}"]
         for joint, (dx, dy, dz) in self.offset.items():
             out += ["--offset", f"{joint}={dx!r},{dy!r},{dz!r}"]
+        for joint, angle in self.zero_offset.items():
+            out += ["--zero-offset", f"{joint}={angle!r}"]
         if self.sigma:
             out += ["--random", repr(self.sigma), "--seed", str(self.seed)]
         return out
@@ -104,11 +116,13 @@ class WearSpec:
 
 @dataclass(frozen=True)
 class JointChange:
-    """One joint origin before and after wear; translations in the parent link frame [m]."""
+    """One joint origin before and after wear; translations in the parent link frame [m], the
+    zero offset about the joint's axis [rad]."""
 
     joint: str
     before: tuple[float, float, float]
     after: tuple[float, float, float]
+    zero: float = 0.0
 
     @property
     def delta(self) -> float:
@@ -157,10 +171,25 @@ def _parse_number(flag: str, text: str, kind: type):
         raise ConfigurationError(f"invalid wear specification: {flag} {text!r} is not {what}") from None
 
 
+def _parse_zero(text: str) -> tuple[str, float]:
+    joint, sep, value = text.partition("=")
+    try:
+        if not sep or not joint:
+            raise ValueError
+        return joint.strip(), float(value)
+    except ValueError:
+        raise ConfigurationError(f"--zero-offset {text!r}: expected JOINT=RAD, e.g. joint2=0.002") from None
+
+
 def make_wear_spec(
-    scale: Sequence[str] = (), offset: Sequence[str] = (), sigma: float = 0.0, seed: int = 0
+    scale: Sequence[str] = (),
+    offset: Sequence[str] = (),
+    sigma: float = 0.0,
+    seed: int = 0,
+    zero_offset: Sequence[str] = (),
 ) -> WearSpec:
-    """A :class:`WearSpec` from ``JOINT=FACTOR`` and ``JOINT=DX,DY,DZ`` items (each joint once)."""
+    """A :class:`WearSpec` from ``JOINT=FACTOR``, ``JOINT=DX,DY,DZ`` and ``JOINT=RAD`` items (each
+    joint once per kind)."""
     scales: dict[str, float] = {}
     for text in scale:
         joint, factor = _parse_scale(text)
@@ -173,18 +202,24 @@ def make_wear_spec(
         if joint in offsets:
             raise ConfigurationError(f"--offset: joint {joint!r} given twice")
         offsets[joint] = delta
-    return WearSpec(scales, offsets, float(sigma), int(seed))
+    zeros: dict[str, float] = {}
+    for text in zero_offset:
+        joint, angle = _parse_zero(text)
+        if joint in zeros:
+            raise ConfigurationError(f"--zero-offset: joint {joint!r} given twice")
+        zeros[joint] = angle
+    return WearSpec(scales, offsets, float(sigma), int(seed), zeros)
 
 
-_SPEC_FLAGS = ("--scale", "--offset", "--random", "--seed")
+_SPEC_FLAGS = ("--scale", "--offset", "--zero-offset", "--random", "--seed")
 
 
 def parse_wear_spec(spec: str | Sequence[str]) -> WearSpec:
     """Parse a wear specification written with ``ilc-pin wear``'s flags.
 
     ``"--scale joint3=1.02 --offset joint6=0,0,0.003"`` (one string, split like a shell does) or
-    the same as a list of tokens; ``--scale`` and ``--offset`` repeat, ``--random SIGMA`` and
-    ``--seed N`` once each (the last one counts), ``--flag=value`` works too.
+    the same as a list of tokens; ``--scale``, ``--offset`` and ``--zero-offset`` repeat,
+    ``--random SIGMA`` and ``--seed N`` once each (the last one counts), ``--flag=value`` works too.
     """
     try:
         tokens = shlex.split(spec) if isinstance(spec, str) else list(spec)
@@ -207,7 +242,7 @@ def parse_wear_spec(spec: str | Sequence[str]) -> WearSpec:
         pos += 1
     sigma = _parse_number("--random", items["--random"][-1], float) if items["--random"] else 0.0
     seed = _parse_number("--seed", items["--seed"][-1], int) if items["--seed"] else 0
-    return make_wear_spec(items["--scale"], items["--offset"], sigma, seed)
+    return make_wear_spec(items["--scale"], items["--offset"], sigma, seed, items["--zero-offset"])
 
 
 # ---------------------------------------------------------------------------- wearing
@@ -301,46 +336,120 @@ def wear_urdf(
         UnknownWearJoint: a joint of ``spec`` is not in the file (a :class:`JointNotFound` that
             lists every joint of the file, fixed ones included).
     """
-    from lxml import etree
-
     path = Path(nominal)
     tree = _read_tree(path)
     model = _load_yourdfpy(str(path), str(path))
     joints = {j.name: j for j in model.robot.joints}
     names = [j.name for j in model.robot.joints]
-    for joint in list(spec.scale) + list(spec.offset):
+    for joint in list(spec.scale) + list(spec.offset) + list(spec.zero_offset):
         if joint not in joints:
             raise UnknownWearJoint(joint, names, str(path))
     rng = np.random.default_rng(spec.seed)
     noise = {j: rng.normal(0.0, spec.sigma, 3) for j in names} if spec.sigma > 0 else {}
-    root = tree.getroot()
-    elements = {e.get("name"): e for e in root.findall("joint")}
-    changes = []
+    changes: dict[str, tuple[np.ndarray, float]] = {}
     for joint in names:
-        if joint not in spec.scale and joint not in spec.offset and joint not in noise:
+        if (
+            joint not in spec.scale
+            and joint not in spec.offset
+            and joint not in noise
+            and joint not in spec.zero_offset
+        ):
             continue
-        before = (
-            np.array(joints[joint].origin[:3, 3], dtype=float)
-            if joints[joint].origin is not None
-            else np.zeros(3)
-        )
+        before = _origin(joints[joint])[:3, 3]
         after = spec.scale.get(joint, 1.0) * before + np.asarray(spec.offset.get(joint, (0.0, 0.0, 0.0)))
         after = after + noise.get(joint, np.zeros(3))
+        changes[joint] = (after - before, float(spec.zero_offset.get(joint, 0.0)))
+    worn_name = name or f"{tree.getroot().get('name', path.stem)}_worn"
+    return _patch(path, tree, model, changes, worn_name, out_dir, absolute_meshes)
+
+
+def _origin(joint) -> np.ndarray:
+    """A yourdfpy joint's origin as a (4, 4) transform (identity when absent)."""
+    return np.array(joint.origin, dtype=float) if joint.origin is not None else np.eye(4)
+
+
+def _rpy(rotation: np.ndarray) -> np.ndarray:
+    """URDF roll-pitch-yaw of ``rotation`` (R = Rz(yaw) Ry(pitch) Rx(roll))."""
+    import pinocchio as pin
+
+    return np.asarray(pin.rpy.matrixToRpy(rotation), dtype=float)
+
+
+def patch_urdf(
+    nominal: str | Path,
+    changes: Mapping[str, tuple[Sequence[float], float]],
+    *,
+    name: str,
+    out_dir: str | Path | None = None,
+    absolute_meshes: bool = False,
+) -> WornURDF:
+    """``nominal``'s URDF with joint origins changed, in memory: ``changes[joint] = (dxyz, zero)``
+    adds ``dxyz`` [m] to the origin's translation (parent link frame) and turns the origin by
+    ``zero`` [rad] about the joint's axis (``R' = R Rot(axis, zero)``, written as ``rpy``). Only
+    those attributes of the original XML are rewritten (and the robot's name); the result is
+    checked in yourdfpy (the intended origins) and Pinocchio.
+
+    Raises:
+        RobotLoadError: the file is missing or unreadable, or the result does not load.
+        UnknownWearJoint: a joint is not in the file.
+        ConfigurationError: a zero offset for a joint that does not rotate.
+    """
+    path = Path(nominal)
+    tree = _read_tree(path)
+    return _patch(path, tree, _load_yourdfpy(str(path), str(path)), changes, name, out_dir, absolute_meshes)
+
+
+def _patch(path: Path, tree, model, changes, name: str, out_dir, absolute_meshes: bool) -> WornURDF:
+    """:func:`patch_urdf` on the file's parsed XML ``tree`` and yourdfpy ``model``."""
+    from lxml import etree
+
+    joints = {j.name: j for j in model.robot.joints}
+    names = [j.name for j in model.robot.joints]
+    for joint in changes:
+        if joint not in joints:
+            raise UnknownWearJoint(joint, names, str(path))
+    root = tree.getroot()
+    elements = {e.get("name"): e for e in root.findall("joint")}
+    done = []
+    for joint in names:
+        if joint not in changes:
+            continue
+        dxyz, zero = changes[joint]
+        origin_now = _origin(joints[joint])
+        before = origin_now[:3, 3].copy()
+        after = before + np.asarray(dxyz, dtype=float)
         element = elements[joint]
         origin = element.find("origin")
         if origin is None:
             origin = etree.SubElement(element, "origin", rpy="0 0 0")
         origin.set("xyz", " ".join(_fmt(v) for v in after))
-        changes.append(JointChange(joint, tuple(before.tolist()), tuple(after.tolist())))  # type: ignore[arg-type]
-    worn_name = name or f"{root.get('name', path.stem)}_worn"
-    root.set("name", worn_name)
+        if zero:
+            if joints[joint].type not in ("revolute", "continuous"):
+                raise ConfigurationError(
+                    f"--zero-offset {joint}: a {joints[joint].type} joint does not rotate; zero offsets "
+                    "are for revolute and continuous joints"
+                )
+            axis = np.asarray(
+                joints[joint].axis if joints[joint].axis is not None else (1.0, 0.0, 0.0), float
+            )
+            axis = axis / np.linalg.norm(axis)
+            turned = origin_now[:3, :3] @ _rotation(axis, zero)
+            origin.set("rpy", " ".join(_fmt(v) for v in _rpy(turned)))
+        done.append(JointChange(joint, tuple(before.tolist()), tuple(after.tolist()), float(zero)))  # type: ignore[arg-type]
+    root.set("name", name)
     if absolute_meshes:
         _rebase_mesh_paths(root, path.parent, None)
     elif out_dir is not None:
         _rebase_mesh_paths(root, path.parent, Path(out_dir))
     xml = _serialise(tree)
-    _check_result(xml, changes, str(path))
-    return WornURDF(xml, changes, worn_name)
+    _check_result(xml, done, str(path), {j: _origin(joints[j]) for j in joints})
+    return WornURDF(xml, done, name)
+
+
+def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rotation by ``angle`` [rad] about the unit ``axis`` (Rodrigues)."""
+    x = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+    return np.eye(3) + math.sin(angle) * x + (1 - math.cos(angle)) * (x @ x)
 
 
 def _serialise(tree) -> bytes:
@@ -358,16 +467,26 @@ def _serialise(tree) -> bytes:
     return b"\n".join(parts) + b"\n"
 
 
-def _check_result(xml: bytes, changes: Sequence[JointChange], label: str) -> None:
+def _check_result(
+    xml: bytes, changes: Sequence[JointChange], label: str, origins: Mapping[str, np.ndarray]
+) -> None:
     """The worn file must load in yourdfpy with the intended origins, and in Pinocchio."""
     import pinocchio as pin
 
     worn = _load_yourdfpy(io.BytesIO(xml), f"worn {label}")
     joints = {j.name: j for j in worn.robot.joints}
     for change in changes:
-        got = joints[change.joint].origin[:3, 3]
-        if not np.allclose(got, change.after, rtol=0, atol=1e-15):  # pragma: no cover - self-check
-            raise RobotLoadError(f"worn {label}", f"joint {change.joint} origin is {got}, not {change.after}")
+        got = _origin(joints[change.joint])
+        if not np.allclose(got[:3, 3], change.after, rtol=0, atol=1e-15):  # pragma: no cover - self-check
+            raise RobotLoadError(
+                f"worn {label}", f"joint {change.joint} origin is {got[:3, 3]}, not {change.after}"
+            )
+        axis = joints[change.joint].axis
+        if change.zero and axis is not None:
+            axis = np.asarray(axis, float) / np.linalg.norm(axis)
+            want = origins[change.joint][:3, :3] @ _rotation(axis, change.zero)
+            if not np.allclose(got[:3, :3], want, atol=1e-12):  # pragma: no cover - self-check
+                raise RobotLoadError(f"worn {label}", f"joint {change.joint}: the zero offset did not take")
     try:
         pin.buildModelFromXML(xml.decode())
     except Exception as exc:  # noqa: BLE001 - pinocchio raises bare RuntimeError

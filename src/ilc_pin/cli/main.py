@@ -18,7 +18,7 @@ from ..errors import IlcPinError
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
-COMMANDS = ("reproduce", "demo", "info", "wear", "run", "bench")
+COMMANDS = ("reproduce", "demo", "info", "wear", "run", "calibrate", "bench")
 """Sub-commands, in the order ``--help`` lists them (modules under ``ilc_pin.cli``)."""
 
 

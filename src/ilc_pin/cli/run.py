@@ -109,6 +109,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--max-trials", metavar="N", help="trial cap, counting resumed trials (default 20)")
     g.add_argument("--tol", metavar="E", help="stop when the metric is below E (default 1e-6)")
     g.add_argument("--metric", choices=tuple(NORMS), help="stopping norm (default: max = max_j ||e(j)||)")
+    g.add_argument(
+        "--law",
+        choices=("paper", "model"),
+        help="paper: Eq. 14 (default); model: identify the robot from the trials so far and run the IK "
+        "on the calibrated model, Eq. 14 on top (default gamma 1)",
+    )
+    g.add_argument(
+        "--noise", metavar="SIGMA", help="simulated measurement noise [m per coordinate, rad for orientation]"
+    )
+    g.add_argument("--seed", metavar="N", help="seed of --noise (default 0)")
 
     g = parser.add_argument_group("output")
     g.add_argument("--out", metavar="DIR", help="run directory to create (default: runs/<date-time>)")
@@ -215,10 +225,13 @@ def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
     print(f"task:    {exp.task.name}; reference: {exp.reference_label}")
     print(f"start:   {exp.resolved['start_from']}: {np.round(exp.start, 4).tolist()}")
     metric = _METRIC_NAMES.get(exp.metric, exp.metric)
+    law = "" if exp.law == "paper" else "Eq. 14 on the model identified from the trials so far, "
     print(
-        f"learn:   gamma {exp.resolved['gamma']}; stop when the {metric} < {exp.tol:g} or after "
+        f"learn:   {law}gamma {exp.resolved['gamma']}; stop when the {metric} < {exp.tol:g} or after "
         f"{exp.max_trials} trials"
     )
+    if exp.noise:
+        print(f"noise:   {exp.noise:g} [m per coordinate, rad for orientation], seed {exp.seed}")
     print(f"{'resume' if resuming else 'run dir'}: {out}", flush=True)
 
 
@@ -262,7 +275,7 @@ def run(args: argparse.Namespace) -> int:
                 session.start()
                 _describe(exp, session.out, resuming=session.resumed)
                 _singularity_warning(exp)
-                session.observers.append(TrialTable())
+                session.observers.append(TrialTable(law=exp.law != "paper"))
                 if viewer is not None:
                     session.observers.append(_Guarded(viewer, "viewer"))
                 for record in session.trials:  # the resumed trials, shown again (not written again)

@@ -1,7 +1,8 @@
 """``ilc-pin wear NOMINAL.urdf -o WORN.urdf``: a worn twin of a robot description.
 
 ``--scale JOINT=FACTOR`` multiplies the translation of JOINT's origin (the preceding link),
-``--offset JOINT=dx,dy,dz`` adds to it [m], ``--random SIGMA --seed N`` adds Gaussian noise of
+``--offset JOINT=dx,dy,dz`` adds to it [m], ``--zero-offset JOINT=RAD`` turns a revolute joint's
+origin about its axis (an encoder offset), ``--random SIGMA --seed N`` adds Gaussian noise of
 SIGMA [m] to every joint origin. Everything else in the file is kept (see :mod:`ilc_pin.wear`).
 """
 
@@ -39,6 +40,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="add (dx, dy, dz) [m] to JOINT's origin, in the parent link frame; repeatable",
     )
     parser.add_argument(
+        "--zero-offset",
+        action="append",
+        default=[],
+        metavar="JOINT=RAD",
+        help="turn a revolute joint's origin about its own axis by RAD (an encoder offset); repeatable",
+    )
+    parser.add_argument(
         "--random",
         type=float,
         default=0.0,
@@ -49,9 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    spec = make_wear_spec(args.scale, args.offset, args.random, args.seed)
+    spec = make_wear_spec(args.scale, args.offset, args.random, args.seed, args.zero_offset)
     if spec.empty:
-        raise ConfigurationError("nothing to wear: give --scale, --offset or --random")
+        raise ConfigurationError("nothing to wear: give --scale, --offset, --zero-offset or --random")
     if Path(args.output).absolute() == Path(args.nominal).absolute():
         raise ConfigurationError(f"-o {args.output} would overwrite the nominal file; choose another name")
     worn = write_worn_urdf(args.nominal, args.output, spec, name=args.name)
@@ -59,5 +67,6 @@ def run(args: argparse.Namespace) -> int:
     for c in worn.changes:
         before = " ".join(f"{v:+.6f}" for v in c.before)
         after = " ".join(f"{v:+.6f}" for v in c.after)
-        print(f"  {c.joint}: xyz {before} -> {after}  (moved {1000 * c.delta:.3f} mm)")
+        turned = f", turned {1000 * c.zero:+.3f} mrad about its axis" if c.zero else ""
+        print(f"  {c.joint}: xyz {before} -> {after}  (moved {1000 * c.delta:.3f} mm{turned})")
     return 0

@@ -153,6 +153,16 @@ class IKSolver:
         self._path = PathSolver(self, self._batch)
 
     # ------------------------------------------------------------------ public
+    def for_robot(self, robot: Robot) -> IKSolver:
+        """A solver with this one's task and settings on another model of the same joints (a
+        calibrated one, say)."""
+        return IKSolver(
+            robot, self.task, theta_rest=self.theta_rest, weights=self.weights, tol=self.tol,
+            step_tol=self.step_tol, kkt_tol=self.kkt_tol, max_iter=self.max_iter, trust=self.trust,
+            damping=self.damping, sqp_switch=self.sqp_switch, active_tol=self.active_tol,
+            restarts=self.restarts,
+        )  # fmt: skip
+
     def objective(self, theta: np.ndarray) -> float:
         """Eq. 9: ``sum w (theta - theta_rest)^2``."""
         d = np.asarray(theta) - self.theta_rest

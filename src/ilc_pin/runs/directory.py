@@ -123,6 +123,8 @@ def trial_to_json(record: TrialRecord) -> dict[str, Any]:
         "y": record.y,
         "e": record.e,
         "active_mask": record.active_mask,
+        "law": record.law,
+        "model": record.model,
     }
 
 
@@ -153,6 +155,8 @@ def trial_from_json(obj: Mapping[str, Any]) -> TrialRecord:
         active_bounds=int(obj["active_bounds"]),
         active_mask=np.array(obj["active_mask"], dtype=bool).reshape(theta.shape),
         violations=int(obj["violations"]),
+        law=str(obj.get("law", "paper")),  # files written before the laws: Eq. 14
+        model={str(k): float(v) for k, v in obj["model"].items()} if obj.get("model") else None,
     )
     n = len(theta)
     if theta.ndim != 2 or len(record.y_des) != n or len(record.y) != n or len(record.e) != n:

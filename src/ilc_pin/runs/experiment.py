@@ -81,6 +81,9 @@ class Experiment:
     max_trials: int
     tol: float
     metric: str
+    law: str = "paper"  # "paper" (Eq. 14) or "model" (Eq. 14 on the identified model)
+    noise: float = 0.0  # simulated measurement noise of the built-in plant [m, rad]
+    seed: int = 0  # its seed
 
     @property
     def identity(self) -> dict[str, Any]:
@@ -102,6 +105,9 @@ class Experiment:
                 "start": self.start,
                 "gamma": self.resolved["gamma"],
                 "wear": self.resolved["wear"],
+                # only when not the default, so that runs made before these settings resume
+                **({"law": self.law} if self.law != "paper" else {}),
+                **({"noise": self.noise, "seed": self.seed} if self.noise else {}),
             }
         )
 
@@ -249,8 +255,13 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     task = make_task(s["task"] or robot_task or defaults["task"])
     s_start = {**s, "start": s["start"] or defaults["start"]}
     start, start_label = _start(s_start, ik_robot, limited)
-    gamma = s["gamma"] or defaults["gamma"]
+    law = s["law"] or "paper"
+    # an identified model removes what it explains at once: the model law's default gain is 1
+    gamma = s["gamma"] or ("1" if law == "model" else defaults["gamma"])
     gain = make_gain(gamma)
+    noise = s["noise"] if s["noise"] is not None else 0.0
+    if not (math.isfinite(noise) and noise >= 0):
+        raise ConfigurationError(f"--noise must be a finite number >= 0 [m, rad], got {noise}")
     r: dict[str, Any] = {
         "task": task.name,
         "start": to_jsonable(start),
@@ -279,6 +290,9 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         max_trials=max_trials,
         tol=tol,
         metric=metric,
+        law=law,
+        noise=noise,
+        seed=s["seed"] or 0,
     )
     return Experiment(
         settings=s,
@@ -297,4 +311,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         max_trials=max_trials,
         tol=tol,
         metric=metric,
+        law=law,
+        noise=noise,
+        seed=s["seed"] or 0,
     )

@@ -31,7 +31,7 @@ from ..errors import ConfigurationError
 from ..files import to_jsonable
 from ..ik import IKSolver
 from ..ilc import ILCResult, Learner, TrialRecord
-from ..plant import KinematicPlant, Plant
+from ..plant import KinematicPlant, NoisyPlant, Plant
 from ..robot import Robot
 from .directory import (
     ACTUAL_FILE,
@@ -158,6 +158,7 @@ class RunSession:
         self.learner = Learner(
             IKSolver(exp.nominal, exp.task, theta_rest=exp.start), exp.reference, exp.gain,
             tol=exp.tol, max_trials=exp.max_trials, metric=exp.metric, theta0=exp.start, history=history,
+            law=exp.law,
         )  # fmt: skip
         self.observers: list[Callable[[TrialRecord], None]] = []
 
@@ -250,9 +251,15 @@ class RunSession:
             self.step(plant, progress)
         return self.finish()
 
-    def simulated_plant(self) -> KinematicPlant:
-        """The experiment's actual (worn) robot as a simulated plant."""
-        return KinematicPlant(self.experiment.actual, self.experiment.task)
+    def simulated_plant(self) -> Plant:
+        """The experiment's actual (worn) robot as a simulated plant, with the ``noise`` setting's
+        measurement noise (seeded per trial: a resumed run measures what an uninterrupted one
+        would have)."""
+        exp = self.experiment
+        plant = KinematicPlant(exp.actual, exp.task)
+        if exp.noise:
+            return NoisyPlant(plant, exp.task, exp.noise, exp.seed, first_trial=len(self.trials) + 1)
+        return plant
 
     def finish(self) -> ILCResult:
         """The result, with its status written to run.json."""

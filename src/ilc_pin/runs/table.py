@@ -23,7 +23,8 @@ class TrialTable:
     """An observer printing one row per completed trial.
 
     Columns: trial, gamma, Eq. 15 norm, Table 1 norm (mean L1), max error, active bounds
-    (sample-joint pairs at a limit), IK statuses, limit violations.
+    (sample-joint pairs at a limit), IK statuses, limit violations; with ``law``, the learning law
+    that made the trial's desired poses (``paper``, ``model``, or the fallback and its reason).
     """
 
     header = (
@@ -31,13 +32,14 @@ class TrialTable:
         f"{'active':>6} {'viol':>4}  IK status"
     )
 
-    def __init__(self, stream: TextIO | None = None):
+    def __init__(self, stream: TextIO | None = None, *, law: bool = False):
         self.stream = stream or sys.stdout
+        self.law = law  # add the learning law column (what made each trial's desired poses)
         self._printed_header = False
 
     def __call__(self, trial: TrialRecord) -> None:
         if not self._printed_header:
-            print(self.header, file=self.stream)
+            print(self.header + ("  law" if self.law else ""), file=self.stream)
             self._printed_header = True
         g = trial.gamma
         gamma = "-" if np.all(np.isnan(g)) else f"{float(np.mean(g)):.3g}"
@@ -45,7 +47,7 @@ class TrialTable:
         print(
             f"{trial.index:>5} {gamma:>7} {n['eq15']:>10.3e} {n['table1']:>10.3e} "
             f"{n['max']:>10.3e} {trial.active_bounds:>6} {trial.violations:>4}  "
-            f"{format_status_counts(trial.ik_status)}",
+            f"{format_status_counts(trial.ik_status)}" + (f"  {trial.law}" if self.law else ""),
             file=self.stream,
             flush=True,
         )

@@ -1,0 +1,460 @@
+"""Geometric calibration: what is wrong with the robot, identified from commanded joints and
+measured tool poses (the trials of a learning run, or any recording).
+
+Parameters, along the URDF chain from the root link to the tool frame (every joint on it, fixed
+joints included: a tool offset is a fixed joint):
+
+* ``x``, ``y``, ``z``: the translation of the joint's ``<origin>`` in its parent link's frame [m];
+* ``zero``: for a revolute (or continuous) joint, its zero offset, a rotation of its origin about
+  its own axis [rad] (the encoder offset: the largest error of real arms).
+
+The model is Pinocchio's: a URDF joint's origin is recovered from the frames Pinocchio builds
+(``O = P_L^-1 M`` with ``P_L`` the parent link's frame and ``M`` the joint's placement), and a
+change ``dt`` of it moves the next element downstream (the next movable joint's placement, or
+the tool frame) by the left translation ``R_L dt``. Derivatives are exact: Pinocchio's kinematic
+regressor (``pin.computeFrameKinematicRegressor``: tool twist per local variation of each joint
+placement) times those maps; ``tests/test_calibration.py`` checks them against finite
+differences.
+
+Estimation: residual ``r_j = F(theta_j; p) (-) y_j`` (position [m], or the pose's ``log6`` twist
+[m, rad] with unit weights), nonlinear least squares (``scipy.optimize.least_squares`` with that
+Jacobian) from the nominal ``p = 0``. **Identifiability**: the regressor ``A`` stacked over the
+samples, its columns scaled to unit norm (``D``), ``A D = U S V^T``; a direction ``v_k`` is
+determined when ``s_k > 1e-8 s_1`` (numerically) and its signal ``|u_k^T r_0|`` exceeds three times
+the noise level (estimated from the residual of a first fit over the numerically determined
+directions, with ``m - r`` degrees of freedom). Only those directions move (``p = D V_K z``); the
+others, redundant parameters (a fixed joint's translation next to the following joint's) or ones
+the trajectory does not excite, stay at the nominal, so a calibration from a short path does not
+trade the data's noise for errors away from it. Standard errors ``sqrt(diag(sigma^2 D V_K S_K^-2
+V_K^T D))``; a parameter counts as identified when its own direction lies in the determined span
+(``||V_K^T e_i|| > 1 - 1e-8`` in scaled coordinates). Identification is to first order: the
+model's predictions are exact whatever the undetermined directions hold, but an identified
+parameter can absorb a second-order effect of them (on arm6, a 4 mrad zero offset of joint 2,
+which equals joint 3's x plus its zero offset, moves joint 3's z by 0.45 (1 - cos 0.004) m).
+
+Measurements: samples with a non-finite coordinate (an occluded marker, a blank cell) are left
+out; after the fit, samples whose residual exceeds 5 robust standard deviations (median
+absolute deviation) are left out as outliers and the fit is repeated once; both counts are
+reported.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import IlcPinError
+from .robot import Robot
+from .task import PoseTask, Task, _VectorTask
+
+__all__ = [
+    "Calibration",
+    "CalibrationError",
+    "Parameter",
+    "apply_changes",
+    "calibrate",
+    "chain_parameters",
+    "differences",
+]
+
+_NUMERIC_RANK = 1e-8  # singular values below this share of the largest are numerical zeros
+_SIGNIFICANCE = 3.0  # a direction moves when its signal exceeds this many noise levels
+_OUTLIER = 5.0  # samples beyond this many robust standard deviations are left out
+_IDENTIFIED = 1.0 - 1e-8  # a parameter is identified when its direction is determined (to round-off)
+
+
+class CalibrationError(IlcPinError):
+    """The data cannot calibrate the model (no usable sample, mismatched shapes)."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One geometric parameter: ``kind`` ``x``/``y``/``z`` (``joint``'s origin translation in its
+    parent link frame [m]) or ``zero`` (its zero offset about its axis [rad]); ``nominal`` is the
+    URDF's value (the translation component, 0 for a zero offset); ``movable``: the joint moves."""
+
+    joint: str
+    kind: str
+    nominal: float
+    movable: bool
+
+    @property
+    def unit(self) -> str:
+        return "rad" if self.kind == "zero" else "m"
+
+
+@dataclass(frozen=True)
+class _Element:
+    """Where a URDF joint's parameters act in the Pinocchio model."""
+
+    joint: str
+    origin: pin.SE3  # the URDF joint origin (parent link frame -> joint / child link frame)
+    link_rotation: np.ndarray  # R_L: the parent link frame in the parent Pinocchio joint's frame
+    target: tuple[str, int]  # ("joint", joint id) or ("frame", frame id) moved by it
+    axis: np.ndarray | None  # unit axis (in the joint frame) of a revolute joint, else None
+
+
+def _axis(jmodel) -> np.ndarray | None:
+    name = jmodel.shortname()
+    if name in ("JointModelRX", "JointModelRY", "JointModelRZ"):
+        return np.eye(3)["XYZ".index(name[-1])]
+    if name == "JointModelRevoluteUnaligned":
+        axis = np.asarray(jmodel.extract().axis, dtype=float)
+        return axis / np.linalg.norm(axis)
+    return None
+
+
+def _elements(robot: Robot) -> list[_Element]:
+    """The URDF joints on the path from the root link to the tool frame, root first."""
+    model = robot.model
+    path = []
+    f = robot.frame_id
+    while f > 0:
+        path.append(f)
+        f = model.frames[f].parentFrame
+    path.reverse()
+    out = []
+    downstream: tuple[str, int] = ("frame", robot.frame_id)
+    for f in reversed(path):  # walk from the tool up, knowing what each joint moves
+        frame = model.frames[f]
+        if frame.type == pin.FrameType.JOINT:
+            jid = frame.parentJoint
+            link = model.frames[frame.parentFrame]
+            placement = model.jointPlacements[jid]
+            origin = link.placement.inverse() * placement
+            out.append(
+                _Element(
+                    frame.name,
+                    origin,
+                    link.placement.rotation.copy(),
+                    ("joint", jid),
+                    _axis(model.joints[jid]),
+                )
+            )
+            downstream = ("joint", jid)
+        elif frame.type == pin.FrameType.FIXED_JOINT:
+            link = model.frames[frame.parentFrame]
+            origin = link.placement.inverse() * frame.placement
+            out.append(_Element(frame.name, origin, link.placement.rotation.copy(), downstream, None))
+    return out[::-1]
+
+
+def chain_parameters(robot: Robot) -> list[Parameter]:
+    """The parameters of ``robot``'s chain, root first (see the module docstring)."""
+    params = []
+    for element in _elements(robot):
+        movable = element.target == ("joint", 0) or element.axis is not None or _is_joint(robot, element)
+        for k, kind in enumerate("xyz"):
+            params.append(Parameter(element.joint, kind, float(element.origin.translation[k]), movable))
+        if element.axis is not None and _is_joint(robot, element) and _has_coordinate(robot, element):
+            params.append(Parameter(element.joint, "zero", 0.0, True))
+    return params
+
+
+def _is_joint(robot: Robot, element: _Element) -> bool:
+    return element.target[0] == "joint" and robot.model.names[element.target[1]] == element.joint
+
+
+def _has_coordinate(robot: Robot, element: _Element) -> bool:
+    return robot.model.joints[element.target[1]].nq == 1
+
+
+class _Model:
+    """The chain's parameters applied to a copy of the model, and the residual's Jacobian."""
+
+    def __init__(self, robot: Robot):
+        self.robot = robot
+        self.elements = _elements(robot)
+        self.params = chain_parameters(robot)
+        self.model = robot.model.copy()
+        self.data = self.model.createData()
+        self.base_joints = {
+            jid: pin.SE3(robot.model.jointPlacements[jid]) for jid in range(1, robot.model.njoints)
+        }
+        self.base_frame = pin.SE3(robot.model.frames[robot.frame_id].placement)
+        # per parameter: (target, kind, vector): a left translation R_L e_k of the target, or a
+        # rotation of a joint about its axis
+        self.maps = []
+        for element in self.elements:
+            for k in range(3):
+                self.maps.append((element.target, "t", element.link_rotation[:, k].copy()))
+            if element.axis is not None and _is_joint(robot, element) and _has_coordinate(robot, element):
+                self.maps.append((element.target, "r", element.axis.copy()))
+
+    def set(self, p: np.ndarray) -> None:
+        """Apply the parameter changes ``p`` (P,) to the working model."""
+        shift: dict[tuple[str, int], np.ndarray] = {}
+        turn: dict[int, float] = {}
+        for value, (target, kind, vec) in zip(p, self.maps, strict=True):
+            if kind == "t":
+                shift[target] = shift.get(target, np.zeros(3)) + value * vec
+            else:
+                turn[target[1]] = turn.get(target[1], 0.0) + value
+        for jid, base in self.base_joints.items():
+            m = pin.SE3(base)
+            t = shift.get(("joint", jid))
+            if t is not None:
+                m.translation = m.translation + t
+            if jid in turn:
+                axis = next(vec for target, kind, vec in self.maps if kind == "r" and target[1] == jid)
+                m.rotation = m.rotation @ pin.AngleAxis(turn[jid], axis).matrix()
+            self.model.jointPlacements[jid] = m
+        frame = self.model.frames[self.robot.frame_id]
+        f = pin.SE3(self.base_frame)
+        t = shift.get(("frame", self.robot.frame_id))
+        if t is not None:
+            f.translation = f.translation + t
+        frame.placement = f
+        self.model.frames[self.robot.frame_id] = frame
+
+    def robot_with(self, p: np.ndarray) -> Robot:
+        """A :class:`Robot` on a copy of the model with the changes ``p``."""
+        self.set(p)
+        return replace(self.robot, model=self.model.copy())
+
+    def residuals(self, task: Task, theta: np.ndarray, y: np.ndarray, jacobian: bool):
+        """``(r (N, dim), A (N, dim, P))`` at the working model's parameters."""
+        model, data, fid = self.model, self.data, self.robot.frame_id
+        n_par = len(self.maps)
+        rs, jacs = [], []
+        for q, yj in zip(theta, y, strict=True):
+            pin.forwardKinematics(model, data, q)
+            pin.updateFramePlacements(model, data)
+            pose = data.oMf[fid]
+            if isinstance(task, PoseTask):
+                delta = pin.XYZQUATToSE3(yj).actInv(pose)
+                rs.append(pin.log6(delta).vector)
+            else:
+                rs.append(pose.translation[task.rows] - yj)
+            if not jacobian:
+                continue
+            reg = pin.computeFrameKinematicRegressor(model, data, fid, pin.LOCAL)  # (6, 6 njoints-6)
+            cols = np.empty((6, n_par))
+            for i, (target, kind, vec) in enumerate(self.maps):
+                if target[0] == "joint":
+                    jid = target[1]
+                    block = reg[:, 6 * (jid - 1) : 6 * jid]
+                    local = self.model.jointPlacements[jid].rotation.T @ vec if kind == "t" else vec
+                    cols[:, i] = block[:, :3] @ local if kind == "t" else block[:, 3:] @ local
+                else:  # the tool frame itself: its local twist
+                    local = self.model.frames[fid].placement.rotation.T @ vec
+                    cols[:, i] = np.concatenate([local, np.zeros(3)])
+            if isinstance(task, PoseTask):
+                jacs.append(pin.Jlog6(delta) @ cols)
+            else:
+                jacs.append((pose.rotation @ cols[:3])[task.rows])
+        r = np.array(rs)
+        return (r, np.array(jacs)) if jacobian else (r, None)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """An identified model.
+
+    Attributes:
+        parameters: every parameter of the chain (:func:`chain_parameters`).
+        change: estimate minus nominal per parameter [m or rad] (0 where not moved).
+        std_error: standard error per parameter [m or rad] (NaN where not identified).
+        identified: per parameter, whether the data determine it on its own.
+        determined: how many parameter directions the data determine (of ``len(parameters)``).
+        singular_values: of the scaled regressor at the nominal, largest first.
+        noise: the residual's noise level after the fit (per coordinate) [task units].
+        rms_before, max_before, rms_after, max_after: residual norms per sample [task units].
+        samples, occluded, outliers: samples used, left out as non-finite, left out as outliers.
+        robot: the calibrated :class:`~ilc_pin.robot.Robot` (same joints and bounds).
+    """
+
+    parameters: tuple[Parameter, ...]
+    change: np.ndarray
+    std_error: np.ndarray
+    identified: np.ndarray
+    determined: int
+    singular_values: np.ndarray
+    noise: float
+    rms_before: float
+    max_before: float
+    rms_after: float
+    max_after: float
+    samples: int
+    occluded: int
+    outliers: int
+    robot: Robot
+
+    @property
+    def complete(self) -> bool:
+        """Whether every parameter direction the chain has is determined (less its exact
+        redundancies: the numerical rank of the regressor over the whole joint space is not known
+        here, so this compares with the count of numerically nonzero singular values)."""
+        return self.determined >= int(
+            np.count_nonzero(self.singular_values > _NUMERIC_RANK * self.singular_values[0])
+        )
+
+    @property
+    def improves(self) -> bool:
+        """The calibrated model fits the measurements better than the nominal."""
+        return self.rms_after < self.rms_before
+
+    def origin_changes(self) -> dict[str, tuple[np.ndarray, float]]:
+        """``{joint: (dxyz [m], zero [rad])}`` for the URDF writer
+        (:func:`ilc_pin.wear.patch_urdf`): every joint with a nonzero change."""
+        out: dict[str, tuple[np.ndarray, float]] = {}
+        for param, change in zip(self.parameters, self.change, strict=True):
+            if abs(change) <= 1e-12:  # [m or rad]: round-off of the parameters not moved
+                continue
+            dxyz, zero = out.get(param.joint, (np.zeros(3), 0.0))
+            if param.kind == "zero":
+                zero = float(change)
+            else:
+                dxyz = dxyz.copy()
+                dxyz["xyz".index(param.kind)] = float(change)
+            out[param.joint] = (dxyz, zero)
+        return out
+
+    def estimates(self) -> list[tuple[Parameter, float, float, bool]]:
+        """``(parameter, change, std error, identified)`` rows."""
+        return [
+            (p, float(c), float(s), bool(i))
+            for p, c, s, i in zip(self.parameters, self.change, self.std_error, self.identified, strict=True)
+        ]
+
+
+def apply_changes(robot: Robot, changes: dict[str, float]) -> Robot:
+    """``robot`` with the parameter changes ``{"joint.kind": change}`` [m or rad] of
+    :func:`chain_parameters` (what a trial file records as the model its IK used)."""
+    work = _Model(robot)
+    keys = [f"{p.joint}.{p.kind}" for p in work.params]
+    unknown = sorted(set(changes) - set(keys))
+    if unknown:
+        raise CalibrationError(f"unknown parameters {', '.join(unknown)}; the chain has {', '.join(keys)}")
+    return work.robot_with(np.array([float(changes.get(k, 0.0)) for k in keys]))
+
+
+def differences(nominal: Robot, other: Robot) -> np.ndarray:
+    """``other``'s chain parameters relative to ``nominal``'s (same joints and tool frame), in the
+    order of :func:`chain_parameters`: origin translations [m] and, for revolute joints, the angle
+    of the relative origin rotation about the joint's axis [rad] (its zero offset)."""
+    a, b = _elements(nominal), _elements(other)
+    if [e.joint for e in a] != [e.joint for e in b]:
+        raise CalibrationError("the two models have different chains: " + ", ".join(e.joint for e in b))
+    out = []
+    for ea, eb in zip(a, b, strict=True):
+        out += list(eb.origin.translation - ea.origin.translation)
+        if ea.axis is not None and _is_joint(nominal, ea) and _has_coordinate(nominal, ea):
+            rel = ea.origin.rotation.T @ eb.origin.rotation
+            out.append(float(pin.log3(rel) @ ea.axis))
+    return np.array(out)
+
+
+def _stack(trials: Sequence[tuple[np.ndarray, np.ndarray]], task: Task, nq: int):
+    thetas, ys = [], []
+    for theta, y in trials:
+        theta = np.asarray(theta, dtype=float).reshape(-1, nq)
+        y = np.asarray(y, dtype=float).reshape(len(theta), task.size)
+        thetas.append(theta)
+        ys.append(y)
+    if not thetas:
+        raise CalibrationError("no trials to calibrate from")
+    theta, y = np.vstack(thetas), np.vstack(ys)
+    keep = np.isfinite(y).all(axis=1) & np.isfinite(theta).all(axis=1)
+    return theta[keep], y[keep], int(np.count_nonzero(~keep))
+
+
+def _norms(r: np.ndarray) -> tuple[float, float]:
+    per = np.linalg.norm(r, axis=1)
+    return float(np.sqrt(np.mean(per**2))), float(per.max(initial=0.0))
+
+
+def calibrate(robot: Robot, task: Task, trials: Sequence[tuple[np.ndarray, np.ndarray]]) -> Calibration:
+    """Identify ``robot``'s chain parameters from ``trials``: pairs ``(theta (N, nq), y (N, size))``
+    of commanded joints [rad or m] and measured tool samples in ``task``'s coordinates.
+
+    Raises:
+        CalibrationError: no usable sample (every one non-finite), or shapes that do not fit.
+    """
+    from scipy.optimize import least_squares
+
+    if not isinstance(task, (PoseTask, _VectorTask)):
+        raise CalibrationError(f"calibration measures xy, position or pose samples, not the {task.name} task")
+    theta, y, occluded = _stack(trials, task, robot.nq)
+    if len(theta) == 0:
+        raise CalibrationError(f"no usable sample: all {occluded} measured samples have non-finite values")
+    work = _Model(robot)
+    n_par = len(work.params)
+    zero = np.zeros(n_par)
+    work.set(zero)
+    r0, a0 = work.residuals(task, theta, y, jacobian=True)
+    before = _norms(r0)
+    keep = np.ones(len(theta), dtype=bool)
+    for _ in range(2):  # a fit, then once more without the outliers it revealed
+        r, a = r0[keep].reshape(-1), a0[keep].reshape(-1, n_par)
+        norms = np.linalg.norm(a, axis=0)  # a column at round-off level is a parameter the data cannot see
+        seen = norms > _NUMERIC_RANK * max(float(norms.max(initial=0.0)), 1e-300)
+        scale = np.where(seen, 1.0 / np.where(seen, norms, 1.0), 0.0)
+        u, s, vt = np.linalg.svd(a * scale, full_matrices=False)
+        numeric = s > _NUMERIC_RANK * max(float(s[0]), 1e-300) if s.size else np.zeros(0, bool)
+        m = r.size
+        signal = np.abs(u.T @ r)
+        # the noise level after fitting every numerically determined direction (linear model)
+        resid = r - u[:, numeric] @ (u[:, numeric].T @ r)
+        dof = max(m - int(numeric.sum()), 1)
+        sigma = float(np.linalg.norm(resid) / math.sqrt(dof))
+        chosen = numeric & (signal > _SIGNIFICANCE * sigma)
+        basis = (scale[:, None] * vt[chosen].T) if chosen.any() else np.zeros((n_par, 0))
+
+        def fun(z, basis=basis, keep=keep):
+            work.set(basis @ z)
+            return work.residuals(task, theta[keep], y[keep], jacobian=False)[0].reshape(-1)
+
+        def jac(z, basis=basis, keep=keep):
+            work.set(basis @ z)
+            return work.residuals(task, theta[keep], y[keep], jacobian=True)[1].reshape(-1, n_par) @ basis
+
+        if basis.shape[1]:
+            z = least_squares(
+                fun, np.zeros(basis.shape[1]), jac=jac, method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14
+            ).x
+        else:
+            z = np.zeros(0)
+        p = basis @ z
+        work.set(p)
+        r_all = work.residuals(task, theta, y, jacobian=False)[0]
+        per = np.linalg.norm(r_all, axis=1)
+        robust = 1.4826 * float(np.median(np.abs(per[keep] - np.median(per[keep])))) + 1e-15
+        outliers = per > np.median(per[keep]) + _OUTLIER * robust
+        if not outliers.any() or (~keep == outliers).all():
+            break
+        keep = ~outliers
+    r_fit = r_all[keep]
+    dof = max(r_fit.size - int(chosen.sum()), 1)
+    noise = float(np.linalg.norm(r_fit) / math.sqrt(dof))
+    if chosen.any():
+        vk, sk = vt[chosen], s[chosen]
+        cov = (scale[:, None] * vk.T) @ np.diag(noise**2 / sk**2) @ (vk * scale[None, :])
+        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        share = np.linalg.norm(vk, axis=0)  # ||V_K^T e_i||
+    else:
+        std, share = np.full(n_par, np.nan), np.zeros(n_par)
+    identified = share > _IDENTIFIED
+    std = np.where(identified, std, np.nan)
+    after = _norms(r_fit)
+    return Calibration(
+        parameters=tuple(work.params),
+        change=p,
+        std_error=std,
+        identified=identified,
+        determined=int(chosen.sum()),
+        singular_values=s,
+        noise=noise,
+        rms_before=_norms(r0[keep])[0] if keep.any() else before[0],
+        max_before=_norms(r0[keep])[1] if keep.any() else before[1],
+        rms_after=after[0],
+        max_after=after[1],
+        samples=int(np.count_nonzero(keep)),
+        occluded=occluded,
+        outliers=int(np.count_nonzero(~keep)),
+        robot=work.robot_with(p),
+    )

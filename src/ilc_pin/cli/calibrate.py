@@ -1,0 +1,163 @@
+"""``ilc-pin calibrate RUN_DIR -o CALIBRATED.urdf``: what is wrong with the robot, from a run's trials.
+
+Identifies the run's nominal model from the commanded joints and measured tool samples of its
+trials (:mod:`ilc_pin.calibration`), prints every parameter of the tool's chain (joint origin
+translations [mm], zero offsets [mrad]) with its change, standard error and whether the data
+determine it, the residuals before and after, and writes the calibrated URDF by changing only the
+``<origin>`` attributes of the nominal file (:func:`ilc_pin.wear.patch_urdf`). ``--truth
+WORN.urdf`` (a simulated run) adds the truth and the tool error on random in-limit
+configurations for the nominal and the calibrated model. Exit 2 with one line for a run
+directory without trials, one whose URDF changed since the run, or unusable data.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..calibration import Calibration, calibrate, differences
+from ..errors import ConfigurationError, OutputError
+from ..files import to_jsonable, write_bytes_atomic, write_json_atomic
+from ..robot import Robot, load_robot
+from ..runs.session import RunSession
+from ..wear import patch_urdf
+
+__all__ = ["HELP", "add_arguments", "run"]
+
+HELP = "identify link-length and zero-offset errors from a run's trials; write a calibrated URDF"
+
+_CHECK_POSTURES = 200  # random in-limit configurations for the --truth comparison
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("run_dir", metavar="RUN_DIR", help="a run directory of 'ilc-pin run'")
+    parser.add_argument("-o", "--output", required=True, metavar="CALIBRATED.urdf", help="the URDF to write")
+    parser.add_argument(
+        "--trials", default="all", metavar="all|1,2,...", help="the trials to use (default all)"
+    )
+    parser.add_argument("--truth", metavar="WORN.urdf", help="the true robot, to compare with (simulation)")
+    parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+
+
+def _pick(trials, spec: str):
+    if spec.strip().lower() == "all":
+        return list(trials)
+    try:
+        wanted = [int(v) for v in spec.split(",")]
+    except ValueError:
+        raise ConfigurationError(f"--trials {spec!r}: expected all or trial numbers such as 1,3") from None
+    have = {t.index: t for t in trials}
+    missing = [k for k in wanted if k not in have]
+    if missing:
+        raise ConfigurationError(
+            f"--trials: the run has no trial {', '.join(map(str, missing))} (it has 1..{len(trials)})"
+        )
+    return [have[k] for k in wanted]
+
+
+def _tool_errors(truth: Robot, models: dict[str, Robot], seed: int = 0) -> dict[str, dict[str, float]]:
+    """Tool position error [m] against ``truth`` of each model on random in-limit configurations."""
+    rng = np.random.default_rng(seed)
+    lo = np.where(np.isfinite(truth.lower), truth.lower, -np.pi)
+    hi = np.where(np.isfinite(truth.upper), truth.upper, np.pi)
+    qs = rng.uniform(lo, hi, size=(_CHECK_POSTURES, truth.nq))
+    out = {}
+    for name, robot in models.items():
+        err = np.array(
+            [np.linalg.norm(robot.placement(q).translation - truth.placement(q).translation) for q in qs]
+        )
+        out[name] = {"rms": float(np.sqrt(np.mean(err**2))), "max": float(err.max())}
+    return out
+
+
+def _print(cal: Calibration, task: str, truth_change: np.ndarray | None) -> None:
+    head = f"{'joint':<24} {'param':<5} {'nominal':>10} {'estimate':>10} {'change':>10} {'std err':>9}  id"
+    if truth_change is not None:
+        head += f" {'truth':>10}"
+    print(head)
+    for k, (p, change, se, ident) in enumerate(cal.estimates()):
+        mult, unit = (1e3, "mm") if p.kind != "zero" else (1e3, "mrad")
+        nominal = p.nominal * mult
+        line = (
+            f"{p.joint:<24} {p.kind:<5} {nominal:>10.4f} {nominal + change * mult:>10.4f} "
+            f"{change * mult:>+7.4f} {unit:<2} {('-' if not np.isfinite(se) else f'{se * mult:.4f}'):>9}  "
+            f"{'yes' if ident else 'no '}"
+        )
+        if truth_change is not None:
+            line += f" {truth_change[k] * mult:>+10.4f}"
+        print(line)
+    units = "m" if task != "pose" else "m and rad (twist)"
+    print(
+        f"residual per sample [{units}]: rms {cal.rms_before:.3e} -> {cal.rms_after:.3e}, "
+        f"max {cal.max_before:.3e} -> {cal.max_after:.3e}; noise level {cal.noise:.2e}"
+    )
+    print(
+        f"{cal.samples} samples ({cal.occluded} occluded, {cal.outliers} outliers left out); "
+        f"{cal.determined} of {len(cal.parameters)} parameter directions determined"
+    )
+    if not cal.complete:
+        print(
+            "the trajectory does not excite every direction: valid near the recorded trajectory; "
+            "record a wider one for a full calibration"
+        )
+
+
+def run(args: argparse.Namespace) -> int:
+    out = Path(args.output)
+    if out.is_dir():
+        raise OutputError(f"-o {out}: is a directory; give a file name")
+    with tempfile.TemporaryDirectory(prefix="ilc-pin-") as tmp:
+        session = RunSession.open({}, tmp, resume=args.run_dir)  # the stored run, checked
+        exp = session.experiment
+        trials = _pick(session.trials, args.trials)
+        if not trials:
+            raise ConfigurationError(f"{args.run_dir}: the run has no finished trial to calibrate from")
+        if Path(out).absolute() == exp.nominal_urdf.absolute():
+            raise ConfigurationError(f"-o {out} would overwrite the nominal URDF; choose another name")
+        cal = calibrate(exp.nominal, exp.task, [(t.theta, t.y) for t in trials])
+        truth_change = None
+        report: dict[str, Any] = {}
+        if args.truth:
+            truth = load_robot(args.truth, exp.nominal.frame_name, lock=dict(exp.nominal.locked))
+            truth_change = differences(exp.nominal, truth)
+            report["tool_error"] = _tool_errors(truth, {"nominal": exp.nominal, "calibrated": cal.robot})
+        print(
+            f"calibrating {exp.nominal.name} ({exp.nominal_urdf}) from {len(trials)} trials of "
+            f"{args.run_dir} ({exp.task.name} measurements of {exp.nominal.frame_name!r})"
+        )
+        _print(cal, exp.task.name, truth_change)
+        name = f"{exp.nominal.name}_calibrated"
+        urdf = patch_urdf(exp.nominal_urdf, cal.origin_changes(), name=name, out_dir=out.parent)
+        written = write_bytes_atomic(out, urdf.xml)
+    if "tool_error" in report:
+        e = report["tool_error"]
+        print(
+            f"tool position error on {_CHECK_POSTURES} random in-limit configurations: nominal rms "
+            f"{1e3 * e['nominal']['rms']:.3f} mm (max {1e3 * e['nominal']['max']:.3f}), calibrated rms "
+            f"{1e3 * e['calibrated']['rms']:.3f} mm (max {1e3 * e['calibrated']['max']:.3f})"
+        )
+    print(f"wrote {written}: {len(urdf.changes)} joint origins changed")
+    if args.json:
+        report.update(
+            run=str(args.run_dir),
+            trials=[t.index for t in trials],
+            determined=cal.determined,
+            parameters=[
+                {"joint": p.joint, "kind": p.kind, "nominal": p.nominal, "change": c, "std_error": se,
+                 "identified": i}
+                for p, c, se, i in cal.estimates()
+            ],
+            truth_change=truth_change,
+            residual={"rms_before": cal.rms_before, "rms_after": cal.rms_after, "max_before": cal.max_before,
+                      "max_after": cal.max_after, "noise": cal.noise},
+            samples={"used": cal.samples, "occluded": cal.occluded, "outliers": cal.outliers},
+            urdf=str(written),
+        )  # fmt: skip
+        write_json_atomic(args.json, to_jsonable(report))
+    sys.stdout.flush()
+    return 0

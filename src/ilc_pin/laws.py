@@ -1,0 +1,90 @@
+"""Learning laws: how the next trial's desired poses (and the model its IK runs on) follow from
+the trials so far.
+
+* ``paper`` (Eq. 14): ``y_des^{i+1} = y_des^i (+) gamma e^i`` on the nominal model's IK.
+* ``model``: after each trial, identify the robot from every trial so far
+  (:func:`ilc_pin.calibration.calibrate`) and run the next trial's IK on the calibrated model
+  ``F_cal``, with Eq. 14 on top for what it still misses::
+
+      y_des^{i+1} = F_cal(theta^i) (+) gamma e^i
+
+  (at ``gamma = 1``: aim at ``y_ref`` less the calibrated model's own error at the last
+  commands; an exact model reaches ``y_ref`` in one trial). When no calibration fits the data
+  better than the model the last trial used, or the last model-based trial did not lower the
+  error, the trial falls back to Eq. 14 on the last trial's model, and its label says why.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from .calibration import CalibrationError, calibrate
+from .ik import IKSolver
+
+__all__ = ["LAWS", "ModelLaw", "PaperLaw", "Plan", "make_law"]
+
+LAWS = ("paper", "model")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the next trial does: its desired poses (N, size), the IK solver (the model it runs
+    on), a label for the table and the trial file, and the identified parameter changes of the
+    model (``{"joint.kind": change}`` [m or rad]) or ``None`` for the nominal."""
+
+    y_des: np.ndarray
+    solver: IKSolver
+    label: str
+    model: dict[str, float] | None = None
+
+
+def _eq14(y_des: np.ndarray, task, gamma: np.ndarray, e: np.ndarray) -> np.ndarray:
+    return np.array([task.correct(d, gamma * err) for d, err in zip(y_des, e, strict=True)])
+
+
+class PaperLaw:
+    """Eq. 14 on the nominal model's IK."""
+
+    name = "paper"
+
+    def next(self, nominal: IKSolver, last_plan: Plan, trials: Sequence, gamma: np.ndarray) -> Plan:
+        last = trials[-1]
+        return Plan(_eq14(last.y_des, nominal.task, gamma, last.e), nominal, "paper")
+
+
+class ModelLaw:
+    """Eq. 14 on the model identified from every trial so far (see the module docstring)."""
+
+    name = "model"
+
+    def next(self, nominal: IKSolver, last_plan: Plan, trials: Sequence, gamma: np.ndarray) -> Plan:
+        task, last = nominal.task, trials[-1]
+
+        def fallback(reason: str) -> Plan:  # Eq. 14 on the model the last trial used
+            y_des = _eq14(last.y_des, task, gamma, last.e)
+            return Plan(y_des, last_plan.solver, f"paper ({reason})", last_plan.model)
+
+        if last_plan.label == "model" and len(trials) > 1 and not last.e_norm < trials[-2].e_norm:
+            return fallback("the model did not lower the error")
+        try:
+            cal = calibrate(nominal.robot, task, [(t.theta, t.y) for t in trials])
+        except CalibrationError as exc:
+            return fallback(str(exc))
+        if cal.determined == 0 or not cal.improves:
+            return fallback("no model fits the trials better")
+        solver = nominal.for_robot(cal.robot)
+        predicted = np.array([task.measure(cal.robot, q) for q in last.theta])
+        model = {f"{p.joint}.{p.kind}": c for p, c, _, _ in cal.estimates() if abs(c) > 1e-12}
+        return Plan(_eq14(predicted, task, gamma, last.e), solver, "model", model)
+
+
+def make_law(name: str) -> PaperLaw | ModelLaw:
+    """``"paper"`` or ``"model"``."""
+    if name == "paper":
+        return PaperLaw()
+    if name == "model":
+        return ModelLaw()
+    raise ValueError(f"unknown learning law {name!r}; choose one of {', '.join(LAWS)}")
