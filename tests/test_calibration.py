@@ -354,3 +354,39 @@ def test_noise_is_seeded_per_trial(tmp_path):
                       json.loads((a / "trials" / "trial_0001.json").read_text())["theta"]])  # fmt: skip
     d = ya[:, :3] - clean[:, :3]
     assert 1.5e-5 < d.std() < 2.5e-5 and not np.allclose(ya, yb)
+
+
+def test_the_readme_laws_table_is_the_benchmark():
+    """Every number of the README's trials-to-tolerance table, recomputed (``ilc-pin bench --laws``)."""
+    import re
+
+    from conftest import ROOT
+
+    from ilc_pin.bench.laws import bench_laws
+
+    readme = (ROOT / "README.md").read_text()
+    section = readme[readme.index("## What is wrong with the robot") :]
+    rows = [line for line in section.splitlines() if line.startswith("| ") and "mm |" in line]
+    report = bench_laws()
+    assert len(rows) == len(report["cases"])
+    for line, row in zip(rows, report["cases"], strict=True):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[0] == row["case"] and int(cells[1]) == row["samples"]
+        paper, model = row["paper"], row["model"]
+        assert cells[2].split()[0] == (str(paper["trials"]) if paper["trials"] else ">12")
+        assert cells[3] == (str(model["trials"]) if model["trials"] else ">12")
+        assert cells[4] == f"{1e3 * paper['noise_floor']:.4f} mm" and cells[5] == str(
+            paper["noise_trials_to_1p5_floor"]
+        )
+        assert cells[6] == f"{1e3 * model['noise_floor']:.4f} mm" and cells[7] == str(
+            model["noise_trials_to_1p5_floor"]
+        )
+        assert int(cells[8]) == paper["violations"] + model["violations"] == 0
+        # the targets: at least one trial fewer than Eq. 14
+        assert model["trials"] is not None and (paper["trials"] is None or model["trials"] < paper["trials"])
+    calibration = report["cases"][-1]["calibration"]
+    share = calibration["tool_rms_calibrated"] / calibration["tool_rms_nominal"]
+    assert share < 0.02
+    assert f"{1e3 * calibration['tool_rms_calibrated']:.3f} mm rms" in section
+    assert f"({100 * share:.2f} %; target <= 2 %)" in section
+    assert re.search(r"2\s+trials on the sweep", section) and report["cases"][-1]["model"]["trials"] == 2

@@ -212,6 +212,8 @@ def test_every_bash_command_is_run_here_or_listed_as_not_run():
         "ilc-pin run --nominal urdf/arm6_nominal.urdf --actual my_arm_worn.urdf --out runs/arm6",
         'ilc-pin run --robot panda --wear "--scale panda_joint3=1.02 --scale panda_joint5=0.985 '
         '--offset panda_joint7=0,0.003,0"',
+        "ilc-pin run --actual urdf/arm6_worn.urdf --nominal urdf/arm6_nominal.urdf --out runs/cal",
+        "ilc-pin calibrate runs/cal -o arm6_calibrated.urdf --truth urdf/arm6_worn.urdf",
     }
     assert sorted(_bash_commands()) == sorted(run_here | set(NOT_RUN))
 
@@ -287,6 +289,21 @@ def test_worn_panda_command_converges_in_4_trials(checkout, capsys):
     (run_dir,) = (checkout / "runs").iterdir()  # the default runs/<date-time>
     assert len(list((run_dir / "trials").iterdir())) == 4
     assert "package://example-robot-data/" in (run_dir / "actual.urdf").read_text()
+
+
+def test_the_calibration_commands_print_what_the_readme_says(checkout, capsys):
+    section = _section("What is wrong with the robot: calibration from the trials")
+    code, _ = _cli(_command("ilc-pin run --actual urdf/arm6_worn.urdf"), capsys)
+    assert code == 0
+    code, out = _cli(_command("ilc-pin calibrate runs/cal"), capsys)
+    assert code == 0
+    found = re.search(r"(\d+) of (\d+) parameter directions determined", out)
+    assert f"({found.group(1)} of {found.group(2)} directions;" in section
+    assert "valid near the recorded trajectory; record a wider one for a full calibration" in out
+    error = re.search(r"nominal rms ([\d.]+) mm .* calibrated rms ([\d.]+) mm", out)
+    nominal, calibrated = float(error.group(1)), float(error.group(2))
+    assert f"{nominal:.1f} mm -> {calibrated:.3f} mm" in section
+    assert (checkout / "arm6_calibrated.urdf").exists()
 
 
 # ---------------------------------------------------------------------------- TOML example

@@ -1,7 +1,8 @@
 """``ilc-pin bench``: the package's IK against SciPy SLSQP and pink, then the learning loop.
 
 Prints the tables of :func:`ilc_pin.bench.format_report` (progress on stderr) and, with
-``--json FILE``, writes the same numbers as JSON. Needs the ``bench`` extra
+``--json FILE``, writes the same numbers as JSON. ``--laws`` runs :mod:`ilc_pin.bench.laws`
+instead: trials to tolerance with Eq. 14 and with the identified-model law. Needs the ``bench`` extra
 (``pip install 'ilc_pin[bench]'``: scipy, pin-pink) unless ``--solvers`` leaves the peers out.
 """
 
@@ -47,10 +48,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="sample counts of the learning runs on A (default: 61,610,6100)",
     )
     parser.add_argument("--no-learning", action="store_true", help="skip the learning-loop part")
+    parser.add_argument(
+        "--laws",
+        action="store_true",
+        help="instead: trials to tolerance, Eq. 14 against the identified-model law, noise-free and noisy",
+    )
     parser.add_argument("--json", metavar="FILE", help="also write the table as JSON")
 
 
 def run(args: argparse.Namespace) -> int:
+    log = lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True)  # noqa: E731
+    if args.laws:
+        from ..bench.laws import bench_laws, format_laws
+
+        report = bench_laws(log=log)
+        print(format_laws(report))
+        if args.json:
+            write_json_atomic(args.json, report)
+            print(f"wrote {args.json}")
+        return 0
     solvers = [s.strip() for s in args.solvers.split(",") if s.strip()]
     if not solvers:
         raise ConfigurationError("--solvers is empty")
@@ -61,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
         solvers=solvers,
         scaling=args.scaling,
         learning=not args.no_learning,
-        log=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True),
+        log=log,
     )
     print(format_report(report))
     if args.json:
