@@ -562,3 +562,27 @@ def test_printed_checks_catch_a_rounding_or_a_wrong_value():
     assert printed("1.50e+00", 1.504) and not printed("1.50e+00", 1.506)
     assert printed("26", 26) and not printed("26", 27) and printed("-", None) and not printed("0", None)
     assert printed("True", True) and not printed("False", True)
+
+
+def test_the_beyond_the_paper_section_prints_the_laws_json(reproduced):
+    out, code, _, _ = reproduced
+    assert code == 0
+    rows = json.loads((out / "reproduce.json").read_text())["laws"]
+    text = (out / "REPORT.md").read_text()
+    section = text[text.index("## Beyond the paper") :].split("\n## ")[0]
+    table = [line for line in section.splitlines() if line.startswith("| ") and "<" in line]
+    assert len(table) == len(rows) == 4
+    for line, row in zip(table, rows, strict=True):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[0] == row["label"]
+        assert cells[1].endswith(f"< {row['tol']:g}") and ("mean L1" in cells[1]) == (
+            row["metric"] == "table1"
+        )
+        assert cells[2] == f"{row['trials_paper']} ({row['gamma_paper']:g})"
+        assert cells[3] == f"{row['trials_model']} ({row['gamma_model']:g})"
+        assert cells[4] == str(row["violations"]) == "0"
+    # the model law is never slower, and faster to 1e-6 on both examples (run here, not copied)
+    for row in rows:
+        assert row["trials_model"] <= row["trials_paper"]
+        if row["metric"] == "max":
+            assert row["trials_model"] < row["trials_paper"]

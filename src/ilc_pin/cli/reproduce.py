@@ -285,6 +285,19 @@ def _arimoto(ctx: Context | None = None) -> tuple[object, list[str]]:
     return rows, lines
 
 
+def _laws(ctx: Context | None = None) -> tuple[object, list[str]]:
+    ctx = ctx or Context()
+    from ..paper.beyond import laws
+
+    rows = laws(ctx.two, ctx.four)
+    lines = [
+        f"{r['label']}, {r['metric']} < {r['tol']:g}: Eq. 14 {_fmt(r['trials_paper'])} trials, "
+        f"model law {_fmt(r['trials_model'])} (violations {r['violations']})"
+        for r in rows
+    ]
+    return rows, lines
+
+
 EXPERIMENTS: list[tuple[str, str, Callable[..., tuple[object, list[str]]]]] = [
     ("table1", "Table 1: 2-link pointing task, gamma = 1", _table1),
     ("fig1c", "Fig. 1(c): constrained IK, 0 <= theta1 <= pi/2", _fig1c),
@@ -295,6 +308,7 @@ EXPERIMENTS: list[tuple[str, str, Callable[..., tuple[object, list[str]]]]] = [
     ("fig5", "Fig. 5: trials vs gamma, 4-link figure-eight, with and without limits", _fig5),
     ("literal_eq24", "Eq. 24 as printed: a reference the limited arm cannot reach", _literal_eq24),
     ("arimoto", "Arimoto's Eq. 2 on the figure-eight under the limits", _arimoto),
+    ("laws", "Beyond the paper: Eq. 14 against the identified-model law", _laws),
 ]
 
 

@@ -637,6 +637,35 @@ def _arimoto(res: Mapping) -> list[str]:
 
 
 # ---------------------------------------------------------------------------- the report
+def _laws(res: Mapping) -> list[str]:
+    rows = res.get("laws")
+    if not rows:
+        return []
+    out = [
+        "## Beyond the paper: learning on the identified model",
+        "",
+        "The same examples with the paper's law (Eq. 14 on the nominal model) and with `--law model`: "
+        "after each trial the robot is identified from the trials so far (joint-origin translations "
+        "and zero offsets along the chain, `ilc_pin.calibration`) and the next trial's IK runs on the "
+        "calibrated model, Eq. 14 on top (gain 1). Trials to each threshold:",
+        "",
+    ]
+    out += _table(
+        ["example", "stop when", "Eq. 14 (gamma)", "model law (gamma)", "limit violations"],
+        [
+            [
+                r["label"],
+                f"{'mean L1' if r['metric'] == 'table1' else 'max error'} < {r['tol']:g}",
+                f"{_f(r['trials_paper'])} ({r['gamma_paper']:g})",
+                f"{_f(r['trials_model'])} ({r['gamma_model']:g})",
+                str(r["violations"]),
+            ]
+            for r in rows
+        ],
+    )
+    return out + [""]
+
+
 def render(
     results: Mapping,
     *,
@@ -668,6 +697,7 @@ def render(
     out += _fig8(results)
     out += _fig5(results)
     out += _literal(results)
+    out += _laws(results)
     out += _arimoto(results)
     names = list(figures) if figures is not None else list(FIGURES)
     out += ["## Figures", ""] + [f"* `{n}`: {FIGURES.get(n, '')}" for n in names] + [""]
