@@ -390,3 +390,59 @@ def test_the_readme_laws_table_is_the_benchmark():
     assert f"{1e3 * calibration['tool_rms_calibrated']:.3f} mm rms" in section
     assert f"({100 * share:.2f} %; target <= 2 %)" in section
     assert re.search(r"2\s+trials on the sweep", section) and report["cases"][-1]["model"]["trials"] == 2
+
+
+def test_more_bad_input_gets_one_line_and_exit_2(tmp_path, capsys):
+    from ilc_pin.runs.session import RunSession
+
+    empty = tmp_path / "empty"
+    RunSession.open({"nominal": str(ARM6), "out": str(empty)}, tmp_path).start()  # a run with no trial
+    run = _run(tmp_path, "--max-trials", "1")
+    capsys.readouterr()
+    cases = [
+        (["calibrate", str(empty), "-o", str(tmp_path / "c.urdf")], "no finished trial"),
+        (["calibrate", str(run), "-o", str(tmp_path / "c.urdf"), "--trials", "1,x"], "--trials"),
+        (["calibrate", str(run), "-o", str(tmp_path / "c.urdf"), "--trials", "7"], "no trial 7"),
+        (["calibrate", str(run), "-o", str(tmp_path)], "is a directory"),
+        (["calibrate", str(run), "-o", str(ARM6)], "overwrite the nominal"),
+        (["wear", str(ARM6), "-o", str(tmp_path / "w.urdf"), "--zero-offset", "joint2"], "JOINT=RAD"),
+        (
+            ["wear", str(ARM6), "-o", str(tmp_path / "w.urdf"), "--zero-offset", "tool_joint=0.1"],
+            "does not rotate",
+        ),
+        (["wear", str(ARM6), "-o", str(tmp_path / "w.urdf"), "--zero-offset", "elbow=0.1"], "elbow"),
+        (["run", "--noise", "-1", "--out", str(tmp_path / "n")], "--noise"),
+        (["run", "--law", "fast", "--out", str(tmp_path / "n")], "--law"),
+    ]
+    for argv, needle in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and needle in err and "Traceback" not in err, err
+    assert not (tmp_path / "c.urdf").exists() and not (tmp_path / "w.urdf").exists()
+    assert not (tmp_path / "n").exists()
+
+
+def test_wear_zero_offset_is_the_encoder_offset(tmp_path, capsys):
+    out = tmp_path / "z.urdf"
+    assert (
+        main(
+            [
+                "wear",
+                str(ARM6),
+                "-o",
+                str(out),
+                "--zero-offset",
+                "joint2=0.01",
+                "--zero-offset",
+                "joint5=-0.02",
+            ]
+        )
+        == 0
+    )
+    assert "turned +10.000 mrad about its axis" in capsys.readouterr().out
+    worn = load_robot(out, "tool")
+    for q in _random(NOMINAL, 10, 14):
+        shifted = q + np.array([0, 0.01, 0, 0, -0.02, 0])
+        np.testing.assert_allclose(
+            worn.placement(q).homogeneous, NOMINAL.placement(shifted).homogeneous, atol=1e-14
+        )
