@@ -75,12 +75,11 @@ class CalibrationError(IlcPinError):
 class Parameter:
     """One geometric parameter: ``kind`` ``x``/``y``/``z`` (``joint``'s origin translation in its
     parent link frame [m]) or ``zero`` (its zero offset about its axis [rad]); ``nominal`` is the
-    URDF's value (the translation component, 0 for a zero offset); ``movable``: the joint moves."""
+    URDF's value (the translation component, 0 for a zero offset)."""
 
     joint: str
     kind: str
     nominal: float
-    movable: bool
 
     @property
     def unit(self) -> str:
@@ -147,20 +146,19 @@ def chain_parameters(robot: Robot) -> list[Parameter]:
     """The parameters of ``robot``'s chain, root first (see the module docstring)."""
     params = []
     for element in _elements(robot):
-        movable = element.target == ("joint", 0) or element.axis is not None or _is_joint(robot, element)
         for k, kind in enumerate("xyz"):
-            params.append(Parameter(element.joint, kind, float(element.origin.translation[k]), movable))
-        if element.axis is not None and _is_joint(robot, element) and _has_coordinate(robot, element):
-            params.append(Parameter(element.joint, "zero", 0.0, True))
+            params.append(Parameter(element.joint, kind, float(element.origin.translation[k])))
+        if _turns(robot, element):
+            params.append(Parameter(element.joint, "zero", 0.0))
     return params
 
 
-def _is_joint(robot: Robot, element: _Element) -> bool:
-    return element.target[0] == "joint" and robot.model.names[element.target[1]] == element.joint
-
-
-def _has_coordinate(robot: Robot, element: _Element) -> bool:
-    return robot.model.joints[element.target[1]].nq == 1
+def _turns(robot: Robot, element: _Element) -> bool:
+    """Whether ``element`` is a revolute joint with its own coordinate (it has a zero offset)."""
+    if element.axis is None or element.target[0] != "joint":
+        return False
+    jid = element.target[1]
+    return robot.model.names[jid] == element.joint and robot.model.joints[jid].nq == 1
 
 
 class _Model:
@@ -182,8 +180,9 @@ class _Model:
         for element in self.elements:
             for k in range(3):
                 self.maps.append((element.target, "t", element.link_rotation[:, k].copy()))
-            if element.axis is not None and _is_joint(robot, element) and _has_coordinate(robot, element):
+            if _turns(robot, element):
                 self.maps.append((element.target, "r", element.axis.copy()))
+        self.axes = {target[1]: vec for target, kind, vec in self.maps if kind == "r"}
 
     def set(self, p: np.ndarray) -> None:
         """Apply the parameter changes ``p`` (P,) to the working model."""
@@ -200,8 +199,7 @@ class _Model:
             if t is not None:
                 m.translation = m.translation + t
             if jid in turn:
-                axis = next(vec for target, kind, vec in self.maps if kind == "r" and target[1] == jid)
-                m.rotation = m.rotation @ pin.AngleAxis(turn[jid], axis).matrix()
+                m.rotation = m.rotation @ pin.AngleAxis(turn[jid], self.axes[jid]).matrix()
             self.model.jointPlacements[jid] = m
         frame = self.model.frames[self.robot.frame_id]
         f = pin.SE3(self.base_frame)
@@ -343,7 +341,7 @@ def differences(nominal: Robot, other: Robot) -> np.ndarray:
     out = []
     for ea, eb in zip(a, b, strict=True):
         out += list(eb.origin.translation - ea.origin.translation)
-        if ea.axis is not None and _is_joint(nominal, ea) and _has_coordinate(nominal, ea):
+        if _turns(nominal, ea):
             rel = ea.origin.rotation.T @ eb.origin.rotation
             out.append(float(pin.log3(rel) @ ea.axis))
     return np.array(out)

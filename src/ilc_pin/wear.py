@@ -140,14 +140,15 @@ class WornURDF:
 
 
 # ---------------------------------------------------------------------------- parsing
-def _parse_scale(text: str) -> tuple[str, float]:
+def _parse_joint_value(flag: str, text: str, expected: str) -> tuple[str, float]:
+    """``JOINT=NUMBER`` -> ``(joint, number)``; the error names ``flag`` and the ``expected`` form."""
     joint, sep, value = text.partition("=")
     try:
         if not sep or not joint:
             raise ValueError
         return joint.strip(), float(value)
     except ValueError:
-        raise ConfigurationError(f"--scale {text!r}: expected JOINT=FACTOR, e.g. joint3=1.02") from None
+        raise ConfigurationError(f"{flag} {text!r}: expected {expected}") from None
 
 
 def _parse_offset(text: str) -> tuple[str, tuple[float, float, float]]:
@@ -171,16 +172,6 @@ def _parse_number(flag: str, text: str, kind: type):
         raise ConfigurationError(f"invalid wear specification: {flag} {text!r} is not {what}") from None
 
 
-def _parse_zero(text: str) -> tuple[str, float]:
-    joint, sep, value = text.partition("=")
-    try:
-        if not sep or not joint:
-            raise ValueError
-        return joint.strip(), float(value)
-    except ValueError:
-        raise ConfigurationError(f"--zero-offset {text!r}: expected JOINT=RAD, e.g. joint2=0.002") from None
-
-
 def make_wear_spec(
     scale: Sequence[str] = (),
     offset: Sequence[str] = (),
@@ -192,7 +183,7 @@ def make_wear_spec(
     joint once per kind)."""
     scales: dict[str, float] = {}
     for text in scale:
-        joint, factor = _parse_scale(text)
+        joint, factor = _parse_joint_value("--scale", text, "JOINT=FACTOR, e.g. joint3=1.02")
         if joint in scales:
             raise ConfigurationError(f"--scale: joint {joint!r} given twice")
         scales[joint] = factor
@@ -204,7 +195,7 @@ def make_wear_spec(
         offsets[joint] = delta
     zeros: dict[str, float] = {}
     for text in zero_offset:
-        joint, angle = _parse_zero(text)
+        joint, angle = _parse_joint_value("--zero-offset", text, "JOINT=RAD, e.g. joint2=0.002")
         if joint in zeros:
             raise ConfigurationError(f"--zero-offset: joint {joint!r} given twice")
         zeros[joint] = angle
