@@ -421,8 +421,9 @@ def calibrate(robot: Robot, task: Task, trials: Sequence[tuple[np.ndarray, np.nd
         work.set(p)
         r_all = work.residuals(task, theta, y, jacobian=False)[0]
         per = np.linalg.norm(r_all, axis=1)
-        robust = 1.4826 * float(np.median(np.abs(per[keep] - np.median(per[keep])))) + 1e-15
-        outliers = per > np.median(per[keep]) + _OUTLIER * robust
+        robust = 1.4826 * float(np.median(np.abs(per[keep] - np.median(per[keep]))))
+        # beyond 5 robust deviations, and beyond round-off (1e-9 of the nominal's residual)
+        outliers = per > max(float(np.median(per[keep])) + _OUTLIER * robust, 1e-9 * before[0])
         if not outliers.any() or (~keep == outliers).all():
             break
         keep = ~outliers
