@@ -102,6 +102,7 @@ def test_noise_free_wear_is_recovered_exactly_from_a_joint_space_sweep(worn):
     cal = calibrate(NOMINAL, PoseTask(), [(theta, _measure(PoseTask(), worn, theta))])
     truth = differences(NOMINAL, worn)
     assert cal.rms_before > 1e-3 and cal.rms_after < 1e-12
+    assert cal.outliers == 0 and cal.occluded == 0  # round-off residuals are no outliers
     for (param, change, _, ident), want in zip(cal.estimates(), truth, strict=True):
         if ident:  # to first order: joint2's zero offset (4 mrad, not identifiable on its own: it is
             # joint3's x plus its zero offset) shifts joint3's z by 0.45 (1 - cos 0.004) = 3.6 um
