@@ -15,7 +15,6 @@ The loop stops when the chosen error norm is below ``tol`` (converged), after ``
 
 from __future__ import annotations
 
-import math
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -24,11 +23,18 @@ import numpy as np
 
 from . import norms as _norms
 from .calibration import apply_changes
-from .errors import InvalidGain
+from .gains import AdaptiveGain, FixedGain, Gain, make_gain, paper_gain
 from .ik import IKSolver
 from .laws import Plan, make_law
 from .plant import Plant
-from .task import fitting_task
+from .stopping import (  # the statuses, importable from here as before
+    CONVERGED,
+    PLATEAU,
+    TRIAL_CAP,
+    noise_level,
+    stop_reason,
+    underactuated_reason,
+)
 
 __all__ = [
     "AdaptiveGain",
@@ -41,97 +47,7 @@ __all__ = [
     "make_record",
     "paper_gain",
     "run_ilc",
-]
-
-CONVERGED = "converged"
-TRIAL_CAP = "trial_cap"
-DIVERGED = "diverged"
-UNDERACTUATED = "underactuated"
-
-
-# ---------------------------------------------------------------------------- gains
-class Gain:
-    """A learning gain policy: the ``gamma`` for the next correction, shape (dim,)."""
-
-    def value(self, y_des: np.ndarray, y: np.ndarray, dim: int) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
-
-
-@dataclass(frozen=True)
-class FixedGain(Gain):
-    """A fixed scalar or per-component gain ``gamma > 0`` (dimensionless)."""
-
-    gamma: float | tuple[float, ...]
-
-    def __post_init__(self) -> None:
-        arr = np.atleast_1d(np.asarray(self.gamma, dtype=float))
-        if arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-            raise InvalidGain(self.gamma)
-
-    def value(self, y_des: np.ndarray, y: np.ndarray, dim: int) -> np.ndarray:
-        arr = np.atleast_1d(np.asarray(self.gamma, dtype=float))
-        if arr.size not in (1, dim):
-            raise InvalidGain(self.gamma, f"needs 1 or {dim} components for this task")
-        return np.broadcast_to(arr, (dim,)).copy()
-
-
-def paper_gain(y_des: np.ndarray, y: np.ndarray, rel_eps: float = 1e-3) -> float:
-    """The adaptive rule of Section 2.2.4: ``gamma = 1 / max G`` with ``G = y / y_des`` (Eq. 17).
-
-    ``G`` is the element-wise ratio of the measured to the desired task coordinates, over every
-    sample and component of the last trial (for pose tasks the caller passes positions only).
-
-    Guard: a ratio is used only where ``|y_des| > rel_eps * max(1 m, max |y_des|)``; near-zero
-    components (the pointing task's ``y_des = 0``, say) would make ``G`` arbitrary. When no ratio
-    is usable or ``max G <= 0`` (no positive gain is defined), the rule falls back to
-    ``gamma = 1``.
-    """
-    y_des = np.asarray(y_des, dtype=float).ravel()
-    y = np.asarray(y, dtype=float).ravel()
-    scale = max(1.0, float(np.max(np.abs(y_des)))) if y_des.size else 1.0
-    usable = np.abs(y_des) > rel_eps * scale
-    if not np.any(usable):
-        return 1.0
-    g_max = float(np.max(y[usable] / y_des[usable]))
-    if not math.isfinite(g_max) or g_max <= 0:
-        return 1.0
-    return 1.0 / g_max
-
-
-@dataclass(frozen=True)
-class AdaptiveGain(Gain):
-    """The paper's ``gamma^i = 1 / max G^i`` (Section 2.2.4), recomputed after every trial.
-
-    Attributes:
-        coords: which coordinates of a sample enter Eq. 17 (default ``None``: all of them, or
-            the translation only, ``slice(0, 3)``, for pose samples).
-    """
-
-    coords: slice | None = None
-
-    def value(self, y_des: np.ndarray, y: np.ndarray, dim: int) -> np.ndarray:
-        y_des, y = np.atleast_2d(y_des), np.atleast_2d(y)
-        sel = self.coords
-        if sel is None:  # pose samples (x, y, z, quaternion): Eq. 17 on the translation only
-            sel = slice(0, 3) if y.shape[1] == 7 else slice(None)
-        gamma = paper_gain(y_des[:, sel], y[:, sel])
-        return np.full(dim, gamma)
-
-
-def make_gain(spec: str | float | Sequence[float]) -> Gain:
-    """``'paper'`` -> :class:`AdaptiveGain`; a number or ``'0.9'`` or ``'1,1,0.5'`` -> fixed."""
-    if isinstance(spec, str):
-        text = spec.strip().lower()
-        if text == "paper":
-            return AdaptiveGain()
-        try:
-            values = tuple(float(v) for v in text.split(","))
-        except ValueError:
-            raise InvalidGain(spec, "must be a number, comma-separated numbers, or 'paper'") from None
-        return FixedGain(values[0] if len(values) == 1 else values)
-    if isinstance(spec, (int, float)):
-        return FixedGain(float(spec))
-    return FixedGain(tuple(float(v) for v in spec))
+]  # the gains are re-exported from ilc_pin.gains (their home since 0.2)
 
 
 # ---------------------------------------------------------------------------- records
@@ -156,6 +72,7 @@ class TrialRecord:
     violations: int  # commanded joint values outside the bounds (0 for this algorithm)
     law: str = "paper"  # how y_des was made: "paper" (Eq. 14), "model", or the fallback's reason
     model: dict[str, float] | None = None  # the identified parameter changes the IK used ("joint.kind")
+    unmeasured: int = 0  # samples without a measurement (occluded): NaN rows of y and e
 
     @property
     def e_norm(self) -> float:
@@ -217,10 +134,16 @@ def make_record(
     ik_residual_max: float = 0.0,
     active_tol: float = 1e-7,
 ) -> TrialRecord:
-    """The record of trial ``index``: commanded ``theta`` (N, nq), measured ``y`` (N * size values),
-    the error ``e = y_ref (-) y`` and every norm of :data:`ilc_pin.norms.NORMS`."""
+    """The record of trial ``index``: commanded ``theta`` (N, nq), measured ``y`` (N * size values;
+    a row with a NaN is a sample not measured, an occlusion), the error ``e = y_ref (-) y`` (NaN
+    rows where not measured) and every norm of :data:`ilc_pin.norms.NORMS` over the measured
+    samples."""
     y = np.asarray(y, dtype=float).reshape(len(theta), task.size)
-    e = task.errors(y_ref, y)
+    missing = np.isnan(y).any(axis=1)
+    y[missing] = np.nan
+    e = np.full((len(y), task.dim), np.nan)
+    if (~missing).any():
+        e[~missing] = task.errors(np.asarray(y_ref, float)[~missing], y[~missing])
     values = {name: fn(e) for name, fn in _norms.NORMS.items()}
     values["metric"] = values[metric]
     mask = (theta - lower <= active_tol) | (upper - theta <= active_tol)
@@ -237,6 +160,7 @@ def make_record(
         active_bounds=int(np.count_nonzero(mask)),
         active_mask=mask,
         violations=count_violations(theta, lower, upper),
+        unmeasured=int(np.count_nonzero(missing)),
     )
 
 
@@ -260,42 +184,6 @@ def evaluate_trial(
         index, gamma, y_ref, y_des, theta, plant.execute(theta), task, lower, upper, metric, ik_status,
         ik_residual_max, active_tol,
     )  # fmt: skip
-
-
-def stop_reason(errors: Sequence[float], tol: float, patience: int) -> tuple[str, str] | None:
-    """``(status, reason)`` when a run with these per-trial errors must stop, else ``None``."""
-    last = errors[-1]
-    if not math.isfinite(last):
-        return DIVERGED, f"error norm is not finite ({last}) at trial {len(errors)}"
-    if last < tol:
-        return CONVERGED, f"error norm {last:.3g} < tol {tol:g} at trial {len(errors)}"
-    if len(errors) > patience and all(errors[-k] > errors[-k - 1] for k in range(1, patience + 1)):
-        return DIVERGED, f"error norm grew for {patience} trials in a row (to {last:.3g})"
-    return None
-
-
-def underactuated_reason(robot, task, trials: Sequence[TrialRecord]) -> tuple[str, str] | None:
-    """``(UNDERACTUATED, reason)`` when the arm has fewer joints than the task has dimensions (a
-    6-D pose on a 5-joint chain), the last trial's IK left samples unreachable, and learning has
-    stopped winning: the error fell by less than 10 % since the trial before. Learning cannot add
-    the motions the joints do not give, so the run stops there instead of trying until the error
-    grows. A degenerate but consistent task (the planar arm's pose, whose out-of-plane
-    coordinates never change) keeps learning: its error falls by 23 % or more per trial even
-    while its IK reports samples out of the nominal model's reach. ``None`` otherwise."""
-    record = trials[-1]
-    unreachable = record.ik_status.get("unreachable", 0)
-    if not unreachable or robot.nq >= task.dim or len(trials) < 2:
-        return None
-    before, now = trials[-2].e_norm, record.e_norm
-    if not (math.isfinite(before) and math.isfinite(now)) or now < 0.9 * before:
-        return None
-    fit = fitting_task(task, robot.nq)
-    return UNDERACTUATED, (
-        f"{unreachable} of {len(record.theta)} samples unreachable in trial {record.index} and the error "
-        f"no longer falls ({before:.3g} -> {now:.3g}): the {task.name} task asks for {task.dim} "
-        f"independent tool motions and the chain to {robot.frame_name!r} has {robot.nq} joints"
-        + (f"; the {fit} task fits it" if fit else "")
-    )
 
 
 # ---------------------------------------------------------------------------- the loop
@@ -371,9 +259,12 @@ class Learner:
         theta0: np.ndarray | None = None,
         history: Sequence[TrialRecord] = (),
         law: str = "paper",
+        noisy: bool = False,
+        plateau: float = 0.2,
     ):
         task = solver.task
         self.solver, self.task = solver, task
+        self.noisy, self.plateau = noisy, plateau
         self.y_ref = task.validate(y_ref)
         self.gain = gain if isinstance(gain, Gain) else FixedGain(gain)
         if metric not in _norms.NORMS:
@@ -389,8 +280,8 @@ class Learner:
         if self.trials:
             last = self.trials[-1]
             self._plan = self._stored_plan(last)
-            self.gamma = self.gain.value(last.y_des, last.y, task.dim)
-            self.stop = stop_reason([t.e_norm for t in self.trials], tol, patience)
+            self.gamma = self._gain(last)
+            self.stop = self._stop()
             self._advance(last)
         else:
             self.gamma = np.full(task.dim, np.nan)
@@ -432,12 +323,32 @@ class Learner:
         record.law, record.model = self._plan.label, self._plan.model
         self._planned = None
         self.trials.append(record)
-        self.stop = stop_reason([t.e_norm for t in self.trials], self.tol, self.patience)
+        self.stop = self._stop()
         if self.stop is None:
             self.stop = underactuated_reason(solver.robot, self.task, self.trials)
-        self.gamma = self.gain.value(record.y_des, record.y, self.task.dim)
+        self.gamma = self._gain(record)
         self._advance(record)
         return record
+
+    def _gain(self, record: TrialRecord) -> np.ndarray:
+        """The gain that corrects ``record``'s error (a schedule's entry for its trial)."""
+        measured = ~np.isnan(record.y).any(axis=1)
+        return self.gain.value(record.y_des[measured], record.y[measured], self.task.dim, trial=record.index)
+
+    def _stop(self) -> tuple[str, str] | None:
+        last = self.trials[-1]
+        stop = stop_reason(
+            [t.e_norm for t in self.trials], self.tol, self.patience, unmeasured=last.unmeasured,
+            noisy=self.noisy, plateau=self.plateau,
+        )  # fmt: skip
+        if stop is not None and stop[0] == PLATEAU:
+            sigma = noise_level(self.trials)
+            if sigma is not None:
+                stop = (
+                    PLATEAU,
+                    f"{stop[1]}; noise level about {sigma:.2g} per coordinate (trial-to-trial scatter)",
+                )
+        return stop
 
     def _advance(self, last: TrialRecord) -> None:
         """The next trial's desired poses and warm start after ``last``, or the trial cap."""

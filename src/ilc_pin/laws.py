@@ -41,8 +41,15 @@ class Plan:
     model: dict[str, float] | None = None
 
 
-def _eq14(y_des: np.ndarray, task, gamma: np.ndarray, e: np.ndarray) -> np.ndarray:
-    return np.array([task.correct(d, gamma * err) for d, err in zip(y_des, e, strict=True)])
+def _eq14(y_des: np.ndarray, task, gamma: np.ndarray, e: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """``y_des (+) gamma e`` per sample; the rows of ``keep`` (samples not measured: NaN errors)
+    stay at their previous desired pose."""
+    return np.array(
+        [
+            k if np.isnan(err).any() else task.correct(d, gamma * err)
+            for d, err, k in zip(y_des, e, keep, strict=True)
+        ]
+    )
 
 
 class PaperLaw:
@@ -52,7 +59,7 @@ class PaperLaw:
 
     def next(self, nominal: IKSolver, last_plan: Plan, trials: Sequence, gamma: np.ndarray) -> Plan:
         last = trials[-1]
-        return Plan(_eq14(last.y_des, nominal.task, gamma, last.e), nominal, "paper")
+        return Plan(_eq14(last.y_des, nominal.task, gamma, last.e, last.y_des), nominal, "paper")
 
 
 class ModelLaw:
@@ -64,7 +71,7 @@ class ModelLaw:
         task, last = nominal.task, trials[-1]
 
         def fallback(reason: str) -> Plan:  # Eq. 14 on the model the last trial used
-            y_des = _eq14(last.y_des, task, gamma, last.e)
+            y_des = _eq14(last.y_des, task, gamma, last.e, last.y_des)
             return Plan(y_des, last_plan.solver, f"paper ({reason})", last_plan.model)
 
         if last_plan.label == "model" and len(trials) > 1 and not last.e_norm < trials[-2].e_norm:
@@ -78,7 +85,7 @@ class ModelLaw:
         solver = nominal.for_robot(cal.robot)
         predicted = np.array([task.measure(cal.robot, q) for q in last.theta])
         model = {f"{p.joint}.{p.kind}": c for p, c, _, _ in cal.estimates() if abs(c) > 1e-12}
-        return Plan(_eq14(predicted, task, gamma, last.e), solver, "model", model)
+        return Plan(_eq14(predicted, task, gamma, last.e, last.y_des), solver, "model", model)
 
 
 def make_law(name: str) -> PaperLaw | ModelLaw:

@@ -11,32 +11,37 @@ The paper defines one metric (Eq. 15) but prints another in Table 1:
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = ["NORMS", "eq15", "max_error", "rms", "table1"]
 
 
 def _as2d(e: np.ndarray) -> np.ndarray:
+    """``e`` as (N, dim), the unmeasured samples (rows with a NaN) left out: every norm is over
+    the measured samples (NaN when there is none)."""
     e = np.asarray(e, dtype=float)
-    return e.reshape(1, -1) if e.ndim == 1 else e
+    e = e.reshape(1, -1) if e.ndim == 1 else e
+    return e[~np.isnan(e).any(axis=1)]
 
 
 def eq15(e: np.ndarray) -> float:
     """Eq. 15: ``1/N sum_j sum_k e_k(j)^2`` [task units^2]."""
     e = _as2d(e)
-    return float(np.sum(e * e) / len(e))
+    return float(np.sum(e * e) / len(e)) if len(e) else math.nan
 
 
 def table1(e: np.ndarray) -> float:
     """The norm Table 1 prints: ``1/N sum_j sum_k |e_k(j)|`` [task units]."""
     e = _as2d(e)
-    return float(np.sum(np.abs(e)) / len(e))
+    return float(np.sum(np.abs(e)) / len(e)) if len(e) else math.nan
 
 
 def max_error(e: np.ndarray) -> float:
     """Largest per-sample Euclidean error ``max_j ||e(j)||_2`` [task units]."""
     e = _as2d(e)
-    return float(np.max(np.linalg.norm(e, axis=1)))
+    return float(np.max(np.linalg.norm(e, axis=1))) if len(e) else math.nan
 
 
 def rms(e: np.ndarray) -> float:

@@ -1,0 +1,109 @@
+"""When the learning stops: converged, diverged, stalled on the noise, underactuated, trial cap.
+
+* converged: the stopping metric below ``tol`` and every sample of the last trial measured;
+* diverged: the metric is not finite, or it grew for ``patience`` trials in a row (and, with
+  noisy measurements, to more than twice its best: noise alone makes it grow now and then);
+* plateau (noisy measurements only): the best metric of the last ``window`` trials is not below
+  ``(1 - plateau)`` times the best before them: no improvement beyond the noise (with noise
+  ``sigma`` per coordinate and a perfect model the error's floor is about ``sigma sqrt(gamma /
+  (2 - gamma))`` per coordinate, so a ``tol`` below it would otherwise run to the trial cap);
+* underactuated: see :func:`underactuated_reason`;
+* trial cap: ``max_trials`` reached (decided by the loop).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .task import fitting_task
+
+__all__ = [
+    "CONVERGED",
+    "DIVERGED",
+    "PLATEAU",
+    "TRIAL_CAP",
+    "UNDERACTUATED",
+    "noise_level",
+    "stop_reason",
+    "underactuated_reason",
+]
+
+CONVERGED = "converged"
+TRIAL_CAP = "trial_cap"
+DIVERGED = "diverged"
+UNDERACTUATED = "underactuated"
+PLATEAU = "plateau"
+
+
+def stop_reason(
+    errors: Sequence[float],
+    tol: float,
+    patience: int,
+    *,
+    unmeasured: int = 0,
+    noisy: bool = False,
+    plateau: float = 0.2,
+    window: int = 3,
+) -> tuple[str, str] | None:
+    """``(status, reason)`` when a run with these per-trial errors must stop, else ``None``.
+
+    ``unmeasured``: samples of the last trial without a measurement (no convergence while any);
+    ``noisy``: the measurements carry noise (the plateau rule, and divergence beyond noise)."""
+    last = errors[-1]
+    n = len(errors)
+    if not math.isfinite(last):
+        return DIVERGED, f"error norm is not finite ({last}) at trial {n}"
+    if last < tol and not unmeasured:
+        return CONVERGED, f"error norm {last:.3g} < tol {tol:g} at trial {n}"
+    grew = n > patience and all(errors[-k] > errors[-k - 1] for k in range(1, patience + 1))
+    if grew and (not noisy or last > 2.0 * min(errors)):
+        return DIVERGED, f"error norm grew for {patience} trials in a row (to {last:.3g})"
+    if noisy and n > window and min(errors[-window:]) > (1.0 - plateau) * min(errors[:-window]):
+        return PLATEAU, (
+            f"plateau: no improvement beyond the noise over the last {window} trials "
+            f"(best {min(errors[-window:]):.3g}, before them {min(errors[:-window]):.3g})"
+        )
+    return None
+
+
+def noise_level(trials: Sequence) -> float | None:
+    """The measurement noise per coordinate [task units], from the scatter between the last two
+    trials' measured samples (their commands differ little at a plateau):
+    ``sqrt(mean(d^2) / 2)`` over the position coordinates of the samples measured in both;
+    ``None`` with fewer than two trials."""
+    if len(trials) < 2:
+        return None
+    a, b = np.asarray(trials[-1].y, float), np.asarray(trials[-2].y, float)
+    cols = slice(0, min(3, a.shape[1]))
+    both = np.isfinite(a).all(axis=1) & np.isfinite(b).all(axis=1)
+    if not both.any():
+        return None
+    d = a[both, cols] - b[both, cols]
+    return float(np.sqrt(np.mean(d * d) / 2.0))
+
+
+def underactuated_reason(robot, task, trials: Sequence) -> tuple[str, str] | None:
+    """``(UNDERACTUATED, reason)`` when the arm has fewer joints than the task has dimensions (a
+    6-D pose on a 5-joint chain), the last trial's IK left samples unreachable, and learning has
+    stopped winning: the error fell by less than 10 % since the trial before. Learning cannot add
+    the motions the joints do not give, so the run stops there instead of trying until the error
+    grows. A degenerate but consistent task (the planar arm's pose, whose out-of-plane
+    coordinates never change) keeps learning: its error falls by 23 % or more per trial even
+    while its IK reports samples out of the nominal model's reach. ``None`` otherwise."""
+    record = trials[-1]
+    unreachable = record.ik_status.get("unreachable", 0)
+    if not unreachable or robot.nq >= task.dim or len(trials) < 2:
+        return None
+    before, now = trials[-2].e_norm, record.e_norm
+    if not (math.isfinite(before) and math.isfinite(now)) or now < 0.9 * before:
+        return None
+    fit = fitting_task(task, robot.nq)
+    return UNDERACTUATED, (
+        f"{unreachable} of {len(record.theta)} samples unreachable in trial {record.index} and the error "
+        f"no longer falls ({before:.3g} -> {now:.3g}): the {task.name} task asks for {task.dim} "
+        f"independent tool motions and the chain to {robot.frame_name!r} has {robot.nq} joints"
+        + (f"; the {fit} task fits it" if fit else "")
+    )
