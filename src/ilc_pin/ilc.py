@@ -34,6 +34,7 @@ from .stopping import (  # the statuses, importable from here as before
     noise_level,
     stop_reason,
     underactuated_reason,
+    unmeasured_note,
 )
 
 __all__ = [
@@ -234,7 +235,15 @@ class Learner:
     The plant may be anything in between (a robot executing a file, a measurement taken by
     hand, hours later): the learner holds no reference to it.
 
-    Args: those of :func:`run_ilc` without ``plant``, ``observer`` and ``progress``.
+    Args: those of :func:`run_ilc` without ``plant``, ``observer`` and ``progress``, and
+        noisy: the measurements carry noise (a real tracker, :class:`~ilc_pin.plant.NoisyPlant`):
+            the plateau rule applies and "diverged" needs the error to exceed twice its best
+            (:func:`~ilc_pin.stopping.stop_reason`).
+        plateau: the plateau rule's fraction (the best error of the last 3 trials must be this
+            much below the best before them), ``None`` for no plateau rule.
+
+    Measured rows of NaN are samples not measured (occluded): left out of the norms and the
+    gain, their desired pose kept for the next trial, and no convergence while any remains.
 
     Attributes:
         trials: the recorded trials (``history`` first).
@@ -260,7 +269,7 @@ class Learner:
         history: Sequence[TrialRecord] = (),
         law: str = "paper",
         noisy: bool = False,
-        plateau: float = 0.2,
+        plateau: float | None = 0.2,
     ):
         task = solver.task
         self.solver, self.task = solver, task
@@ -309,6 +318,17 @@ class Learner:
         self._planned = (theta, statuses, worst)
         return theta
 
+    def replace_planned(self, theta: np.ndarray) -> None:
+        """Record the planned trial with ``theta`` (N, nq), the joints a robot executed from the
+        command file (they must equal the plan to 1e-9 [rad or m]: read back from its text)."""
+        if self._planned is None:
+            raise RuntimeError("replace_planned() needs a planned trial: call plan() first")
+        planned, statuses, worst = self._planned
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != planned.shape or not np.allclose(theta, planned, rtol=0.0, atol=1e-9):
+            raise ValueError("the executed joints are not the planned ones")
+        self._planned = (theta, statuses, worst)
+
     def learn(self, y: np.ndarray) -> TrialRecord:
         """Record the planned trial with its measured tool samples ``y`` (N, size) and prepare the
         next one: ``y_des <- y_des (+) gamma e`` (Eq. 14), unless the run must stop."""
@@ -342,11 +362,12 @@ class Learner:
             noisy=self.noisy, plateau=self.plateau,
         )  # fmt: skip
         if stop is not None and stop[0] == PLATEAU:
-            sigma = noise_level(self.trials)
+            robot, task = self.solver.robot, self.task
+            sigma = noise_level(self.trials, lambda theta: np.array([task.measure(robot, q) for q in theta]))
             if sigma is not None:
                 stop = (
                     PLATEAU,
-                    f"{stop[1]}; noise level about {sigma:.2g} per coordinate (trial-to-trial scatter)",
+                    f"{stop[1]}; noise level about {sigma:.2g} per coordinate (from the last two trials)",
                 )
         return stop
 
@@ -355,7 +376,9 @@ class Learner:
         if self.stop is not None:
             return
         if len(self.trials) >= self.max_trials:
-            reason = f"trial cap of {self.max_trials} reached (error {last.e_norm:.3g})"
+            reason = f"trial cap of {self.max_trials} reached (error {last.e_norm:.3g})" + unmeasured_note(
+                last.e_norm, self.tol, last.unmeasured
+            )
             self.stop = (TRIAL_CAP, reason)
             return
         # the learning law (Eq. 14, on the task's group; or on the identified model)

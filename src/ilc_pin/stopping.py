@@ -29,6 +29,7 @@ __all__ = [
     "noise_level",
     "stop_reason",
     "underactuated_reason",
+    "unmeasured_note",
 ]
 
 CONVERGED = "converged"
@@ -45,13 +46,15 @@ def stop_reason(
     *,
     unmeasured: int = 0,
     noisy: bool = False,
-    plateau: float = 0.2,
+    plateau: float | None = 0.2,
     window: int = 3,
 ) -> tuple[str, str] | None:
     """``(status, reason)`` when a run with these per-trial errors must stop, else ``None``.
 
     ``unmeasured``: samples of the last trial without a measurement (no convergence while any);
-    ``noisy``: the measurements carry noise (the plateau rule, and divergence beyond noise)."""
+    ``noisy``: the measurements carry noise (the plateau rule, and divergence beyond noise);
+    ``plateau``: the fraction the error must drop by over ``window`` trials (``None``: no
+    plateau rule)."""
     last = errors[-1]
     n = len(errors)
     if not math.isfinite(last):
@@ -61,19 +64,36 @@ def stop_reason(
     grew = n > patience and all(errors[-k] > errors[-k - 1] for k in range(1, patience + 1))
     if grew and (not noisy or last > 2.0 * min(errors)):
         return DIVERGED, f"error norm grew for {patience} trials in a row (to {last:.3g})"
-    if noisy and n > window and min(errors[-window:]) > (1.0 - plateau) * min(errors[:-window]):
+    flat = n > window and plateau is not None
+    flat = flat and min(errors[-window:]) > (1.0 - plateau) * min(errors[:-window])
+    if noisy and flat:
         return PLATEAU, (
-            f"plateau: no improvement beyond the noise over the last {window} trials "
+            f"no improvement beyond the noise over the last {window} trials "
             f"(best {min(errors[-window:]):.3g}, before them {min(errors[:-window]):.3g})"
+            + unmeasured_note(last, tol, unmeasured)
         )
     return None
 
 
-def noise_level(trials: Sequence) -> float | None:
-    """The measurement noise per coordinate [task units], from the scatter between the last two
-    trials' measured samples (their commands differ little at a plateau):
-    ``sqrt(mean(d^2) / 2)`` over the position coordinates of the samples measured in both;
-    ``None`` with fewer than two trials."""
+def unmeasured_note(last: float, tol: float, unmeasured: int) -> str:
+    """Why an error below ``tol`` did not converge: samples of the last trial not measured."""
+    if last < tol and unmeasured:
+        return f"; the error was below tol, but {unmeasured} samples of the last trial were not measured"
+    return ""
+
+
+def noise_level(trials: Sequence, predict=None) -> float | None:
+    """The measurement noise per coordinate [task units], from the last two trials' measured
+    samples ``y_k``, ``y_{k+1}`` (position coordinates, samples measured in both).
+
+    Their difference holds the tool's motion between the trials and two noise draws. With
+    ``predict(theta) -> (N, size)`` (the nominal model's samples for the commanded joints) the
+    motion is taken out, ``d = (y_{k+1} - y_k) - (predict(theta_{k+1}) - predict(theta_k))``,
+    and ``sigma = sqrt(mean(d^2) / 2)`` (the model's error enters only through the small change
+    of the joints between the trials). Without it ``d = y_{k+1} - y_k``, which at a plateau of
+    gain ``gamma`` also holds the correction: ``sigma`` then reads high by
+    ``sqrt((gamma^3 / (2 - gamma) + (1 + gamma)^2 + 1) / 2)`` (1.7 at gamma 1). ``None`` with
+    fewer than two trials."""
     if len(trials) < 2:
         return None
     a, b = np.asarray(trials[-1].y, float), np.asarray(trials[-2].y, float)
@@ -82,6 +102,9 @@ def noise_level(trials: Sequence) -> float | None:
     if not both.any():
         return None
     d = a[both, cols] - b[both, cols]
+    if predict is not None:
+        moved = np.asarray(predict(trials[-1].theta), float) - np.asarray(predict(trials[-2].theta), float)
+        d = d - moved[both, cols]
     return float(np.sqrt(np.mean(d * d) / 2.0))
 
 
