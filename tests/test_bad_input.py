@@ -329,6 +329,22 @@ def test_resume_of_what_is_not_a_run(files, capsys):
         (["--radius", "-1"], "--radius"),
         (["--task", "pose", "--center", "paper"], "--center paper"),
         (["--config", "missing.toml"], "does not exist"),
+        (["--plant-cmd", "my_robot run.csv"], "give both {command} (the joints to execute) and {measured}"),
+        (
+            ["--plant-cmd", "r {command} {measured}", "--actual", ARM6_WORN, "--nominal", ARM6],
+            "drop --actual",
+        ),
+        (["--plant-cmd", "r {command} {measured}", "--plant", "manual"], "not both"),
+        (
+            ["--plant-cmd", "r {command} {measured}", "--plant-timeout", "-1"],
+            "--plant-timeout must be a number > 0",
+        ),
+        (["--plant", "manual", "--plausible", "0"], "--plausible must be a number > 0 [m]"),
+        (["--plausible", "0.1"], "for a real robot"),
+        (["--plant", "manual", "--noise", "1e-5"], "--noise simulates a tracker on the built-in plant"),
+        (["--gamma", "1", "--gamma-schedule", "1,0.5"], "either --gamma or --gamma-schedule"),
+        (["--gamma-schedule", "1,0"], "invalid learning gain"),
+        (["--reference", "sweep", "--samples", "1"], "--samples must be >= 2 for sweep"),
     ],
 )
 def test_other_bad_settings(files, capsys, argv, needle):

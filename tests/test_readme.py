@@ -14,10 +14,13 @@ import builtins
 import io
 import json
 import math
+import os
 import re
 import shlex
 import socket
+import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -204,6 +207,28 @@ def checkout(tmp_path, monkeypatch):
     return tmp_path
 
 
+_STAND_IN = (
+    "'ilc-pin sim-robot {command} {measured} --urdf urdf/arm6_worn.urdf --ee tool --zero-offset joint2=0.001 "
+    "--noise 2e-5 --seed "
+)
+_REAL_ROBOT = {  # "On a real robot", run by the tests below
+    "ilc-pin run --nominal urdf/arm6_nominal.urdf --plant manual --tol 2e-4 --out runs/bench",
+    "ilc-pin sim-robot runs/bench/commands/trial_0001.csv measured.csv --urdf urdf/arm6_worn.urdf --ee tool "
+    "--zero-offset joint2=0.001 --noise 2e-5 --seed 1",
+    "ilc-pin record runs/bench measured.csv",
+    "ilc-pin status runs/bench",
+    f"ilc-pin run --nominal urdf/arm6_nominal.urdf --tol 2e-4 --out runs/arm --plant-cmd {_STAND_IN}1'",
+    f"ilc-pin run --nominal urdf/arm6_nominal.urdf --tol 1e-6 --out runs/floor --plant-cmd {_STAND_IN}1'",
+    "ilc-pin run --nominal urdf/arm6_nominal.urdf --tol 1e-6 --gamma-schedule 1,0.5,0.25 --out runs/schedule "
+    f"--plant-cmd {_STAND_IN}1'",
+    "ilc-pin run --nominal urdf/arm6_nominal.urdf --reference sweep --max-trials 1 --out runs/sweep "
+    f"--plant-cmd {_STAND_IN}3'",
+    "ilc-pin wear urdf/arm6_worn.urdf --zero-offset joint2=0.001 -o arm6_true.urdf",
+    "ilc-pin calibrate runs/sweep -o arm6_calibrated.urdf --truth arm6_true.urdf",
+    f"ilc-pin run --nominal arm6_calibrated.urdf --tol 2e-4 --out runs/calibrated --plant-cmd {_STAND_IN}1'",
+}
+
+
 def test_every_bash_command_is_run_here_or_listed_as_not_run():
     run_here = {
         "ilc-pin info urdf/arm6_nominal.urdf",
@@ -214,6 +239,7 @@ def test_every_bash_command_is_run_here_or_listed_as_not_run():
         '--offset panda_joint7=0,0.003,0"',
         "ilc-pin run --actual urdf/arm6_worn.urdf --nominal urdf/arm6_nominal.urdf --out runs/cal",
         "ilc-pin calibrate runs/cal -o arm6_calibrated.urdf --truth urdf/arm6_worn.urdf",
+        *_REAL_ROBOT,
     }
     assert sorted(_bash_commands()) == sorted(run_here | set(NOT_RUN))
 
@@ -241,7 +267,7 @@ def test_your_own_robot_steps_print_and_write_what_the_readme_shows(checkout, ca
     assert "frames (--ee candidates):" in out and out.rstrip().endswith(", tool")
 
     # 2. wear: "this writes exactly urdf/arm6_worn.urdf", and says how far each origin moved
-    command = _command("ilc-pin wear ")
+    command = _command("ilc-pin wear urdf/arm6_nominal.urdf")
     code, out = _cli(command, capsys)
     assert code == 0
     assert (checkout / "my_arm_worn.urdf").read_bytes() == (URDF / "arm6_worn.urdf").read_bytes()
@@ -260,7 +286,7 @@ def test_your_own_robot_steps_print_and_write_what_the_readme_shows(checkout, ca
         assert re.search(rf"^  {joint}: .*\(moved {moved * 1e3:.3f} mm\)$", out, re.MULTILINE), joint
 
     # 3. run: the output shown in the README, line for line (the same numbers to every printed digit)
-    command = _command("ilc-pin run --nominal urdf/arm6_nominal.urdf")
+    command = _command("ilc-pin run --nominal urdf/arm6_nominal.urdf --actual")
     code, out = _cli(command, capsys)
     assert code == 0
     shown = _output_block_after(command)
@@ -403,3 +429,102 @@ def test_the_papers_numbers_table_is_what_the_package_computes():
     within = float(m.group(5))
     cells = ("x_des", "y_des", "theta1", "theta2", "x", "y", "e_norm")
     assert max(abs(o[c] - p[c]) for o, p in zip(rows, paper.TABLE1, strict=True) for c in cells) <= within
+
+
+# ---------------------------------------------------------------------------- on a real robot
+@pytest.fixture
+def stand_in(checkout, monkeypatch):
+    """The checkout, with ``ilc-pin`` on PATH for the shell that runs ``--plant-cmd``."""
+    monkeypatch.setenv("PATH", f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    return checkout
+
+
+def _replayed(run) -> tuple[float, float]:
+    """RMS and max [m] over the samples of the tool position error of the learnt joints on the
+    stand-in without noise (the worn arm6, joint2 turned by its 1 mrad encoder offset)."""
+    from ilc_pin.robot import load_robot
+    from ilc_pin.runs.measurements import read_command
+    from ilc_pin.task import PoseTask
+
+    worn = load_robot(URDF / "arm6_worn.urdf", "tool")
+    theta = read_command(run / "theta_learnt.csv", worn.joint_names)
+    theta[:, worn.joint_names.index("joint2")] += 0.001
+    ref = np.loadtxt(run / "reference.csv", delimiter=",", skiprows=1)
+    d = np.array(
+        [np.linalg.norm(PoseTask().measure(worn, q)[:3] - r[:3]) for q, r in zip(theta, ref, strict=True)]
+    )
+    return float(np.sqrt(np.mean(d**2))), float(d.max())
+
+
+def _in_order(shown: str, out: str) -> bool:
+    lines = iter(out.splitlines())
+    return all(any(line == got for got in lines) for line in shown.splitlines())
+
+
+def test_on_a_real_robot_by_hand(stand_in, capsys):
+    codes = []
+    for command in sorted(_REAL_ROBOT, key=list(_bash_commands()).index)[:4]:
+        code, out = _cli(command, capsys)
+        codes.append(code)
+    assert codes == [0, 0, 0, 0]
+    status = _command("ilc-pin status runs/bench")
+    assert out.replace(str(stand_in), PLACEHOLDER).splitlines() == _output_block_after(status).splitlines()
+    section = " ".join(_section("On a real robot").split())
+    assert f"default 5 % of the chain's length, {_plausible_mm():.1f} mm on arm6" in section
+
+
+def _plausible_mm() -> float:
+    from ilc_pin.robot import load_robot
+    from ilc_pin.runs.external import chain_length
+
+    return 50.0 * chain_length(load_robot(URDF / "arm6_nominal.urdf", "tool"))
+
+
+def test_on_a_real_robot_with_a_command(stand_in, capsys):
+    section = " ".join(_section("On a real robot").split())
+    command = _command("ilc-pin run --nominal urdf/arm6_nominal.urdf --tol 2e-4 --out runs/arm")
+    code, out = _cli(command, capsys)
+    assert code == 0
+    assert _in_order(_output_block_after(command), out), out
+    _, worst = _replayed(stand_in / "runs" / "arm")
+    assert f"within {1e3 * worst:.3f} mm of the circle" in section and worst < 1.5e-4  # target 0.15 mm
+    figures = {}
+    for name, flags in (("floor", "--out runs/floor"), ("schedule", "--gamma-schedule 1,0.5,0.25")):
+        code, out = _cli(_command(f"ilc-pin run --nominal urdf/arm6_nominal.urdf --tol 1e-6 {flags}"), capsys)
+        assert code == 1 and "plateau: no improvement beyond the noise over the last 3 trials" in out
+        run = stand_in / "runs" / name
+        trials = len(list((run / "trials").iterdir()))
+        noise = re.search(r"noise level about (\S+) per coordinate", out).group(1)
+        figures[name] = (trials, noise, *(1e3 * v for v in _replayed(run)))
+    (f, s) = figures["floor"], figures["schedule"]
+    assert f"after {f[0]} and {s[0]} trials, estimating the noise at {f[1]} and {s[1]}" in section
+    assert (
+        f"{f[2]:.3f} mm rms ({f[3]:.3f} max) off the circle at gain 1 and {s[2]:.3f} mm rms ({s[3]:.3f} max)"
+        in (section)
+    )
+    assert s[2] < 0.7 * f[2]  # the schedule lowers the arm's floor
+
+
+def test_on_a_real_robot_calibrate_first(stand_in, capsys):
+    section = " ".join(_section("On a real robot").split())
+    code, _ = _cli(_command("ilc-pin run --nominal urdf/arm6_nominal.urdf --reference sweep"), capsys)
+    assert code == 1  # the trial cap of 1: one trial to calibrate from
+    assert len(list((stand_in / "runs" / "sweep" / "trials").iterdir())) == 1
+    assert _cli(_command("ilc-pin wear urdf/arm6_worn.urdf --zero-offset"), capsys)[0] == 0
+    code, out = _cli(_command("ilc-pin calibrate runs/sweep"), capsys)
+    assert code == 0
+    m = re.search(r"nominal rms ([\d.]+) mm .*calibrated rms ([\d.]+) mm", out)
+    nominal, calibrated = float(m.group(1)), float(m.group(2))
+    assert calibrated < 0.02 * nominal  # the issue's target: within 2 % of the nominal's error
+    assert (
+        f"within {m.group(2)} mm rms of the stand-in on 200 random in-limit configurations, against the "
+        f"nominal's {m.group(1)} mm ({100 * calibrated / nominal:.2f} %; target 2 %)"
+    ) in section
+    code, out = _cli(_command("ilc-pin run --nominal arm6_calibrated.urdf"), capsys)
+    assert code == 0 and re.search(r"^converged: .* at trial 1;", out, re.MULTILINE)
+    shown = _output_block_after(
+        _command("ilc-pin run --nominal urdf/arm6_nominal.urdf --tol 2e-4 --out runs/arm")
+    )
+    assert "at trial 3;" in shown and "converges in 1 trial instead of 3" in section
+    _, worst = _replayed(stand_in / "runs" / "calibrated")
+    assert f"(replayed without noise: {1e3 * worst:.3f} mm)" in section

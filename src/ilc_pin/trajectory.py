@@ -19,6 +19,7 @@ __all__ = [
     "DEFAULT_FIGURE8_SCALE",
     "circle",
     "figure_eight",
+    "joint_sweep",
     "load_reference_csv",
     "minimum_jerk_phase",
     "pointing",
@@ -86,6 +87,22 @@ def circle(
         return pts
     quat = np.asarray(quaternion, dtype=float).reshape(4)
     return np.hstack([pts, np.tile(quat / np.linalg.norm(quat), (n, 1))])
+
+
+def joint_sweep(start: np.ndarray, lower: np.ndarray, upper: np.ndarray, n: int = 200) -> np.ndarray:
+    """Joint configurations (n, nq) [rad or m] of a workspace sweep, for calibration: joint ``k``
+    (0-based) follows ``start_k + a_k sin(2 pi (k + 1) t)``, ``t`` in [0, 1], of amplitude ``a_k``
+    a fifth of its range (at most 0.6), clipped to a tenth of the range inside each bound, so
+    that every joint moves at its own frequency (the parameters separate) and an arm a little
+    off its model still reaches every sample. An unbounded joint counts as the range
+    ``start -+ 3``."""
+    start = np.asarray(start, dtype=float)
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    lo = np.where(np.isfinite(lower), lower, start - 3.0)
+    hi = np.where(np.isfinite(upper), upper, start + 3.0)
+    amp = np.minimum(0.2 * (hi - lo), 0.6)
+    freq = 1.0 + np.arange(start.size)
+    return np.clip(start + amp * np.sin(2 * math.pi * freq * t), lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo))
 
 
 def load_reference_csv(

@@ -28,7 +28,7 @@ from ..plant import KinematicPlant, NoisyPlant
 from ..robot import Robot, load_robot
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
 from ..task import PlanarTask, PoseTask, Task, se3_to_pose
-from ..trajectory import circle, figure_eight
+from ..trajectory import circle, figure_eight, joint_sweep
 from ..wear import WearSpec, wear_urdf
 
 __all__ = ["CASES", "Case", "bench_laws", "format_laws"]
@@ -56,15 +56,8 @@ def _circle(robot: Robot, start: np.ndarray, radius: float = 0.05, n: int = 100)
 
 
 def _sweep(robot: Robot, start: np.ndarray, n: int = 200) -> np.ndarray:
-    """Poses of a joint-space sweep: every joint a sinusoid of its own frequency, of amplitude a
-    fifth of its range (or 0.6 rad), around ``start``, kept a tenth of the range off each limit
-    (so that the worn arm reaches every pose too)."""
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    lo = np.where(np.isfinite(robot.lower), robot.lower, start - 3.0)
-    hi = np.where(np.isfinite(robot.upper), robot.upper, start + 3.0)
-    amp = np.minimum(0.2 * (hi - lo), 0.6)
-    freq = 1.0 + np.arange(robot.nq)
-    q = np.clip(start + amp * np.sin(2 * math.pi * freq * t), lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo))
+    """Poses of a joint-space sweep (:func:`~ilc_pin.trajectory.joint_sweep`)."""
+    q = joint_sweep(start, robot.lower, robot.upper, n)
     return np.array([se3_to_pose(robot.placement(qj)) for qj in q])
 
 

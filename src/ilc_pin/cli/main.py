@@ -18,7 +18,7 @@ from ..errors import IlcPinError
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
-COMMANDS = ("reproduce", "demo", "info", "wear", "run", "calibrate", "bench")
+COMMANDS = ("reproduce", "demo", "info", "wear", "run", "record", "status", "calibrate", "sim-robot", "bench")
 """Sub-commands, in the order ``--help`` lists them (modules under ``ilc_pin.cli``)."""
 
 
@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:
-        module = importlib.import_module(f"ilc_pin.cli.{name}")
+        module = importlib.import_module(f"ilc_pin.cli.{name.replace('-', '_')}")
         p = sub.add_parser(name, help=module.HELP, description=module.HELP)
         module.add_arguments(p)
         p.set_defaults(_run=module.run)

@@ -28,7 +28,9 @@ from ..norms import NORMS
 from ..robots import EXAMPLE_ROBOTS
 from ..runs.directory import THETA_FILE
 from ..runs.experiment import Experiment
+from ..runs.external import CommandPlant, PlantError, print_next_step, send
 from ..runs.interrupts import DeferredInterrupts
+from ..runs.measurements import MeasurementError
 from ..runs.progress import TrialProgress
 from ..runs.session import RunSession
 from ..runs.settings import KEYS, load_config, merge, normalise
@@ -91,7 +93,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("task and reference")
     g.add_argument("--task", choices=("xy", "position", "pose"), help="tracked coordinates (defaults below)")
     g.add_argument(
-        "--reference", metavar="NAME|FILE.csv", help="figure8, circle, pointing, or a CSV with a header row"
+        "--reference",
+        metavar="NAME|FILE.csv",
+        help="figure8, circle, pointing, sweep (for calibrate), or a CSV with a header row",
     )
     g.add_argument("--center", metavar="X,Y[,Z]|start|paper", help="centre of figure8/circle [m]")
     g.add_argument("--radius", metavar="R", help="circle radius / figure-eight half-width [m]")
@@ -119,6 +123,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--noise", metavar="SIGMA", help="simulated measurement noise [m per coordinate, rad for orientation]"
     )
     g.add_argument("--seed", metavar="N", help="seed of --noise (default 0)")
+    g.add_argument(
+        "--gamma-schedule",
+        metavar="G1,G2,...",
+        help="the gain of each trial, the last one kept (lowers the noise floor)",
+    )
+
+    g = parser.add_argument_group("a real robot")
+    g.add_argument(
+        "--plant-cmd",
+        metavar="CMD",
+        help="each trial runs CMD through the shell; {command} is the CSV of joints to execute, "
+        "{measured} the CSV of tool samples it must write",
+    )
+    g.add_argument("--plant-timeout", metavar="SECONDS", help="the longest one --plant-cmd trial may take")
+    g.add_argument(
+        "--plant",
+        choices=("sim", "manual"),
+        help="manual: write the next trial's commands and exit; measure, then 'ilc-pin record RUN FILE'",
+    )
+    g.add_argument(
+        "--plausible",
+        metavar="DIST",
+        help="refuse a measured sample farther [m] from the nominal's prediction "
+        "(default: 5 %% of the chain's length)",
+    )
 
     g = parser.add_argument_group("output")
     g.add_argument("--out", metavar="DIR", help="run directory to create (default: runs/<date-time>)")
@@ -200,7 +229,11 @@ _METRIC_NAMES = {
 def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
     nom, act = exp.nominal, exp.actual
     print(f"nominal: {nom.name} ({exp.nominal_urdf}), {nom.nq} joints, end-effector {nom.frame_name!r}")
-    if exp.actual_xml is not None:
+    if exp.plant == "cmd":
+        print(f"actual:  your robot, through --plant-cmd {exp.settings['plant_cmd']!r}")
+    elif exp.plant == "manual":
+        print("actual:  your robot, by hand (--plant manual: each trial's commands, then ilc-pin record)")
+    elif exp.actual_xml is not None:
         print(f"actual:  {act.name}, the nominal worn by --wear {exp.settings['wear']}")
     elif exp.actual_urdf == exp.nominal_urdf:
         print("actual:  the nominal itself (no --actual or --wear: no modelling error to learn)")
@@ -275,7 +308,7 @@ def run(args: argparse.Namespace) -> int:
                 session.start()
                 _describe(exp, session.out, resuming=session.resumed)
                 _singularity_warning(exp)
-                session.observers.append(TrialTable(law=exp.law != "paper"))
+                session.observers.append(TrialTable(law=exp.law != "paper", measured=exp.external))
                 if viewer is not None:
                     session.observers.append(_Guarded(viewer, "viewer"))
                 for record in session.trials:  # the resumed trials, shown again (not written again)
@@ -283,9 +316,32 @@ def run(args: argparse.Namespace) -> int:
                         observer(record)
                 session.observers.append(interrupts.check)  # a signal stops the run after a saved trial
                 progress = interrupts.progress(TrialProgress(first_trial=len(session.trials) + 1))
+                if exp.plant == "manual" and session.stop is None:
+                    command = send(session)
+                    print_next_step(session, command)
+                    return 0
+                plant = None
+                if exp.plant == "cmd":
+                    plant = CommandPlant(
+                        session,
+                        exp.settings["plant_cmd"],
+                        exp.settings["plant_timeout"],
+                        check=interrupts.check,
+                    )
                 try:
                     interrupts.check()
-                    result = session.run(progress=progress)
+                    result = session.run(plant, progress=progress)
+                except (PlantError, MeasurementError) as exc:
+                    session.start().mark("plant_failed", str(exc))
+                    refused = isinstance(exc, MeasurementError)
+                    what = "refused the measurement" if refused else "the plant failed"
+                    print(f"ilc-pin: {what}: {exc}", file=sys.stderr)
+                    print(
+                        f"ilc-pin: {len(session.trials)} finished trials kept in {session.out}; retry with: "
+                        f"ilc-pin run --resume {session.out}",
+                        file=sys.stderr,
+                    )
+                    return 2 if refused else 1
                 except KeyboardInterrupt:
                     done = session.interrupted()
                     print(

@@ -4,13 +4,18 @@ Layout::
 
     DIR/run.json             settings, robots (URDF paths + SHA-256), reference, package
                              versions, status ("running", "interrupted", "converged",
-                             "trial_cap", "diverged"), reason, per-trial summary
+                             "trial_cap", "diverged", "plateau", "underactuated"), reason,
+                             per-trial summary, the pending trial of an external robot
     DIR/trials/trial_0001.json  one file per completed trial: y_des, theta, y, e, norms, gamma,
                              IK status counts, active-bound mask, violations
     DIR/theta_learnt.csv     the learnt joint trajectory (the last trial's theta), header =
                              joint names, one sample per row [rad or m]
     DIR/reference.csv        the reference samples, header = task columns
     DIR/actual.urdf          the worn robot, when it was made with --wear
+    DIR/commands/trial_0001.csv  (a robot outside: --plant-cmd, --plant manual) the joints it
+                             executes, header = joint names, one row per sample [rad or m]
+    DIR/measured/trial_0001.csv  what it measured for that trial, kept as it came
+                             (``trial_0001.refused.csv``: a --plant-cmd file that was refused)
 
 Every file is written atomically (:mod:`ilc_pin.files`): a file is either complete or absent,
 so a run killed at any moment keeps every trial that finished, and :meth:`RunDirectory.trials`
@@ -68,6 +73,8 @@ FORMAT = "ilc-pin run v1"
 RUN_FILE = "run.json"
 TRIALS = "trials"
 THETA_FILE = "theta_learnt.csv"
+COMMANDS = "commands"  # commands/trial_NNNN.csv: the joints a robot executes (external plants)
+MEASURED = "measured"  # measured/trial_NNNN.csv: what it measured, kept as it came
 REFERENCE_FILE = "reference.csv"
 ACTUAL_FILE = "actual.urdf"
 _OWN_FILES = frozenset({RUN_FILE, THETA_FILE, REFERENCE_FILE, ACTUAL_FILE})
@@ -118,6 +125,7 @@ def trial_to_json(record: TrialRecord) -> dict[str, Any]:
         "ik_residual_max": record.ik_residual_max,
         "active_bounds": record.active_bounds,
         "violations": record.violations,
+        "unmeasured": record.unmeasured,
         "y_des": record.y_des,
         "theta": record.theta,
         "y": record.y,
@@ -142,12 +150,13 @@ def _none_to_nan(value: Any) -> Any:
 def trial_from_json(obj: Mapping[str, Any]) -> TrialRecord:
     """Inverse of :func:`trial_to_json`; ``ValueError``/``KeyError``/``TypeError`` when malformed."""
     theta = _floats(obj["theta"])
+    y = _floats(obj["y"])
     record = TrialRecord(
         index=int(obj["index"]),
         gamma=np.atleast_1d(_floats(obj["gamma"])),
         y_des=_floats(obj["y_des"]),
         theta=theta,
-        y=_floats(obj["y"]),
+        y=y,
         e=_floats(obj["e"]),
         norms={k: float("nan") if v is None else float(v) for k, v in obj["norms"].items()},
         ik_status={str(k): int(v) for k, v in obj["ik_status"].items()},
@@ -157,6 +166,7 @@ def trial_from_json(obj: Mapping[str, Any]) -> TrialRecord:
         violations=int(obj["violations"]),
         law=str(obj.get("law", "paper")),  # files written before the laws: Eq. 14
         model={str(k): float(v) for k, v in obj["model"].items()} if obj.get("model") else None,
+        unmeasured=int(np.count_nonzero(np.isnan(y).any(axis=1))) if y.ndim == 2 else 0,  # NaN rows
     )
     n = len(theta)
     if theta.ndim != 2 or len(record.y_des) != n or len(record.y) != n or len(record.e) != n:
@@ -291,7 +301,57 @@ class RunDirectory:
         self.manifest["trials"] = [t for t in self.manifest.get("trials", []) if t["index"] < record.index]
         self.manifest["trials"].append(_summary(record))
         self.manifest["status"] = "running"
+        self._drop_pending(record.index)
         self._write_manifest()
+
+    # -------------------------------------------------------------- a robot executing the trials
+    def write_command(self, trial: int, theta: np.ndarray) -> Path:
+        """Write ``commands/trial_NNNN.csv`` (the chain's joint names, one row per sample [rad or
+        m]) and record it in run.json as the pending trial; returns the file."""
+        ensure_dir(self.path / COMMANDS)
+        text = csv_text(self.joint_names, theta)
+        path = write_text_atomic(self.path / COMMANDS / _csv_name(trial), text)
+        self.manifest["pending"] = {
+            "trial": trial,
+            "command": f"{COMMANDS}/{_csv_name(trial)}",
+            "sha256": sha256_bytes(text.encode()),
+        }
+        self._write_manifest()
+        return path
+
+    @property
+    def pending(self) -> dict[str, Any] | None:
+        """The trial whose command was written and whose measurement is awaited, if any."""
+        return self.manifest.get("pending")
+
+    def _drop_pending(self, recorded: int) -> None:
+        """Forget the pending trial once trial ``recorded`` (or a later one) is in its file."""
+        pending = self.manifest.get("pending")
+        if pending is not None and pending.get("trial", 0) <= recorded:
+            del self.manifest["pending"]
+
+    def store_measurement(self, trial: int, data: bytes) -> Path:
+        """Keep the measurement file of ``trial`` as it came (``measured/trial_NNNN.csv``)."""
+        ensure_dir(self.path / MEASURED)
+        return write_bytes_atomic(self.path / MEASURED / _csv_name(trial), data)
+
+    def keep_refused(self, trial: int, data: bytes) -> Path:
+        """Keep a measurement file that was refused (``measured/trial_NNNN.refused.csv``): not a
+        trial's record, the run goes on without it."""
+        ensure_dir(self.path / MEASURED)
+        return write_bytes_atomic(self.path / MEASURED / f"trial_{trial:04d}.refused.csv", data)
+
+    def measurement_hashes(self) -> dict[int, str]:
+        """``{trial: sha256}`` of the stored measurement files."""
+        out = {}
+        for file in sorted((self.path / MEASURED).glob("trial_*.csv")):
+            if not _is_csv_name(file.name):
+                continue  # a refused file
+            try:
+                out[int(file.stem.split("_")[1])] = sha256_file(file)
+            except (ValueError, OSError):
+                continue
+        return out
 
     def remove_temporaries(self) -> list[Path]:
         """Remove the temporaries a killed write left of this directory's own files; returns them.
@@ -301,7 +361,13 @@ class RunDirectory:
         trials/) are removed; anything else is left alone.
         """
         removed = []
-        for folder, ours in ((self.path, _OWN_FILES.__contains__), (self.path / TRIALS, _is_trial_name)):
+        folders = (
+            (self.path, _OWN_FILES.__contains__),
+            (self.path / TRIALS, _is_trial_name),
+            (self.path / COMMANDS, _is_csv_name),
+            (self.path / MEASURED, _is_measured_name),
+        )
+        for folder, ours in folders:
             if not folder.is_dir():
                 continue
             for file in sorted(folder.iterdir()):
@@ -318,6 +384,7 @@ class RunDirectory:
     def _agree_with(self, records: Sequence[TrialRecord]) -> None:
         """run.json's per-trial summary and theta_learnt.csv from ``records`` (the trial files)."""
         self.manifest["trials"] = [_summary(r) for r in records]
+        self._drop_pending(len(records))
         if records:
             text = csv_text(self.joint_names, records[-1].theta)
             csv = self.path / THETA_FILE
@@ -349,6 +416,12 @@ class RunDirectory:
             "violations": result.violations,
             "learnt_trajectory": THETA_FILE if last else None,
         }
+        self._write_manifest()
+
+    def mark(self, status: str, reason: str) -> None:
+        """Record that the run stopped for ``reason`` without a result (``plant_failed``): its
+        finished trials are kept and ``--resume`` tries again."""
+        self.manifest["status"], self.manifest["reason"] = status, reason
         self._write_manifest()
 
     def interrupted(self) -> int:
@@ -392,3 +465,15 @@ def _is_trial_name(name: str) -> bool:
 
 def _trial_name(index: int) -> str:
     return f"trial_{index:04d}.json"
+
+
+def _csv_name(index: int) -> str:
+    return f"trial_{index:04d}.csv"
+
+
+def _is_csv_name(name: str) -> bool:
+    return re.fullmatch(r"trial_\d{4,}\.csv", name) is not None
+
+
+def _is_measured_name(name: str) -> bool:
+    return re.fullmatch(r"trial_\d{4,}(\.refused)?\.csv", name) is not None

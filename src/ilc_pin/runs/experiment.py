@@ -35,7 +35,7 @@ import numpy as np
 from ..bundled import bundled_urdf
 from ..errors import ConfigurationError
 from ..files import to_jsonable
-from ..ilc import Gain, make_gain
+from ..gains import Gain, make_gain, make_schedule
 from ..robot import Robot, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
 from ..task import Task, fitting_task, make_task, motion_deficit
@@ -84,6 +84,17 @@ class Experiment:
     law: str = "paper"  # "paper" (Eq. 14) or "model" (Eq. 14 on the identified model)
     noise: float = 0.0  # simulated measurement noise of the built-in plant [m, rad]
     seed: int = 0  # its seed
+    plant: str = "sim"  # "sim" (the actual URDF), "cmd" (--plant-cmd) or "manual" (ilc-pin record)
+
+    @property
+    def external(self) -> bool:
+        """The trials run on a robot outside the process (its measurements come from files)."""
+        return self.plant != "sim"
+
+    @property
+    def noisy(self) -> bool:
+        """The measurements carry noise: the plateau rule and divergence beyond the noise apply."""
+        return self.external or self.noise > 0
 
     @property
     def identity(self) -> dict[str, Any]:
@@ -108,6 +119,12 @@ class Experiment:
                 # only when not the default, so that runs made before these settings resume
                 **({"law": self.law} if self.law != "paper" else {}),
                 **({"noise": self.noise, "seed": self.seed} if self.noise else {}),
+                **(
+                    {"gamma_schedule": self.resolved["gamma_schedule"]}
+                    if self.resolved.get("gamma_schedule")
+                    else {}
+                ),
+                **({"plant": "external"} if self.external else {}),
             }
         )
 
@@ -258,7 +275,34 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     law = s["law"] or "paper"
     # an identified model removes what it explains at once: the model law's default gain is 1
     gamma = s["gamma"] or ("1" if law == "model" else defaults["gamma"])
-    gain = make_gain(gamma)
+    if s["gamma_schedule"] and s["gamma"]:
+        raise ConfigurationError("give either --gamma or --gamma-schedule, not both")
+    gain = make_schedule(s["gamma_schedule"]) if s["gamma_schedule"] else make_gain(gamma)
+    plant = "cmd" if s["plant_cmd"] else (s["plant"] or "sim")
+    if plant != "sim" and (s["actual"] or s["wear"]):
+        raise ConfigurationError(
+            "the trials run on your robot (--plant-cmd / --plant manual): drop --actual and --wear"
+        )
+    if plant != "sim" and s["noise"]:
+        raise ConfigurationError(
+            "--noise simulates a tracker on the built-in plant; your robot's measurements carry their own"
+        )
+    if s["plant_cmd"] and s["plant"] == "manual":
+        raise ConfigurationError("give either --plant-cmd or --plant manual, not both")
+    if s["plant_cmd"] is not None and (
+        "{command}" not in s["plant_cmd"] or "{measured}" not in s["plant_cmd"]
+    ):
+        raise ConfigurationError(
+            f"--plant-cmd {s['plant_cmd']!r}: give both {{command}} (the joints to execute) and {{measured}} "
+            "(the file it writes)"
+        )
+    for key, flag, unit in (("plant_timeout", "--plant-timeout", "s"), ("plausible", "--plausible", "m")):
+        if s[key] is not None and not (math.isfinite(s[key]) and s[key] > 0):
+            raise ConfigurationError(f"{flag} must be a number > 0 [{unit}], got {s[key]:g}")
+    if plant == "sim" and (s["plant_timeout"] is not None or s["plausible"] is not None):
+        raise ConfigurationError(
+            "--plant-timeout and --plausible are for a real robot (--plant-cmd, --plant manual)"
+        )
     noise = s["noise"] if s["noise"] is not None else 0.0
     if not (math.isfinite(noise) and noise >= 0):
         raise ConfigurationError(f"--noise must be a finite number >= 0 [m, rad], got {noise}")
@@ -266,7 +310,8 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         "task": task.name,
         "start": to_jsonable(start),
         "start_from": start_label,
-        "gamma": gamma,
+        "gamma": gamma if not s["gamma_schedule"] else s["gamma_schedule"],
+        "gamma_schedule": s["gamma_schedule"],
     }
     reference, label = reference_from_settings(s, defaults, profile, task, ik_robot, start, r)
     gain.value(reference[:1], reference[:1], task.dim)  # a per-component gain of the wrong size fails now
@@ -293,6 +338,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         law=law,
         noise=noise,
         seed=s["seed"] or 0,
+        plant=plant,
     )
     return Experiment(
         settings=s,
@@ -314,4 +360,5 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         law=law,
         noise=noise,
         seed=s["seed"] or 0,
+        plant=plant,
     )

@@ -1,5 +1,7 @@
-"""The reference a run's settings describe: a CSV file, or a figure-eight, circle or pointing
-target placed by the settings ``center``, ``radius``, ``samples``, ``normal`` and ``target``."""
+"""The reference a run's settings describe: a CSV file, a figure-eight, circle or pointing
+target placed by the settings ``center``, ``radius``, ``samples``, ``normal`` and ``target``, or
+a workspace sweep for calibration (the nominal's tool along
+:func:`~ilc_pin.trajectory.joint_sweep` around the start, ``samples`` of them)."""
 
 from __future__ import annotations
 
@@ -17,6 +19,7 @@ from ..trajectory import (
     DEFAULT_FIGURE8_SCALE,
     circle,
     figure_eight,
+    joint_sweep,
     load_reference_csv,
     minimum_jerk_phase,
     pointing,
@@ -25,7 +28,7 @@ from .settings import REFERENCE_NAMES
 
 __all__ = ["RADIUS_3D", "SAMPLES", "reference_from_settings"]
 
-SAMPLES = {"figure8": 61, "circle": 100, "pointing": 1}
+SAMPLES = {"figure8": 61, "circle": 100, "pointing": 1, "sweep": 200}
 RADIUS_3D = 0.05
 """Default size [m] of the circle / figure-eight around the start tool position."""
 
@@ -51,8 +54,21 @@ def reference_from_settings(
     tool = nominal.placement(start)
     pose0 = se3_to_pose(tool)  # (7,)
     if kind not in REFERENCE_NAMES:
-        samples, _ = load_reference_csv(kind, task, min_rows=2)
+        samples, times = load_reference_csv(kind, task, min_rows=2)
+        if times is not None:
+            r["reference_t"] = to_jsonable(times)  # [s]: a measurement's t column must agree
         return samples, f"{kind} ({len(samples)} samples)"
+    if kind == "sweep":
+        n = s["samples"] if s["samples"] is not None else SAMPLES[kind]
+        if n < 2:
+            raise InvalidReference(f"--samples must be >= 2 for sweep, got {n}")
+        r["samples"] = n
+        q = joint_sweep(start, nominal.lower, nominal.upper, n)
+        samples = np.array([task.measure(nominal, qj) for qj in q])
+        return task.validate(samples), (
+            f"workspace sweep of {n} samples (every joint a sinusoid of its own frequency around the start, "
+            "a fifth of its range: for ilc-pin calibrate)"
+        )
     normal = s["normal"] or defaults["normal"]
     paper_default = profile == "paper" and task.name == "xy" and kind == "figure8"
     center = s["center"] or ("paper" if paper_default else "start")

@@ -158,7 +158,7 @@ class RunSession:
         self.learner = Learner(
             IKSolver(exp.nominal, exp.task, theta_rest=exp.start), exp.reference, exp.gain,
             tol=exp.tol, max_trials=exp.max_trials, metric=exp.metric, theta0=exp.start, history=history,
-            law=exp.law,
+            law=exp.law, noisy=exp.noisy,
         )  # fmt: skip
         self.observers: list[Callable[[TrialRecord], None]] = []
 
@@ -198,10 +198,16 @@ class RunSession:
         return self.learner.stop
 
     # ------------------------------------------------------------------ writing
-    def start(self) -> RunDirectory:
+    @property
+    def stored_directory(self) -> RunDirectory | None:
+        """The stored run's directory when resuming (read it; :meth:`start` before writing)."""
+        return self._stored
+
+    def start(self, mark_resumed: bool = True) -> RunDirectory:
         """Create the run directory (run.json, reference.csv, actual.urdf of a worn twin), or,
         resuming, remove what a killed process left half-written and catch run.json and the
-        learnt CSV up with the trial files."""
+        learnt CSV up with the trial files (and, with ``mark_resumed``, note the resumption: not
+        for ``ilc-pin record``, which continues the run by design)."""
         if self.directory is not None:
             return self.directory
         exp = self.experiment
@@ -213,10 +219,9 @@ class RunSession:
             self.directory = RunDirectory.create(self.out, manifest, files)
         else:
             directory = self._stored
-            resumed = [
-                *directory.manifest.get("resumed", []),
-                _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
-            ]
+            resumed = list(directory.manifest.get("resumed", []))
+            if mark_resumed:
+                resumed.append(_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
             directory.manifest.update(
                 {k: manifest[k] for k in ("settings", "resolved", "versions")}, resumed=resumed
             )
@@ -228,10 +233,13 @@ class RunSession:
         """The joints of the next trial (N, nq) [rad or m], inside the IK model's bounds."""
         return self.learner.plan(progress)
 
-    def record(self, measured: np.ndarray) -> TrialRecord:
-        """Learn from the measured tool samples of the planned trial (N, size); the trial is saved
-        (atomically) before the observers see it."""
-        directory = self.start()
+    def record(self, measured: np.ndarray, commanded: np.ndarray | None = None) -> TrialRecord:
+        """Learn from the measured tool samples of the planned trial (N, size; NaN rows: not
+        measured); the trial is saved (atomically) before the observers see it. ``commanded``:
+        the joints the robot executed, when they came back from a file (within 1e-9 of the plan)."""
+        directory = self.start(mark_resumed=False)
+        if commanded is not None:
+            self.learner.replace_planned(commanded)
         record = self.learner.learn(measured)
         directory(record)
         for observer in self.observers:

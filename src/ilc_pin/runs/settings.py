@@ -38,7 +38,7 @@ __all__ = [
     "normalise",
 ]
 
-REFERENCE_NAMES = ("figure8", "pointing", "circle")
+REFERENCE_NAMES = ("figure8", "pointing", "circle", "sweep")
 """Built-in references; any other ``reference`` value is the path of a CSV file."""
 
 
@@ -75,6 +75,11 @@ KEYS: dict[str, Key] = {
     "law": Key("str", choices=("paper", "model")),
     "noise": Key("float"),
     "seed": Key("int"),
+    "gamma_schedule": Key("str"),
+    "plant": Key("str", choices=("sim", "manual")),
+    "plant_cmd": Key("str", identity=False),
+    "plant_timeout": Key("float", identity=False),
+    "plausible": Key("float", identity=False),
     "out": Key("path", identity=False),
     "viz": Key("bool", identity=False),
     "viz_url": Key("str", identity=False),

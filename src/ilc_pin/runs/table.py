@@ -32,14 +32,18 @@ class TrialTable:
         f"{'active':>6} {'viol':>4}  IK status"
     )
 
-    def __init__(self, stream: TextIO | None = None, *, law: bool = False):
+    def __init__(self, stream: TextIO | None = None, *, law: bool = False, measured: bool = False):
         self.stream = stream or sys.stdout
         self.law = law  # add the learning law column (what made each trial's desired poses)
+        self.measured = measured  # add the count of measured samples (a real robot's tracker)
         self._printed_header = False
 
     def __call__(self, trial: TrialRecord) -> None:
         if not self._printed_header:
-            print(self.header + ("  law" if self.law else ""), file=self.stream)
+            print(
+                self.header + ("  measured" if self.measured else "") + ("  law" if self.law else ""),
+                file=self.stream,
+            )
             self._printed_header = True
         g = trial.gamma
         gamma = "-" if np.all(np.isnan(g)) else f"{float(np.mean(g)):.3g}"
@@ -47,7 +51,9 @@ class TrialTable:
         print(
             f"{trial.index:>5} {gamma:>7} {n['eq15']:>10.3e} {n['table1']:>10.3e} "
             f"{n['max']:>10.3e} {trial.active_bounds:>6} {trial.violations:>4}  "
-            f"{format_status_counts(trial.ik_status)}" + (f"  {trial.law}" if self.law else ""),
+            f"{format_status_counts(trial.ik_status)}"
+            + (f"  {len(trial.theta) - trial.unmeasured}/{len(trial.theta)}" if self.measured else "")
+            + (f"  {trial.law}" if self.law else ""),
             file=self.stream,
             flush=True,
         )

@@ -1,0 +1,233 @@
+"""The files a real robot exchanges with a run: the commanded joints it executes and the tool
+samples it measured, checked before anything is recorded.
+
+Command file (written by ilc-pin): a header naming the chain's joints, then one row per sample
+[rad or m], floats in shortest round-trip form. Measurement file (written by the user's robot and
+tracker): a header with the task's columns in any order (``x,y`` / ``x,y,z`` /
+``x,y,z,qx,qy,qz,qw``) and optionally ``t`` [s], one row per commanded sample: the tool frame's
+position [m] (and orientation, a unit quaternion) in the robot's base frame.
+
+What a measurement file may and may not hold (:func:`read_measurement`): a row whose cells are
+all empty (or ``nan``) is a sample not measured (an occlusion: it keeps its desired pose for the
+next trial); anything else that is not a finite number, a missing, renamed, extra or repeated
+column, too few or too many rows, an empty file, a header alone, a file identical to an earlier
+trial's measurement, a quaternion that is not a unit one, a ``t`` that disagrees with the
+reference's, and a sample farther from the nominal model's prediction for the commanded joints
+than ``plausible`` [m] (millimetres given for metres, a tracker glitch) is refused with one line
+naming the file, the line and the column.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import io
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import IlcPinError
+from ..task import Task
+
+__all__ = ["Measurement", "MeasurementError", "read_command", "read_measurement"]
+
+_MISSING = ("", "nan")
+_QUATERNION_TOL = 1e-3  # |q| may differ from 1 by this much (rounded output); it is then normalised
+
+
+class MeasurementError(IlcPinError):
+    """A measurement (or command) file that cannot be recorded; the message names the file, the
+    line and the column."""
+
+    def __init__(self, path: str | Path, reason: str, line: int | None = None, column: str | None = None):
+        where = "".join(
+            [f", line {line}" if line is not None else "", f", column {column}" if column is not None else ""]
+        )
+        super().__init__(f"{path}{where}: {reason}")
+        self.path, self.reason, self.line, self.column = str(path), reason, line, column
+
+    def at(self, path: str | Path) -> MeasurementError:
+        """The same error, for the file kept at ``path``."""
+        return MeasurementError(path, self.reason, self.line, self.column)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """A checked measurement: ``y`` (N, size) with NaN rows for the samples not measured."""
+
+    y: np.ndarray
+    unmeasured: int
+    sha256: str
+    data: bytes
+
+
+def _rows(path: Path, data: bytes) -> tuple[list[str], list[list[str]]]:
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise MeasurementError(path, "not a text (UTF-8) CSV file") from None
+    rows = [row for row in csv.reader(io.StringIO(text))]
+    while rows and not any(cell.strip() for cell in rows[-1]):
+        rows.pop()  # blank lines at the end
+    if not rows:
+        raise MeasurementError(path, "the file is empty; expected a header row and one row per sample")
+    header = [cell.strip() for cell in rows[0]]
+    if len(rows) == 1:
+        raise MeasurementError(path, "a header alone: no sample rows", line=1)
+    return header, rows[1:]
+
+
+def read_measurement(
+    path: str | Path,
+    task: Task,
+    samples: int,
+    *,
+    predicted: np.ndarray | None = None,
+    plausible: float | None = None,
+    reference_t: np.ndarray | None = None,
+    earlier: Mapping[int, str] | None = None,
+) -> Measurement:
+    """Read and check the measurement file of one trial (see the module docstring).
+
+    Args:
+        path: the file.
+        task: the task whose columns it must hold.
+        samples: the number of commanded samples.
+        predicted: (samples, size) the nominal model's prediction for the commanded joints, for
+            the plausibility check (position distance).
+        plausible: the largest distance [m] a measured position may lie from ``predicted``.
+        reference_t: the reference's times [s], when it has a ``t`` column.
+        earlier: ``{trial: sha256}`` of the earlier trials' measurement files.
+
+    Raises:
+        MeasurementError: anything listed in the module docstring.
+    """
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        raise MeasurementError(path, "no such file") from None
+    except OSError as exc:
+        raise MeasurementError(path, exc.strerror or str(exc)) from None
+    sha = hashlib.sha256(data).hexdigest()
+    for trial, other in sorted((earlier or {}).items()):
+        if other == sha:
+            raise MeasurementError(path, f"identical to the measurement of trial {trial}: a file sent twice?")
+    header, rows = _rows(path, data)
+    header = [name.lower() for name in header]  # X,Y,Z read as x,y,z, as the reference's header
+    wanted = list(task.columns)
+    seen = set()
+    for name in header:
+        if name in seen:
+            raise MeasurementError(path, f"column {name!r} appears twice", line=1)
+        seen.add(name)
+    missing = [c for c in wanted if c not in header]
+    if missing:
+        raise MeasurementError(
+            path,
+            f"missing column(s) {', '.join(missing)}; the {task.name} task needs {','.join(wanted)} [and t]",
+            line=1,
+        )
+    extra = [c for c in header if c not in wanted and c != "t"]
+    if extra:
+        raise MeasurementError(
+            path, f"unexpected column(s) {', '.join(extra)}; expected {','.join(wanted)} [and t]", line=1
+        )
+    if len(rows) != samples:
+        raise MeasurementError(path, f"{len(rows)} sample rows, but the command had {samples} samples")
+    columns = [header.index(c) for c in wanted]
+    y = np.full((samples, task.size), np.nan)
+    times = np.full(samples, np.nan)
+    for j, row in enumerate(rows):
+        line = j + 2
+        if len(row) != len(header):
+            raise MeasurementError(path, f"{len(row)} cells, the header has {len(header)}", line=line)
+        cells = [cell.strip() for cell in row]
+        values = [cells[k] for k in columns]
+        if all(v.lower() in _MISSING for v in values):
+            continue  # not measured (occluded)
+        for name, text in zip(wanted, values, strict=True):
+            if text.lower() in _MISSING:
+                raise MeasurementError(
+                    path, "some cells of this sample are empty: leave all of them empty (not measured) "
+                    "or none", line=line, column=name,
+                )  # fmt: skip
+            y[j, wanted.index(name)] = _number(path, text, line, name)
+        if "t" in header:
+            times[j] = _number(path, cells[header.index("t")], line, "t")
+    measured = ~np.isnan(y).any(axis=1)
+    if not measured.any():
+        raise MeasurementError(path, "no sample measured: every row is empty")
+    if task.name == "pose":
+        _check_quaternions(path, y, measured)
+    if reference_t is not None and "t" in header:
+        _check_times(path, times, np.asarray(reference_t, float), measured)
+    if predicted is not None and plausible is not None:
+        _check_plausible(path, y, np.asarray(predicted, float), plausible, measured)
+    return Measurement(y, int(np.count_nonzero(~measured)), sha, data)
+
+
+def _number(path: Path, text: str, line: int, column: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise MeasurementError(path, f"{text!r} is not a number", line=line, column=column) from None
+    if not math.isfinite(value):
+        raise MeasurementError(path, f"{text!r} is not a finite number", line=line, column=column)
+    return value
+
+
+def _check_quaternions(path: Path, y: np.ndarray, measured: np.ndarray) -> None:
+    for j in np.flatnonzero(measured):
+        norm = float(np.linalg.norm(y[j, 3:7]))
+        if abs(norm - 1.0) > _QUATERNION_TOL:
+            raise MeasurementError(
+                path, f"the quaternion's norm is {norm:.6g}, not 1", line=int(j) + 2, column="qw"
+            )
+        y[j, 3:7] /= norm
+
+
+def _check_times(path: Path, times: np.ndarray, reference: np.ndarray, measured: np.ndarray) -> None:
+    for j in np.flatnonzero(measured):
+        if abs(times[j] - reference[j]) > 1e-6 * max(1.0, abs(reference[j])):
+            raise MeasurementError(
+                path, f"t = {times[j]:g} s, but the reference's sample {j + 1} is at t = {reference[j]:g} s",
+                line=int(j) + 2, column="t",
+            )  # fmt: skip
+
+
+def _check_plausible(
+    path: Path, y: np.ndarray, predicted: np.ndarray, limit: float, measured: np.ndarray
+) -> None:
+    cols = slice(0, min(3, y.shape[1]))
+    dist = np.linalg.norm(y[:, cols] - predicted[:, cols], axis=1)
+    bad = np.flatnonzero(measured & (dist > limit))
+    if bad.size:
+        j = int(bad[0])
+        raise MeasurementError(
+            path,
+            f"{1e3 * dist[j]:.1f} mm from where the nominal model puts the tool for the commanded joints "
+            f"(plausible: {1e3 * limit:.1f} mm; millimetres given for metres? a tracker glitch?); "
+            f"{bad.size} such samples",
+            line=j + 2,
+        )
+
+
+def read_command(path: str | Path, joints: Sequence[str]) -> np.ndarray:
+    """The commanded joints (N, nq) of a command file written by ilc-pin (header: ``joints``)."""
+    path = Path(path)
+    try:
+        header, rows = _rows(path, path.read_bytes())
+    except FileNotFoundError:
+        raise MeasurementError(path, "no such file (the pending command)") from None
+    if header != list(joints):
+        raise MeasurementError(
+            path, f"header {','.join(header)} is not the chain's joints {','.join(joints)}", line=1
+        )
+    try:
+        return np.array([[float(v) for v in row] for row in rows], dtype=float)
+    except ValueError:
+        raise MeasurementError(path, "not the numbers ilc-pin wrote: the command file was changed") from None
