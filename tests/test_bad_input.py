@@ -175,7 +175,7 @@ def test_resume_whose_settings_differ(files, capsys):
     _fails(["--resume", str(run), "--task", "position"], capsys, files, "settings differ", "task")
     _fails(["--resume", str(run), "--limits", "joint1=-1:1"], capsys, files, "settings differ", "lower")
     assert (run / RUN_FILE).read_bytes() == before  # the stored run is untouched
-    assert len(list((run / "trials").iterdir())) == 2
+    assert len(list((run / "trials").glob("trial_*.json"))) == 2
 
 
 def test_resume_of_a_changed_urdf(files, capsys):
@@ -281,7 +281,7 @@ def test_resume_refuses_whatever_shapes_the_trials(files, capsys, stored, change
         edit(files / "ref.csv")
     err = _fails(["--resume", str(run), *change], capsys, files, "settings differ from the stored run")
     assert set(re.findall(r"(\w+): stored ", err)) == keys, err
-    assert len(list((run / "trials").iterdir())) == 1
+    assert len(list((run / "trials").glob("trial_*.json"))) == 1
 
 
 def test_resume_accepts_what_does_not_shape_the_trials(files, capsys):
@@ -307,7 +307,7 @@ def test_resume_accepts_what_does_not_shape_the_trials(files, capsys):
         "0,0.30000000000000004,1.2,0,1.4,0",
     ]
     assert main([*argv, "--max-trials", "2"]) == 1, capsys.readouterr().err
-    assert len(list((run / "trials").iterdir())) == 2
+    assert len(list((run / "trials").glob("trial_*.json"))) == 2
 
 
 def test_resume_of_what_is_not_a_run(files, capsys):

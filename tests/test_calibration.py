@@ -21,6 +21,7 @@ from ilc_pin.calibration import (
 from ilc_pin.cli import main
 from ilc_pin.robot import load_robot
 from ilc_pin.robots import EXAMPLE_ROBOTS, example_robot_dir, load_example_robot
+from ilc_pin.runs.directory import RunDirectory
 from ilc_pin.task import PlanarTask, PoseTask, PositionTask
 from ilc_pin.wear import WearSpec, patch_urdf, wear_urdf
 
@@ -307,10 +308,10 @@ def test_the_model_law_needs_fewer_trials_and_keeps_the_limits(tmp_path):
     assert main(["run", "--law", "model", "--out", str(model)]) == 0
     p, m = (json.loads((d / "run.json").read_text()) for d in (paper, model))
     assert len(m["trials"]) == 2 < len(p["trials"]) == 7
-    trials = [json.loads((model / "trials" / f"trial_{k:04d}.json").read_text()) for k in (1, 2)]
-    assert [t["law"] for t in trials] == ["paper", "model"]
-    assert trials[0]["model"] is None and trials[1]["model"]["joint2.x"] == pytest.approx(0.25, abs=1e-9)
-    assert sum(t["violations"] for t in trials) == 0 and trials[1]["active_bounds"] > 0
+    trials = RunDirectory.open(model).trials()
+    assert [t.law for t in trials] == ["paper", "model"]
+    assert trials[0].model is None and trials[1].model["joint2.x"] == pytest.approx(0.25, abs=1e-9)
+    assert sum(t.violations for t in trials) == 0 and trials[1].active_bounds > 0
 
 
 def test_the_model_law_resumes_by_reidentifying(tmp_path):
@@ -329,11 +330,11 @@ def test_the_model_law_resumes_by_reidentifying(tmp_path):
     assert main(["run", *args, "--max-trials", "3", "--out", str(whole)]) == 1
     assert main(["run", *args, "--max-trials", "2", "--out", str(part)]) == 1
     assert main(["run", "--resume", str(part), "--max-trials", "3"]) == 1
-    a = [json.loads((whole / "trials" / f"trial_{k:04d}.json").read_text()) for k in (1, 2, 3)]
-    b = [json.loads((part / "trials" / f"trial_{k:04d}.json").read_text()) for k in (1, 2, 3)]
+    a, b = RunDirectory.open(whole).trials(), RunDirectory.open(part).trials()
+    assert len(a) == len(b) == 3
     for x, y in zip(a, b, strict=True):
-        assert x["law"] == y["law"]
-        np.testing.assert_allclose(x["theta"], y["theta"], atol=1e-12)
+        assert x.law == y.law
+        np.testing.assert_allclose(x.theta, y.theta, atol=1e-12)
 
 
 def test_noise_is_seeded_per_trial(tmp_path):
@@ -350,9 +351,10 @@ def test_noise_is_seeded_per_trial(tmp_path):
     ]
     main(["run", *args, "--out", str(a)])
     main(["run", *args, "--out", str(b), "--seed", "1"])
-    ya, yb = (np.array(json.loads((d / "trials" / "trial_0001.json").read_text())["y"]) for d in (a, b))
-    clean = np.array([PoseTask().measure(load_robot(URDF / "arm6_worn.urdf", "tool"), q) for q in
-                      json.loads((a / "trials" / "trial_0001.json").read_text())["theta"]])  # fmt: skip
+    first = [RunDirectory.open(d).trials()[0] for d in (a, b)]
+    ya, yb = (t.y for t in first)
+    worn = load_robot(URDF / "arm6_worn.urdf", "tool")
+    clean = np.array([PoseTask().measure(worn, q) for q in first[0].theta])
     d = ya[:, :3] - clean[:, :3]
     assert 1.5e-5 < d.std() < 2.5e-5 and not np.allclose(ya, yb)
 

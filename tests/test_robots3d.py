@@ -27,7 +27,7 @@ def _check_learnt(out, trials: int | None) -> dict:
     m = json.loads((out / "run.json").read_text())
     s = m["summary"]
     assert m["status"] == "converged" and s["metric"] == "max" and s["tol"] == 1e-6
-    assert s["trials"] == len(s["errors"]) == len(list((out / "trials").iterdir()))
+    assert s["trials"] == len(s["errors"]) == len(list((out / "trials").glob("trial_*.json")))
     assert trials is None or s["trials"] == trials
     assert s["errors"][-1] < 1e-6 <= min(s["errors"][:-1])  # stopped at the first one below tol
     assert s["max_error"] == s["errors"][-1] and s["violations"] == 0  # max_j ||log6 twist|| on SE(3)

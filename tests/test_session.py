@@ -55,7 +55,7 @@ def test_a_session_stepped_by_hand_is_the_learning_loop_saved_trial_by_trial(tmp
     assert json.loads((out / RUN_FILE).read_text())["status"] == "running"
     seen = []
     session.observers.append(
-        lambda record: seen.append((record.index, len(list((out / "trials").iterdir()))))
+        lambda record: seen.append((record.index, len(list((out / "trials").glob("trial_*.json")))))
     )
     plant = KinematicPlant(exp.actual, exp.task)
     while session.stop is None:

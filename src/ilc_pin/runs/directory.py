@@ -6,8 +6,11 @@ Layout::
                              versions, status ("running", "interrupted", "converged",
                              "trial_cap", "diverged", "plateau", "underactuated"), reason,
                              per-trial summary, the pending trial of an external robot
-    DIR/trials/trial_0001.json  one file per completed trial: y_des, theta, y, e, norms, gamma,
-                             IK status counts, active-bound mask, violations
+    DIR/trials/trial_0001.json  one small file per completed trial: index, gamma, norms, IK
+                             status counts, largest IK residual, active bounds, violations,
+                             unmeasured samples, law, model; the name, SHA-256 and shapes of
+    DIR/trials/trial_0001.npz   its arrays (``np.load``): y_des, theta, y, e (NaN rows: samples
+                             not measured), active_mask (bool) - float64, uncompressed
     DIR/theta_learnt.csv     the learnt joint trajectory (the last trial's theta), header =
                              joint names, one sample per row [rad or m]
     DIR/reference.csv        the reference samples, header = task columns
@@ -19,12 +22,19 @@ Layout::
 
 Every file is written atomically (:mod:`ilc_pin.files`): a file is either complete or absent,
 so a run killed at any moment keeps every trial that finished, and :meth:`RunDirectory.trials`
-reads them back into :class:`~ilc_pin.ilc.TrialRecord` s for ``--resume``. The trial files are
-the truth: a kill between a trial's three writes can leave run.json and theta_learnt.csv one
-trial behind and a temporary ``.NAME.XXXXXXXX.tmp`` file; :meth:`RunDirectory.resume` and
-:meth:`RunDirectory.interrupted` bring both back in line and remove such temporaries. Floats are stored
-by Python's shortest round-trip representation, so a reloaded trial is bit-identical; non-finite
-numbers (the NaN gain of trial 1, a diverged norm) are stored as ``null``.
+reads them back into :class:`~ilc_pin.ilc.TrialRecord` s for ``--resume``. A trial is written
+npz first, then its JSON: the JSON is the commit point, and a trial counts only when its JSON
+is there and its npz has the SHA-256 the JSON records (else :meth:`RunDirectory.trials` reports
+the trial file as damaged). The trial files are the truth: a kill between a trial's writes can
+leave an npz without its JSON, run.json and theta_learnt.csv one trial behind and a temporary
+``.NAME.XXXXXXXX.tmp`` file; :meth:`RunDirectory.resume` and :meth:`RunDirectory.interrupted`
+bring both back in line and remove such npz files and temporaries. The arrays are stored in
+binary (``.npy`` inside the npz), so a reloaded trial is bit-identical; the JSON's floats by
+Python's shortest round-trip representation, non-finite ones (the NaN gain of trial 1, a
+diverged norm) as ``null``. Why npz: numpy's own format (no further dependency, read by
+``np.load``), written and read at memory speed: a trial of 6100 samples takes about 4 ms to
+write where its arrays as JSON text took 0.2 s (``scripts/bench_records.py``). Run directories
+written before (every array inside ``trial_NNNN.json``, no ``"arrays"`` key) are still read.
 """
 
 from __future__ import annotations
@@ -32,10 +42,12 @@ from __future__ import annotations
 import datetime as _dt
 import hashlib
 import importlib.metadata as md
+import io
 import json
 import platform
 import re
 import shutil
+import zipfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -55,6 +67,7 @@ from ..ilc import ILCResult, TrialRecord
 
 __all__ = [
     "ACTUAL_FILE",
+    "ARRAYS",
     "FORMAT",
     "REFERENCE_FILE",
     "RUN_FILE",
@@ -63,10 +76,14 @@ __all__ = [
     "check_writable",
     "csv_text",
     "package_versions",
+    "read_trial",
     "sha256_bytes",
     "sha256_file",
+    "trial_arrays",
     "trial_from_json",
+    "trial_summary",
     "trial_to_json",
+    "write_trial",
 ]
 
 FORMAT = "ilc-pin run v1"
@@ -79,8 +96,11 @@ REFERENCE_FILE = "reference.csv"
 ACTUAL_FILE = "actual.urdf"
 _OWN_FILES = frozenset({RUN_FILE, THETA_FILE, REFERENCE_FILE, ACTUAL_FILE})
 _TRIAL_NAME = re.compile(r"trial_\d{4,}\.json")
+_ARRAYS_NAME = re.compile(r"trial_\d{4,}\.npz")
+ARRAYS = ("y_des", "theta", "y", "e", "active_mask")
+"""The arrays of a trial, in its ``trial_NNNN.npz``: float64, ``active_mask`` bool."""
 
-_PACKAGES = ("ilc_pin", "pin", "proxsuite", "numpy", "yourdfpy", "example-robot-data", "meshcat", "lxml")
+_PACKAGES = ("ilc_pin", "pin", "proxsuite", "numpy", "numba", "example-robot-data", "meshcat", "lxml")
 
 
 def sha256_file(path: str | Path) -> str:
@@ -110,13 +130,13 @@ def _now() -> str:
 def csv_text(columns: Sequence[str], rows: np.ndarray) -> str:
     """A header row and one row per sample, floats in shortest round-trip form."""
     lines = [",".join(columns)]
-    lines += [",".join(repr(float(v)) for v in row) for row in np.atleast_2d(rows)]
+    lines += [",".join(map(repr, row)) for row in np.atleast_2d(np.asarray(rows, dtype=float)).tolist()]
     return "\n".join(lines) + "\n"
 
 
 # ---------------------------------------------------------------------------- trials
-def trial_to_json(record: TrialRecord) -> dict[str, Any]:
-    """A trial as a JSON-able dict (arrays as nested lists)."""
+def _scalars(record: TrialRecord) -> dict[str, Any]:
+    """Every field of a trial but its arrays."""
     return {
         "index": record.index,
         "gamma": record.gamma,
@@ -126,14 +146,75 @@ def trial_to_json(record: TrialRecord) -> dict[str, Any]:
         "active_bounds": record.active_bounds,
         "violations": record.violations,
         "unmeasured": record.unmeasured,
-        "y_des": record.y_des,
-        "theta": record.theta,
-        "y": record.y,
-        "e": record.e,
-        "active_mask": record.active_mask,
         "law": record.law,
         "model": record.model,
     }
+
+
+def trial_summary(record: TrialRecord, arrays: bytes) -> dict[str, Any]:
+    """A trial's JSON file: every field but the arrays, and the name, SHA-256 and shapes of the
+    npz ``arrays`` (:func:`trial_arrays`) that holds them."""
+    return {
+        **_scalars(record),
+        "arrays": _arrays_name(record.index),
+        "arrays_sha256": sha256_bytes(arrays),
+        "shapes": {name: list(np.shape(getattr(record, name))) for name in ARRAYS},
+    }
+
+
+def trial_arrays(record: TrialRecord) -> bytes:
+    """The npz file of a trial's :data:`ARRAYS` (``np.savez``, uncompressed)."""
+    out = io.BytesIO()
+    arrays = {name: np.asarray(getattr(record, name), dtype=float) for name in ARRAYS[:-1]}
+    np.savez(out, **arrays, active_mask=np.asarray(record.active_mask, dtype=bool))
+    return out.getvalue()
+
+
+def write_trial(folder: str | Path, record: TrialRecord) -> Path:
+    """Write ``trial_NNNN.npz`` then ``trial_NNNN.json`` (the commit point) into ``folder``, each
+    atomically; returns the JSON file."""
+    folder = Path(folder)
+    arrays = trial_arrays(record)
+    write_bytes_atomic(folder / _arrays_name(record.index), arrays)
+    return write_json_atomic(folder / _trial_name(record.index), trial_summary(record, arrays))
+
+
+def read_trial(file: str | Path) -> TrialRecord:
+    """A trial file and its npz (:func:`write_trial`), or a trial file written before the npz
+    (:func:`trial_to_json`); ``OSError``/``ValueError``/``KeyError``/``TypeError`` when either is
+    missing, malformed or the npz is not the one the JSON records (SHA-256, shapes)."""
+    file = Path(file)
+    obj = json.loads(file.read_text())
+    if not isinstance(obj, dict):
+        raise TypeError("not a JSON object")
+    if "arrays" not in obj:  # written before trial_NNNN.npz: the arrays are in the JSON
+        return trial_from_json(obj)
+    name = obj["arrays"]
+    if name != file.with_suffix(".npz").name:
+        raise ValueError(f"its arrays file is {name!r}, not {file.with_suffix('.npz').name}")
+    try:
+        data = (file.parent / name).read_bytes()
+    except FileNotFoundError:
+        raise ValueError(f"its arrays file {name} is missing") from None
+    if sha256_bytes(data) != obj["arrays_sha256"]:
+        raise ValueError(f"{name} is not the file it records (SHA-256 differs)")
+    try:
+        if not data.startswith(b"PK\x03\x04"):  # np.load would try it as an .npy or a pickle
+            raise zipfile.BadZipFile("no zip header")
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+            arrays = {key: npz[key] for key in ARRAYS}
+    except (zipfile.BadZipFile, EOFError) as exc:
+        raise ValueError(f"{name} is not an npz file ({exc})") from None
+    for key, value in arrays.items():
+        if list(value.shape) != list(obj["shapes"][key]):
+            raise ValueError(f"{name}: {key} has shape {value.shape}, not {obj['shapes'][key]}")
+    return trial_from_json({**obj, **arrays})
+
+
+def trial_to_json(record: TrialRecord) -> dict[str, Any]:
+    """A trial as one JSON-able dict, arrays as nested lists: the trial file written before
+    :func:`write_trial` (still read by :func:`read_trial`)."""
+    return {**_scalars(record), **{name: getattr(record, name) for name in ARRAYS}}
 
 
 def _floats(value: Any) -> np.ndarray:
@@ -148,7 +229,8 @@ def _none_to_nan(value: Any) -> Any:
 
 
 def trial_from_json(obj: Mapping[str, Any]) -> TrialRecord:
-    """Inverse of :func:`trial_to_json`; ``ValueError``/``KeyError``/``TypeError`` when malformed."""
+    """Inverse of :func:`trial_to_json` (the arrays as nested lists or numpy arrays);
+    ``ValueError``/``KeyError``/``TypeError`` when malformed."""
     theta = _floats(obj["theta"])
     y = _floats(obj["y"])
     record = TrialRecord(
@@ -210,7 +292,8 @@ class RunDirectory:
 
     Create one with :meth:`create` (a new run: the folder is made only then) or :meth:`open`
     (``--resume``). Calling the instance with a :class:`TrialRecord` writes the trial file, the
-    learnt-trajectory CSV and the updated run.json, in that order, each atomically.
+    learnt-trajectory CSV and the updated run.json, in that order, each atomically (the trial
+    file: its npz, then its JSON).
     """
 
     def __init__(self, path: Path, manifest: dict[str, Any]):
@@ -280,7 +363,7 @@ class RunDirectory:
         records = []
         for k, file in enumerate(self.trial_files(), start=1):
             try:
-                record = trial_from_json(json.loads(file.read_text()))
+                record = read_trial(file)
             except (OSError, ValueError, KeyError, TypeError) as exc:
                 raise ConfigurationError(f"trial file {file} is damaged ({exc})") from None
             if record.index != k or file.name != _trial_name(k):
@@ -296,7 +379,7 @@ class RunDirectory:
         write_json_atomic(self.path / RUN_FILE, self.manifest)
 
     def __call__(self, record: TrialRecord) -> None:
-        write_json_atomic(self.path / TRIALS / _trial_name(record.index), trial_to_json(record))
+        write_trial(self.path / TRIALS, record)
         write_text_atomic(self.path / THETA_FILE, csv_text(self.joint_names, record.theta))
         self.manifest["trials"] = [t for t in self.manifest.get("trials", []) if t["index"] < record.index]
         self.manifest["trials"].append(_summary(record))
@@ -354,13 +437,14 @@ class RunDirectory:
         return out
 
     def remove_temporaries(self) -> list[Path]:
-        """Remove the temporaries a killed write left of this directory's own files; returns them.
+        """Remove what a killed write left of this directory's own files; returns those files.
 
         Only ``.NAME.XXXXXXXX.tmp`` files (:func:`ilc_pin.files.temporary_target`) of run.json,
         theta_learnt.csv, reference.csv, actual.urdf (in the directory) and of trial files (in
-        trials/) are removed; anything else is left alone.
+        trials/), and the ``trial_NNNN.npz`` files in trials/ without their ``trial_NNNN.json``
+        (killed before it was written: not a trial) are removed; anything else is left alone.
         """
-        removed = []
+        removed = self._remove_orphan_arrays()
         folders = (
             (self.path, _OWN_FILES.__contains__),
             (self.path / TRIALS, _is_trial_name),
@@ -374,11 +458,18 @@ class RunDirectory:
                 target = temporary_target(file.name)
                 if target is None or not ours(target) or file.is_symlink() or not file.is_file():
                     continue
-                try:
-                    file.unlink(missing_ok=True)
-                except OSError as exc:
-                    raise OutputError(f"cannot remove {file}: {exc.strerror or exc}") from None
-                removed.append(file)
+                removed.append(_remove(file))
+        return removed
+
+    def _remove_orphan_arrays(self) -> list[Path]:
+        removed = []
+        folder = self.path / TRIALS
+        for file in sorted(folder.glob("trial_*.npz")) if folder.is_dir() else ():
+            if not _ARRAYS_NAME.fullmatch(file.name) or file.with_suffix(".json").exists():
+                continue
+            if file.is_symlink() or not file.is_file():
+                continue
+            removed.append(_remove(file))
         return removed
 
     def _agree_with(self, records: Sequence[TrialRecord]) -> None:
@@ -447,6 +538,15 @@ class RunDirectory:
         return done
 
 
+def _remove(file: Path) -> Path:
+    """Delete ``file`` (a temporary or an orphan of this directory's); returns it."""
+    try:
+        file.unlink(missing_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot remove {file}: {exc.strerror or exc}") from None
+    return file
+
+
 def _summary(record: TrialRecord) -> dict[str, Any]:
     """A trial's line in run.json."""
     return {
@@ -460,11 +560,16 @@ def _summary(record: TrialRecord) -> dict[str, Any]:
 
 
 def _is_trial_name(name: str) -> bool:
-    return _TRIAL_NAME.fullmatch(name) is not None
+    """A trial's JSON or npz file name."""
+    return _TRIAL_NAME.fullmatch(name) is not None or _ARRAYS_NAME.fullmatch(name) is not None
 
 
 def _trial_name(index: int) -> str:
     return f"trial_{index:04d}.json"
+
+
+def _arrays_name(index: int) -> str:
+    return f"trial_{index:04d}.npz"
 
 
 def _csv_name(index: int) -> str:
