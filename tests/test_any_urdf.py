@@ -269,10 +269,11 @@ def test_a_pose_task_the_chain_cannot_perform_is_refused_before_trial_1(tmp_path
 
 
 def test_a_stalling_underactuated_run_stops_with_the_reason(tmp_path, capsys):
-    """The planar 4-link from its file with the pose task starts straight (singular: nothing is
+    """The planar 4-link from its file with the pose task started straight (singular: nothing is
     known before trial 1); half the circle is out of reach and learning cannot win it back."""
     out = tmp_path / "run"
     argv = ["run", "--nominal", str(URDF / "planar_4link_nominal.urdf"), "--ee", "tool", "--task", "pose"]
+    argv += ["--start", "0,0,0,0"]  # straight: the default bends it away (tests/test_start.py)
     assert main([*argv, "--out", str(out)]) == 1
     captured = capsys.readouterr()
     manifest = json.loads((out / "run.json").read_text())

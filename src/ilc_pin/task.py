@@ -28,8 +28,11 @@ __all__ = [
     "PlanarTask",
     "PoseTask",
     "PositionTask",
+    "SINGULAR",
     "TASK_NAMES",
     "Task",
+    "WELL_CONDITIONED",
+    "conditioning",
     "fitting_task",
     "make_task",
     "motion_deficit",
@@ -212,3 +215,64 @@ def fitting_task(task: Task, joints: int) -> str | None:
         if dim < task.dim and joints >= dim:
             return name
     return None
+
+
+SINGULAR = 1e-4
+"""A posture whose :func:`conditioning` is below this is at a singularity (``ilc-pin run`` warns):
+a straight arm (0) is, the paper's start (1e-3 rad per joint: 5.7e-4 on its 4 m arm) is not."""
+
+WELL_CONDITIONED = 0.05
+"""The default start (``--start auto``) keeps the middle of the joint ranges when its
+:func:`conditioning` is at least this: 1 rad of joint motion moves the tool by 5 % of the arm's
+reach in its weakest direction (0.05 rad of tool rotation). A third of the least conditioned home
+posture of the example robots (ur3, 0.145) and of the bundled arm6's middle (0.155); a planar arm
+bent by 0.09 rad at every joint is at it."""
+
+
+def _reach(robot: Robot) -> float:
+    """The arm's size [m]: the length of the chain from its first joint to the tool (the distances
+    between successive joint origins, at the neutral posture); 1 when the tool is on the axes."""
+    model, data = robot.model, robot.data
+    pin.framesForwardKinematics(model, data, robot.neutral())
+    chain = [j for j in model.supports[model.frames[robot.frame_id].parentJoint] if j > 0]
+    points = [data.oMi[j].translation for j in chain] + [data.oMf[robot.frame_id].translation]
+    length = float(sum(np.linalg.norm(b - a) for a, b in zip(points, points[1:], strict=False)))
+    return length if length > 1e-9 else 1.0
+
+
+def _scaled_singular_values(task: Task, robot: Robot, q: np.ndarray, reach: float) -> np.ndarray:
+    _, jac = task.residual(robot, q, task.measure(robot, q))
+    jac = np.array(jac, dtype=float)
+    jac[: min(task.dim, 3)] /= reach  # translation rows [m/rad] -> per unit of reach; rotation: rad/rad
+    return np.linalg.svd(jac, compute_uv=False)
+
+
+def _rank(sigma: np.ndarray) -> int:
+    return int(np.count_nonzero(sigma > 1e-6 * max(float(sigma[0]), 1e-12))) if sigma.size else 0
+
+
+def conditioning(task: Task, robot: Robot, q: np.ndarray) -> float:
+    """How far ``q`` is from a singularity of ``task``: the smallest singular value of the task
+    Jacobian at ``q`` among the motions the arm has at all, with its translation rows divided by
+    the arm's reach (dimensionless; 0 at a singularity).
+
+    "The motions the arm has at all": the ``k`` largest singular values count, ``k`` the rank of
+    the Jacobian at a generic posture (the largest at 8 postures drawn inside the bounds with a
+    fixed seed, continuous joints in [-pi, pi]), so that a planar arm's missing z motion in the
+    ``position`` task, or a task with more dimensions than joints, is not a singularity. Compare
+    with :data:`SINGULAR` and :data:`WELL_CONDITIONED`."""
+    q = np.asarray(q, dtype=float)
+    reach = _reach(robot)
+    sigma = _scaled_singular_values(task, robot, q, reach)
+    lo = np.where(
+        np.isfinite(robot.lower),
+        robot.lower,
+        np.where(np.isfinite(robot.upper), robot.upper - 2 * np.pi, -np.pi),
+    )
+    hi = np.where(np.isfinite(robot.upper), robot.upper, lo + 2 * np.pi)
+    rng = np.random.default_rng(0)
+    rank = max(
+        [_rank(sigma)]
+        + [_rank(_scaled_singular_values(task, robot, rng.uniform(lo, hi), reach)) for _ in range(8)]
+    )
+    return float(sigma[rank - 1]) if rank else 0.0

@@ -13,6 +13,7 @@ reference         figure8: Eq. 24 at half size,    circle: radius 0.05 m around 
                   samples                          orientation fixed at the start's
 start             ``paper``: 1e-3 rad per joint    ``auto``: the example robot's home
                                                    posture, else the middle of each range
+                                                   (bent away from a singularity)
 gamma             0.9                              1
 ================  ===============================  ========================================
 
@@ -38,7 +39,7 @@ from ..files import to_jsonable
 from ..gains import Gain, make_gain, make_schedule
 from ..robot import Robot, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
-from ..task import Task, fitting_task, make_task, motion_deficit
+from ..task import WELL_CONDITIONED, Task, conditioning, fitting_task, make_task, motion_deficit
 from ..wear import parse_wear_spec, wear_urdf
 from .directory import sha256_bytes, sha256_file
 from .reference import reference_from_settings
@@ -217,7 +218,44 @@ def _load_models(s: dict[str, Any], profile: str, tmp: Path) -> tuple[Robot, Rob
     return nominal, actual, nominal_path, actual_path, actual_xml
 
 
-def _start(s: dict[str, Any], robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
+BEND_FRACTIONS = (0.125, 0.25, 0.5)
+"""How far ``--start auto`` bends a singular middle: these fractions of each half-range."""
+
+
+def _middle_start(task: Task, robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
+    """The middle of each joint range (continuous joints: 0; one bound only: that bound); when
+    its :func:`~ilc_pin.task.conditioning` is below :data:`~ilc_pin.task.WELL_CONDITIONED`, the
+    best conditioned of the middle bent by ``f`` of each half-range (``f`` in
+    :data:`BEND_FRACTIONS`; continuous joints: of pi) with the signs ``+ + + ...``, ``- - - ...``,
+    ``+ - + ...`` or ``- + - ...`` joint by joint (the first best in that order; the middle unless
+    one is better): at least a quarter of each range from its bounds."""
+    lo, hi = limited.lower, limited.upper
+    bounded = np.isfinite(lo) & np.isfinite(hi)
+    mid = np.where(np.isfinite(lo), lo, 0.0)
+    mid[bounded] = (lo[bounded] + hi[bounded]) / 2  # continuous joints (unbounded): 0
+    mid = np.where(~np.isfinite(lo) & np.isfinite(hi), hi, mid)
+    mid = robot.clip(mid)
+    best = conditioning(task, limited, mid)
+    if best >= WELL_CONDITIONED:
+        return mid, "middle of each joint range"
+    half = np.where(bounded, (hi - lo) / 2, np.where(np.isinf(lo) & np.isinf(hi), np.pi, 0.0))
+    alternate = (-1.0) ** np.arange(robot.nq)
+    chosen, fraction = mid, None
+    for f in BEND_FRACTIONS:
+        for signs in (np.ones(robot.nq), -np.ones(robot.nq), alternate, -alternate):
+            q = robot.clip(mid + f * signs * half)
+            value = conditioning(task, limited, q)
+            if value > best:
+                chosen, best, fraction = q, value, f
+    if fraction is None:
+        return mid, "middle of each joint range"
+    return (
+        chosen,
+        f"middle of each joint range, bent away from a singularity (by {50 * fraction:g} % of each range)",
+    )
+
+
+def _start(s: dict[str, Any], task: Task, robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
     """The start configuration and how it was chosen; ``limited`` has the URDF(/overridden) bounds."""
     value = s["start"]
     if value == "paper":
@@ -226,12 +264,7 @@ def _start(s: dict[str, Any], robot: Robot, limited: Robot) -> tuple[np.ndarray,
         home = EXAMPLE_ROBOTS[s["robot"]].home if s["robot"] in EXAMPLE_ROBOTS else ()
         if len(home) == robot.nq and limited.within_bounds(home):
             return np.array(home, dtype=float), f"{s['robot']} home posture"
-        lo, hi = limited.lower, limited.upper
-        bounded = np.isfinite(lo) & np.isfinite(hi)
-        mid = np.where(np.isfinite(lo), lo, 0.0)
-        mid[bounded] = (lo[bounded] + hi[bounded]) / 2  # continuous joints (unbounded): 0
-        mid = np.where(~np.isfinite(lo) & np.isfinite(hi), hi, mid)
-        return robot.clip(mid), "middle of each joint range"
+        return _middle_start(task, robot, limited)
     q = np.asarray(value, dtype=float)
     if q.shape != (robot.nq,):
         raise ConfigurationError(
@@ -271,7 +304,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     robot_task = EXAMPLE_ROBOTS[s["robot"]].task if s["robot"] in EXAMPLE_ROBOTS else None
     task = make_task(s["task"] or robot_task or defaults["task"])
     s_start = {**s, "start": s["start"] or defaults["start"]}
-    start, start_label = _start(s_start, ik_robot, limited)
+    start, start_label = _start(s_start, task, ik_robot, limited)
     law = s["law"] or "paper"
     # an identified model removes what it explains at once: the model law's default gain is 1
     gamma = s["gamma"] or ("1" if law == "model" else defaults["gamma"])
