@@ -13,18 +13,19 @@ Random wear draws ``n_J`` for every joint of the file in document order, three c
 joint, from ``numpy.random.default_rng(seed)``: the same seed gives the same worn robot. Joint
 rotations (``rpy``), axes, limits, inertials, meshes and every other element are not changed.
 
-yourdfpy reads the nominal model (joint names, types and origins) and checks the result; the
-output is the nominal file's own XML tree (lxml) with only the changed ``<origin xyz>``
-attributes rewritten (and the robot's name, when asked). yourdfpy's writer is not used to
-serialise because, measured on example-robot-data 6.0.0, it drops ``<transmission>``,
-``<gazebo>``, ``<mimic>``, ``<safety_controller>`` and extra ``<dynamics>`` attributes. Relative
-mesh paths are rewritten so that they still resolve from the output file's folder;
-``package://`` and absolute URIs are kept as they are.
+:mod:`ilc_pin.urdf_reader` reads the nominal model (joint names, types, axes and origins) from
+the file's own XML tree (lxml); the output is that tree with only the changed ``<origin>``
+attributes rewritten (``xyz``, and ``rpy`` for a zero offset; and the robot's name, when asked),
+so every other element stays as written (a URDF library's writer that re-serialises its model
+loses tags: yourdfpy's, measured on example-robot-data 6.0.0, drops ``<transmission>``,
+``<gazebo>``, ``<mimic>``, ``<safety_controller>`` and extra ``<dynamics>`` attributes). The
+result is checked: read back by the same reader (the intended origins, the same joints, types,
+links and axes) and loaded in Pinocchio. Relative mesh paths are rewritten so that they still
+resolve from the output file's folder; ``package://`` and absolute URIs are kept as they are.
 """
 
 from __future__ import annotations
 
-import io
 import math
 import os
 import shlex
@@ -35,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigurationError, JointNotFound, RobotLoadError
+from .urdf_reader import URDFModel, parse_urdf, read_urdf, read_urdf_tree, urdf_model
 
 __all__ = [
     "JointChange",
@@ -237,51 +239,13 @@ def parse_wear_spec(spec: str | Sequence[str]) -> WearSpec:
 
 
 # ---------------------------------------------------------------------------- wearing
-def _read_tree(path: Path):
-    from lxml import etree  # a dependency of yourdfpy
-
-    if not path.exists():
-        raise RobotLoadError(str(path), "no such file")
-    if path.is_dir():
-        raise RobotLoadError(str(path), "is a directory, not a URDF file")
-    try:
-        tree = etree.parse(str(path), etree.XMLParser(remove_blank_text=False, resolve_entities=False))
-    except etree.XMLSyntaxError as exc:
-        raise RobotLoadError(str(path), f"not valid XML ({exc})") from None
-    except OSError as exc:
-        raise RobotLoadError(str(path), exc.strerror or str(exc)) from None
-    root = tree.getroot()
-    if root.tag != "robot":
-        raise RobotLoadError(str(path), f"not a URDF (root element <{root.tag}>, expected <robot>)")
-    return tree
-
-
-def load_urdf_model(path: str | Path):
-    """The yourdfpy model of a URDF file (meshes not loaded, URIs kept as written).
+def load_urdf_model(path: str | Path) -> URDFModel:
+    """The links and joints of a URDF file (:func:`ilc_pin.urdf_reader.read_urdf`).
 
     Raises:
-        RobotLoadError: missing file, not XML, not a URDF, or yourdfpy cannot read it.
+        RobotLoadError: missing file, not XML, not a URDF, or a malformed link or joint.
     """
-    path = Path(path)
-    _read_tree(path)
-    return _load_yourdfpy(str(path), str(path))
-
-
-def _load_yourdfpy(source, label: str):
-    import yourdfpy
-
-    try:
-        return yourdfpy.URDF.load(
-            source,
-            build_scene_graph=False,
-            load_meshes=False,
-            build_collision_scene_graph=False,
-            load_collision_meshes=False,
-            filename_handler=yourdfpy.filename_handler_null,
-        )
-    except Exception as exc:  # noqa: BLE001 - yourdfpy raises whatever its parser hits
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise RobotLoadError(label, f"yourdfpy could not read it ({first})") from None
+    return read_urdf(path)
 
 
 def _fmt(v: float) -> str:
@@ -322,16 +286,16 @@ def wear_urdf(
             written anywhere).
 
     Raises:
-        RobotLoadError: the nominal file is missing, not XML, not a URDF, or yourdfpy or Pinocchio
-            cannot read the result.
+        RobotLoadError: the nominal file is missing, not XML, not a URDF, has a malformed joint,
+            or the result does not read back as intended or does not load in Pinocchio.
         UnknownWearJoint: a joint of ``spec`` is not in the file (a :class:`JointNotFound` that
             lists every joint of the file, fixed ones included).
     """
     path = Path(nominal)
-    tree = _read_tree(path)
-    model = _load_yourdfpy(str(path), str(path))
-    joints = {j.name: j for j in model.robot.joints}
-    names = [j.name for j in model.robot.joints]
+    tree = read_urdf_tree(path)
+    model = urdf_model(tree.getroot(), str(path))
+    joints = {j.name: j for j in model.joints}
+    names = [j.name for j in model.joints]
     for joint in list(spec.scale) + list(spec.offset) + list(spec.zero_offset):
         if joint not in joints:
             raise UnknownWearJoint(joint, names, str(path))
@@ -346,17 +310,12 @@ def wear_urdf(
             and joint not in spec.zero_offset
         ):
             continue
-        before = _origin(joints[joint])[:3, 3]
+        before = joints[joint].xyz
         after = spec.scale.get(joint, 1.0) * before + np.asarray(spec.offset.get(joint, (0.0, 0.0, 0.0)))
         after = after + noise.get(joint, np.zeros(3))
         changes[joint] = (after - before, float(spec.zero_offset.get(joint, 0.0)))
     worn_name = name or f"{tree.getroot().get('name', path.stem)}_worn"
     return _patch(path, tree, model, changes, worn_name, out_dir, absolute_meshes)
-
-
-def _origin(joint) -> np.ndarray:
-    """A yourdfpy joint's origin as a (4, 4) transform (identity when absent)."""
-    return np.array(joint.origin, dtype=float) if joint.origin is not None else np.eye(4)
 
 
 def _rpy(rotation: np.ndarray) -> np.ndarray:
@@ -378,7 +337,7 @@ def patch_urdf(
     adds ``dxyz`` [m] to the origin's translation (parent link frame) and turns the origin by
     ``zero`` [rad] about the joint's axis (``R' = R Rot(axis, zero)``, written as ``rpy``). Only
     those attributes of the original XML are rewritten (and the robot's name); the result is
-    checked in yourdfpy (the intended origins) and Pinocchio.
+    read back (the intended origins, nothing else changed) and loaded in Pinocchio.
 
     Raises:
         RobotLoadError: the file is missing or unreadable, or the result does not load.
@@ -386,16 +345,18 @@ def patch_urdf(
         ConfigurationError: a zero offset for a joint that does not rotate.
     """
     path = Path(nominal)
-    tree = _read_tree(path)
-    return _patch(path, tree, _load_yourdfpy(str(path), str(path)), changes, name, out_dir, absolute_meshes)
+    tree = read_urdf_tree(path)
+    return _patch(path, tree, urdf_model(tree.getroot(), str(path)), changes, name, out_dir, absolute_meshes)
 
 
-def _patch(path: Path, tree, model, changes, name: str, out_dir, absolute_meshes: bool) -> WornURDF:
-    """:func:`patch_urdf` on the file's parsed XML ``tree`` and yourdfpy ``model``."""
+def _patch(
+    path: Path, tree, model: URDFModel, changes, name: str, out_dir, absolute_meshes: bool
+) -> WornURDF:
+    """:func:`patch_urdf` on the file's parsed XML ``tree`` and its ``model``."""
     from lxml import etree
 
-    joints = {j.name: j for j in model.robot.joints}
-    names = [j.name for j in model.robot.joints]
+    joints = {j.name: j for j in model.joints}
+    names = [j.name for j in model.joints]
     for joint in changes:
         if joint not in joints:
             raise UnknownWearJoint(joint, names, str(path))
@@ -406,7 +367,7 @@ def _patch(path: Path, tree, model, changes, name: str, out_dir, absolute_meshes
         if joint not in changes:
             continue
         dxyz, zero = changes[joint]
-        origin_now = _origin(joints[joint])
+        origin_now = joints[joint].origin
         before = origin_now[:3, 3].copy()
         after = before + np.asarray(dxyz, dtype=float)
         element = elements[joint]
@@ -420,10 +381,7 @@ def _patch(path: Path, tree, model, changes, name: str, out_dir, absolute_meshes
                     f"--zero-offset {joint}: a {joints[joint].type} joint does not rotate; zero offsets "
                     "are for revolute and continuous joints"
                 )
-            axis = np.asarray(
-                joints[joint].axis if joints[joint].axis is not None else (1.0, 0.0, 0.0), float
-            )
-            axis = axis / np.linalg.norm(axis)
+            axis = _unit(joints[joint].axis, joint, str(path))
             turned = origin_now[:3, :3] @ _rotation(axis, zero)
             origin.set("rpy", " ".join(_fmt(v) for v in _rpy(turned)))
         done.append(JointChange(joint, tuple(before.tolist()), tuple(after.tolist()), float(zero)))  # type: ignore[arg-type]
@@ -433,8 +391,16 @@ def _patch(path: Path, tree, model, changes, name: str, out_dir, absolute_meshes
     elif out_dir is not None:
         _rebase_mesh_paths(root, path.parent, Path(out_dir))
     xml = _serialise(tree)
-    _check_result(xml, done, str(path), {j: _origin(joints[j]) for j in joints})
+    _check_result(xml, done, str(path), model)
     return WornURDF(xml, done, name)
+
+
+def _unit(axis: np.ndarray, joint: str, label: str) -> np.ndarray:
+    """``axis`` normalised (a zero axis cannot be turned about)."""
+    norm = float(np.linalg.norm(axis))
+    if norm == 0:
+        raise RobotLoadError(label, f"joint {joint!r}: its <axis xyz> is zero")
+    return axis / norm
 
 
 def _rotation(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -458,30 +424,44 @@ def _serialise(tree) -> bytes:
     return b"\n".join(parts) + b"\n"
 
 
-def _check_result(
-    xml: bytes, changes: Sequence[JointChange], label: str, origins: Mapping[str, np.ndarray]
-) -> None:
-    """The worn file must load in yourdfpy with the intended origins, and in Pinocchio."""
+def _check_result(xml: bytes, changes: Sequence[JointChange], label: str, nominal: URDFModel) -> None:
+    """The worn file must read back with the intended origins and nothing else changed (the same
+    joints, types, links and axes), and load in Pinocchio."""
     import pinocchio as pin
 
-    worn = _load_yourdfpy(io.BytesIO(xml), f"worn {label}")
-    joints = {j.name: j for j in worn.robot.joints}
-    for change in changes:
-        got = _origin(joints[change.joint])
-        if not np.allclose(got[:3, 3], change.after, rtol=0, atol=1e-15):  # pragma: no cover - self-check
+    worn = parse_urdf(xml, f"worn {label}")
+    _same_joints(worn, nominal, f"worn {label}")
+    changed = {c.joint: c for c in changes}
+    for want, got in zip(nominal.joints, worn.joints, strict=True):
+        change = changed.get(want.name)
+        if change is None:
+            if not np.array_equal(got.origin, want.origin):  # pragma: no cover - self-check
+                raise RobotLoadError(f"worn {label}", f"joint {want.name}: its origin changed")
+            continue
+        if not np.allclose(got.xyz, change.after, rtol=0, atol=1e-15):  # pragma: no cover - self-check
             raise RobotLoadError(
-                f"worn {label}", f"joint {change.joint} origin is {got[:3, 3]}, not {change.after}"
+                f"worn {label}", f"joint {want.name} origin is {got.xyz}, not {change.after}"
             )
-        axis = joints[change.joint].axis
-        if change.zero and axis is not None:
-            axis = np.asarray(axis, float) / np.linalg.norm(axis)
-            want = origins[change.joint][:3, :3] @ _rotation(axis, change.zero)
-            if not np.allclose(got[:3, :3], want, atol=1e-12):  # pragma: no cover - self-check
-                raise RobotLoadError(f"worn {label}", f"joint {change.joint}: the zero offset did not take")
+        rotation = want.origin[:3, :3]
+        if change.zero:
+            rotation = rotation @ _rotation(_unit(want.axis, want.name, label), change.zero)
+        if not np.allclose(got.origin[:3, :3], rotation, rtol=0, atol=1e-12):  # pragma: no cover
+            raise RobotLoadError(f"worn {label}", f"joint {want.name}: the rotation is not the intended one")
     try:
         pin.buildModelFromXML(xml.decode())
     except Exception as exc:  # noqa: BLE001 - pinocchio raises bare RuntimeError
         raise RobotLoadError(f"worn {label}", f"Pinocchio could not parse the result ({exc})") from None
+
+
+def _same_joints(worn: URDFModel, nominal: URDFModel, label: str) -> None:
+    """Wearing changes origins only: the same links, and joints of the same names, types, links
+    and axes, in the same order."""
+
+    def shape(model: URDFModel):
+        return model.links, [(j.name, j.type, j.parent, j.child, tuple(j.axis)) for j in model.joints]
+
+    if shape(worn) != shape(nominal):  # pragma: no cover - self-check
+        raise RobotLoadError(label, "its links or joints differ from the nominal's beyond the origins")
 
 
 def write_worn_urdf(

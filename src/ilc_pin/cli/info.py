@@ -12,19 +12,15 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from ..robots import EXAMPLE_ROBOTS  # the --robot help; the rest is imported by run()
 
-from ..errors import ConfigurationError
-from ..files import to_jsonable
-from ..robot import Robot, load_robot
-from ..robots import EXAMPLE_ROBOTS, example_robot_dir, load_example_robot
-from ..wear import load_urdf_model
+if TYPE_CHECKING:
+    from ..robot import Robot
+    from ..urdf_reader import URDFModel
 
-__all__ = ["HELP", "add_arguments", "run"]
-
-HELP = "show a URDF's joints, limits, frames (the --ee candidates) and link lengths"
+__all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -38,19 +34,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
 
-def _chain(urdf, robot: Robot) -> list[dict[str, Any]]:
+def _chain(urdf: URDFModel, robot: Robot) -> list[dict[str, Any]]:
     """Joints from the root link to the end-effector frame's link, root first (URDF level)."""
-    by_child = {j.child: j for j in urdf.robot.joints}
-    joint_names = {j.name: j for j in urdf.robot.joints}
+    import numpy as np
+
+    by_child = {j.child: j for j in urdf.joints}
+    joint_names = {j.name: j for j in urdf.joints}
     link = robot.frame_name
-    if link not in {k.name for k in urdf.robot.links} and link in joint_names:  # a joint's frame
+    if link not in urdf.links and link in joint_names:  # a joint's frame
         link = joint_names[link].child
     chain = []
     seen = set()
     while link in by_child and link not in seen:
         seen.add(link)
         j = by_child[link]
-        xyz = np.array(j.origin[:3, 3] if j.origin is not None else np.zeros(3), dtype=float)
+        xyz = np.array(j.xyz, dtype=float)
         chain.append(
             {
                 "joint": j.name,
@@ -65,10 +63,15 @@ def _chain(urdf, robot: Robot) -> list[dict[str, Any]]:
     return chain[::-1]
 
 
-def describe(robot: Robot, urdf_path: Path) -> dict[str, Any]:
-    """The facts ``ilc-pin info`` prints, as plain data."""
-    urdf = load_urdf_model(urdf_path)
-    joints = {j.name: j for j in urdf.robot.joints}
+def describe(robot: Robot, urdf_path: Path, urdf: URDFModel | None = None) -> dict[str, Any]:
+    """The facts ``ilc-pin info`` prints, as plain data (``urdf``: the file's links and joints,
+    read from ``urdf_path`` when not given)."""
+    import numpy as np
+
+    from ..urdf_reader import read_urdf
+
+    urdf = read_urdf(urdf_path) if urdf is None else urdf
+    joints = {j.name: j for j in urdf.joints}
     movable = []
     for k, name in enumerate(robot.joint_names):
         j = joints.get(name)
@@ -76,7 +79,7 @@ def describe(robot: Robot, urdf_path: Path) -> dict[str, Any]:
             {
                 "name": name,
                 "type": j.type if j is not None else "?",
-                "axis": np.asarray(j.axis, dtype=float) if j is not None and j.axis is not None else None,
+                "axis": np.array(j.axis, dtype=float) if j is not None else None,
                 "lower": float(robot.lower[k]),
                 "upper": float(robot.upper[k]),
             }
@@ -91,7 +94,7 @@ def describe(robot: Robot, urdf_path: Path) -> dict[str, Any]:
         "joints": movable,
         "locked": dict(robot.locked),
         "off_chain": list(robot.off_chain),
-        "fixed_joints": [j.name for j in urdf.robot.joints if j.type == "fixed"],
+        "fixed_joints": [j.name for j in urdf.joints if j.type == "fixed"],
         "chain": chain,
         "reach": float(sum(c["length"] for c in chain)),
         "frames": frames,
@@ -99,12 +102,14 @@ def describe(robot: Robot, urdf_path: Path) -> dict[str, Any]:
 
 
 def _print_text(info: dict[str, Any]) -> None:
+    import math
+
     print(f"robot {info['name']} ({info['urdf']}): {info['dof']} DoF, end-effector frame {info['ee']!r}")
     print("movable joints, in configuration order (limits in rad, or m for prismatic):")
     width = max(len(j["name"]) for j in info["joints"])
     for k, j in enumerate(info["joints"], start=1):
         axis = " ".join(f"{v:g}" for v in j["axis"]) if j["axis"] is not None else "-"
-        unbounded = j["lower"] == -np.inf and j["upper"] == np.inf
+        unbounded = j["lower"] == -math.inf and j["upper"] == math.inf
         bounds = "unbounded" if unbounded else f"[{j['lower']:+.4f}, {j['upper']:+.4f}]"
         print(f"  {k:>2}  {j['name']:<{width}}  {j['type']:<10}  axis {axis:<10}  {bounds}")
     if info["locked"]:
@@ -130,6 +135,12 @@ def _print_text(info: dict[str, Any]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..errors import ConfigurationError
+    from ..files import to_jsonable
+    from ..robot import load_robot
+    from ..robots import example_robot_dir, load_example_robot
+    from ..urdf_reader import read_urdf
+
     if bool(args.urdf) == bool(args.robot):
         raise ConfigurationError("give a URDF file or --robot NAME (one of them)")
     if args.robot:
@@ -137,12 +148,14 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigurationError(
                 f"unknown --robot {args.robot!r}; example robots: {', '.join(EXAMPLE_ROBOTS)}"
             )
-        robot = load_example_robot(args.robot, args.ee)
         path = example_robot_dir() / EXAMPLE_ROBOTS[args.robot].urdf
+        urdf = read_urdf(path)
+        robot = load_example_robot(args.robot, args.ee)
     else:
         path = Path(args.urdf)
+        urdf = read_urdf(path)  # a malformed joint: our one-line error, before Pinocchio's
         robot = load_robot(path, args.ee)
-    info = describe(robot, path)
+    info = describe(robot, path, urdf)
     if args.json:
         print(json.dumps(to_jsonable(info), indent=2))
     else:

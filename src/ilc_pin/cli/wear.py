@@ -11,12 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..errors import ConfigurationError
-from ..wear import make_wear_spec, write_worn_urdf
-
-__all__ = ["HELP", "add_arguments", "run"]
-
-HELP = "write a worn URDF: scaled links, offset joints, random wear (everything else kept)"
+__all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -57,6 +52,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..errors import ConfigurationError
+    from ..wear import make_wear_spec, write_worn_urdf
+
     spec = make_wear_spec(args.scale, args.offset, args.random, args.seed, args.zero_offset)
     if spec.empty:
         raise ConfigurationError("nothing to wear: give --scale, --offset, --zero-offset or --random")
