@@ -180,3 +180,45 @@ def test_bench_json_to_an_unwritable_place_is_an_output_error(tmp_path, capsys):
                  "--no-learning", "--json", str(target)])  # fmt: skip
     assert code == 2
     assert "cannot write" in capsys.readouterr().err
+
+
+def test_product_bench_times_whole_processes_and_judges_each_goal(monkeypatch, capsys, tmp_path):
+    """``bench --product`` with stand-in commands: every process runs (each once untimed, then
+    ``repeats`` times), the medians, ratios and goals are what the times say, the JSON is written."""
+    from ilc_pin.bench import product
+
+    slow = ["-c", "import time; time.sleep(0.3)"]
+    fast = ["-c", "pass"]
+    rows = (
+        ("fast vs slow floor", fast, slow, "sleep 0.3", ("<=", 1.0)),  # met: faster than the floor
+        ("slow vs fast floor", slow, fast, "pass", ("<=", 1.0)),  # not met
+        ("fast vs slow peer", fast, slow, "sleep 0.3", (">=", 2.0)),  # met: several times faster
+    )
+    monkeypatch.setattr(product, "ROWS", rows)
+    monkeypatch.setattr(product, "_ilc_pin", lambda: [sys.executable])
+    out = tmp_path / "product.json"
+    assert main(["bench", "--product", "--repeats", "2", "--json", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert report["repeats"] == 2 and [r["met"] for r in report["rows"]] == [True, False, True]
+    for row in report["rows"]:
+        assert len(row["ours_all_s"]) == len(row["peer_all_s"]) == 2
+        assert row["ours_s"] == pytest.approx(float(np.median(row["ours_all_s"])))
+    first = report["rows"][0]
+    assert first["peer_s"] > 0.3 and first["value"] == pytest.approx(first["ours_s"] / first["peer_s"])
+    text = capsys.readouterr().out
+    assert "medians of 2 interleaved repeats" in text and "NO" in text
+
+
+def test_the_slsqp_ilc_is_the_same_learning_run(tmp_path, capsys):
+    """The product bench's peer learns what ``ilc-pin run`` learns (the same errors per trial)."""
+    from ilc_pin.bench.slsqp_ilc import main as slsqp_main
+
+    assert slsqp_main(["--samples", "31", "--trials", "3", "--out", str(tmp_path / "peer")]) == 0
+    assert main(["run", "--samples", "31", "--max-trials", "3", "--out", str(tmp_path / "ours")]) == 1
+    peer = json.loads((tmp_path / "peer" / "errors.json").read_text())["max_error"]
+    ours = json.loads((tmp_path / "ours" / "run.json").read_text())["summary"]["errors"]
+    np.testing.assert_allclose(peer, ours, rtol=1e-4)
+    theta = np.loadtxt(tmp_path / "peer" / "theta_learnt.csv", delimiter=",", skiprows=1)
+    np.testing.assert_allclose(
+        theta, np.loadtxt(tmp_path / "ours" / "theta_learnt.csv", delimiter=",", skiprows=1), atol=1e-4
+    )

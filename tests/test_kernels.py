@@ -1,4 +1,5 @@
-"""The compiled kernels against plain numpy statements of the same formulas, on random data.
+"""The compiled kernels against plain numpy statements of the same formulas, on random data, and
+the numpy forms that run before the kernels are compiled against the compiled kernels.
 
 Every test draws from its own seeded generator: its data does not depend on which tests ran before.
 """
@@ -7,7 +8,14 @@ import numpy as np
 import pytest
 
 from ilc_pin.ik import kernels
-from ilc_pin.ik.kernels import linalg, predict
+from ilc_pin.ik.kernels import dispatch, predict
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _compiled():
+    kernels.activate()  # these tests are of the compiled kernels (and compare the numpy forms)
+    assert kernels.active()
+
 
 K, N, M = 23, 5, 2
 
@@ -211,7 +219,7 @@ def test_kernels_still_compile_where_numba_cannot_cache():
     """A function numba finds no cache location for (here: no source file) is compiled in memory."""
     namespace: dict = {}
     exec("def double(a):\n    return 2.0 * a\n", namespace)  # noqa: S102 - a function without a file
-    compiled = linalg.compiled(namespace["double"])
+    compiled = dispatch._jit(namespace["double"])
     assert compiled(1.25) == 2.5
     assert compiled.__class__.__name__ == "CPUDispatcher"
 
@@ -376,3 +384,73 @@ def test_path_step_is_the_hessian_and_the_face_step():
             np.testing.assert_array_equal(out[:n], np.clip(theta + step, lower, upper))
             np.testing.assert_array_equal(out[n:], mult)
     assert found_any
+
+
+def test_the_numpy_forms_are_the_compiled_kernels():
+    """What the single-sample IK runs before compiling (``numpy=`` of :func:`dispatch.kernel`)
+    computes what the compiled kernels do, singular cases included."""
+    rng = np.random.default_rng(11)
+    for n, m in ((4, 2), (7, 6), (6, 3)):
+        k = 9
+        j6, lam = rng.normal(size=(k, 6, n)), rng.normal(size=(k, m))
+        q_map, base = rng.normal(size=(m, 36)), rng.normal(size=(n, n))
+        for strict in (False, True):
+            want = kernels.lagrangian_hessians.compiled(base, j6, lam, q_map, strict, np.empty((k, n, n)))
+            got = kernels.lagrangian_hessians.numpy(base, j6, lam, q_map, strict, np.empty((k, n, n)))
+            np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+        hess = rng.normal(size=(k, n, n))
+        hess = hess + hess.transpose(0, 2, 1)
+        hess[:3] += 20 * np.eye(n)
+        hess[3:6] -= 20 * np.eye(n)
+        jac = rng.normal(size=(k, m, n))
+        jac[7] = 0.0  # singular
+        got, want = (
+            kernels.convex_on_null_space.numpy(hess, jac),
+            kernels.convex_on_null_space.compiled(hess, jac),
+        )
+        for s in range(k):  # where the curvature on null(J) is clearly positive or negative
+            null = np.linalg.svd(jac[s])[2][m:].T if jac[s].any() else np.eye(n)
+            reduced = np.linalg.eigvalsh(null.T @ hess[s] @ null).min()
+            if abs(reduced) > 1e-3:
+                assert got[s] == want[s] == (reduced > 0), (n, m, s, reduced)
+        grad = rng.normal(size=(k, n))
+        (lam_n, ok_n), (lam_c, ok_c) = (
+            f(grad, jac) for f in (kernels.ls_multipliers.numpy, kernels.ls_multipliers.compiled)
+        )
+        np.testing.assert_array_equal(ok_n, ok_c)
+        assert not ok_n[7]
+        np.testing.assert_allclose(lam_n, lam_c, rtol=1e-10, atol=1e-12)
+        at_lower = rng.random((k, n)) < 0.25
+        at_upper = ~at_lower & (rng.random((k, n)) < 0.25)
+        got = kernels.ls_stationarity.numpy(grad, jac, at_lower, at_upper)
+        want = kernels.ls_stationarity.compiled(grad, jac, at_lower, at_upper)
+        for s in range(k):
+            free = jac[s][:, ~(at_lower[s] | at_upper[s])]
+            sigma = np.linalg.svd(free, compute_uv=False) if free.size else np.zeros(1)
+            if len(sigma) == m and sigma.min() > 1e-6:  # full row rank: the same certificate
+                assert got[s] == pytest.approx(want[s], rel=1e-9, abs=1e-12), (n, m, s)
+            else:  # rank deficient: the numpy form says so; neither certifies a KKT point
+                assert got[s] == np.inf and not want[s] <= 1e-6, (n, m, s, want[s])
+
+
+def test_kernels_compile_on_demand_only():
+    """Importing the IK loads no numba; a trial below COMPILE_FROM samples does not compile."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, numpy as np\n"
+        "from ilc_pin.ik import IKSolver, kernels\n"
+        "from ilc_pin.ilc import solve_trial\n"
+        "from ilc_pin.robot import load_robot\n"
+        "from ilc_pin.task import PlanarTask\n"
+        "from ilc_pin.bundled import bundled_urdf\n"
+        "from ilc_pin.trajectory import figure_eight\n"
+        "s = IKSolver(load_robot(bundled_urdf('planar_4link_nominal'), 'tool'), PlanarTask())\n"
+        "solve_trial(s, figure_eight(), None, np.full(4, 1e-3))\n"
+        "print('numba' in sys.modules, 'scipy' in sys.modules, kernels.active())\n"
+        "solve_trial(s, figure_eight(n_intervals=kernels.COMPILE_FROM), None, np.full(4, 1e-3))\n"
+        "print('numba' in sys.modules, kernels.active())\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["False", "False", "False", "True", "True"]

@@ -109,8 +109,8 @@ def _same_trials(a: Path, b: Path) -> None:
     assert len(ta) == len(tb)
     for x, y in zip(ta, tb, strict=True):
         for name in ("y_des", "theta", "y", "e"):
-            np.testing.assert_array_equal(
-                getattr(x, name), getattr(y, name), err_msg=f"trial {x.index} {name}"
+            np.testing.assert_allclose(  # the README's 1e-12 (numpy's products are not bit for bit)
+                getattr(x, name), getattr(y, name), rtol=0, atol=1e-12, err_msg=f"trial {x.index} {name}"
             )
 
 
@@ -506,31 +506,9 @@ def test_the_stand_in_adds_the_offset_the_noise_and_the_drops_seeded(tmp_path):
     command = tmp_path / "trial_0007.csv"
     command.write_text(_join([robot.joint_names, *[[repr(float(v)) for v in q] for q in theta]]))
     exact, noisy, again = tmp_path / "exact.csv", tmp_path / "noisy.csv", tmp_path / "again.csv"
-    main(
-        [
-            "sim-robot",
-            str(command),
-            str(exact),
-            "--urdf",
-            WORN,
-            "--ee",
-            "tool",
-            "--zero-offset",
-            "joint2=0.001",
-        ]
-    )
-    flags = [
-        "--urdf",
-        WORN,
-        "--ee",
-        "tool",
-        "--zero-offset",
-        "joint2=0.001",
-        "--noise",
-        "2e-5",
-        "--drop",
-        "0.1",
-    ]
+    stand_in = ["--urdf", WORN, "--ee", "tool", "--zero-offset", "joint2=0.001"]
+    main(["sim-robot", str(command), str(exact), *stand_in])
+    flags = [*stand_in, "--noise", "2e-5", "--drop", "0.1"]
     main(["sim-robot", str(command), str(noisy), *flags, "--seed", "4"])
     main(["sim-robot", str(command), str(again), *flags, "--seed", "4"])
     assert noisy.read_bytes() == again.read_bytes()  # seeded by (--seed, trial 7)

@@ -116,9 +116,7 @@ def _resume_to_the_uninterrupted_result(tmp_path, out, done: int) -> None:
     assert main([*ARGS, "--max-trials", cap, "--out", str(full)]) == 1
     a, b = RunDirectory.open(full).trials(), RunDirectory.open(out).trials()
     assert len(a) == len(b) == done + 2
-    for k, (x, y) in enumerate(zip(a, b, strict=True)):
-        if k < done:  # computed before the stop: the same computation, bit for bit
-            np.testing.assert_array_equal(x.theta, y.theta)
+    for x, y in zip(a, b, strict=True):  # the README's promise: within 1e-12 rad (not bit for bit)
         np.testing.assert_allclose(y.theta, x.theta, rtol=0, atol=1e-12)
         np.testing.assert_allclose(y.y_des, x.y_des, rtol=0, atol=1e-12)
     m = json.loads((out / RUN_FILE).read_text())

@@ -18,11 +18,46 @@ from .errors import (
     RobotLoadError,
     UnsupportedRobot,
 )
-from .ik import IKBatch, IKResult, IKSolver
-from .ilc import AdaptiveGain, FixedGain, Gain, ILCResult, TrialRecord, make_gain, run_ilc
-from .plant import KinematicPlant, Plant
-from .robot import Robot, load_robot
-from .task import PlanarTask, PoseTask, PositionTask, Task, make_task
+
+# The rest is imported on first use (PEP 562): ``import ilc_pin`` and ``ilc-pin --help`` stay
+# light (no Pinocchio, ProxSuite or numba until a name that needs them is used).
+_LAZY = {
+    "IKBatch": "ik",
+    "IKResult": "ik",
+    "IKSolver": "ik",
+    "AdaptiveGain": "ilc",
+    "FixedGain": "ilc",
+    "Gain": "ilc",
+    "ILCResult": "ilc",
+    "TrialRecord": "ilc",
+    "make_gain": "ilc",
+    "run_ilc": "ilc",
+    "KinematicPlant": "plant",
+    "Plant": "plant",
+    "Robot": "robot",
+    "load_robot": "robot",
+    "PlanarTask": "task",
+    "PoseTask": "task",
+    "PositionTask": "task",
+    "Task": "task",
+    "make_task": "task",
+}
+
+
+def __getattr__(name: str):
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ilc_pin' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __version__ = "0.1.0"
 

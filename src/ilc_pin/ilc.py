@@ -25,6 +25,7 @@ from . import norms as _norms
 from .calibration import apply_changes
 from .gains import AdaptiveGain, FixedGain, Gain, make_gain, paper_gain
 from .ik import IKSolver
+from .ik.kernels import worth_compiling
 from .laws import Plan, make_law
 from .plant import Plant
 from .stopping import (  # the statuses, importable from here as before
@@ -198,14 +199,16 @@ def solve_trial(
     """IK of every sample of one trial.
 
     Warm starts: from ``warm[j]`` (the same sample of the previous trial) when given, else from
-    the previous sample's solution (``theta0`` for the first sample). An :class:`IKSolver`
-    solves the whole trial at once (:meth:`IKSolver.solve_batch` with ``warm``,
-    :meth:`IKSolver.solve_path` without); any other object with ``solve(y, theta0)`` is called
-    sample by sample.
+    the previous sample's solution (``theta0`` for the first sample). A trial of at least
+    :data:`~ilc_pin.ik.kernels.COMPILE_FROM` samples compiles the IK's kernels (once per process)
+    and an :class:`IKSolver` solves it at once (:meth:`IKSolver.solve_batch` with ``warm``,
+    :meth:`IKSolver.solve_path` without); a smaller one (and any other object with
+    ``solve(y, theta0)``) is solved sample by sample (:meth:`IKSolver.solve`: the same optimum,
+    without numba's start-up cost; :mod:`ilc_pin.ik.kernels.dispatch`).
     """
     n = len(y_des)
     batch = getattr(solver, "solve_batch" if warm is not None else "solve_path", None)
-    if batch is not None:
+    if batch is not None and worth_compiling(n):  # compiled on its first call
         out = batch(y_des, warm if warm is not None else theta0, progress=progress)
         return out.theta, out.counts(), float(out.residual.max(initial=0.0))
     results, prev = [], theta0

@@ -13,9 +13,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .errors import RobotLoadError
-from .robot import Robot, load_robot
+
+if TYPE_CHECKING:  # Pinocchio only when a robot is loaded: the CLI's --help lists these names
+    from .robot import Robot
 
 __all__ = ["EXAMPLE_ROBOTS", "ExampleRobot", "example_robot_dir", "load_example_robot"]
 
@@ -124,6 +127,8 @@ def load_example_robot(
         raise RobotLoadError(name, f"unknown robot; known: {', '.join(sorted(EXAMPLE_ROBOTS))}")
     spec = EXAMPLE_ROBOTS[name]
     robots = example_robot_dir()
+    from .robot import load_robot
+
     return load_robot(
         robots / spec.urdf,
         ee or spec.ee,

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import platform
 import time
 from collections.abc import Callable, Sequence
@@ -12,6 +14,7 @@ import numpy as np
 from ..bundled import bundled_urdf
 from ..errors import ConfigurationError
 from ..ik import IKSolver
+from ..ik.kernels import activate
 from ..ilc import run_ilc, solve_trial
 from ..plant import KinematicPlant
 from ..robot import load_robot
@@ -238,7 +241,28 @@ def run_benchmark(
     learning: bool = True,
     log: Callable[[str], None] | None = None,
 ) -> dict:
-    """The whole benchmark as one JSON-ready dict (see the module docstring)."""
+    """The whole benchmark as one JSON-ready dict (see the module docstring). In-process, warm:
+    the IK runs its compiled kernels at every size (``ILC_PIN_KERNELS=compiled`` for the
+    duration; ``ilc-pin bench --product`` measures whole processes with the default rule)."""
+    with _compiled_kernels():
+        return _run_benchmark(repeats, samples_a, samples_b, solvers, scaling, learning, log)
+
+
+@contextlib.contextmanager
+def _compiled_kernels():
+    old = os.environ.get("ILC_PIN_KERNELS")
+    os.environ["ILC_PIN_KERNELS"] = "compiled"
+    try:
+        activate()
+        yield
+    finally:
+        if old is None:
+            os.environ.pop("ILC_PIN_KERNELS", None)
+        else:
+            os.environ["ILC_PIN_KERNELS"] = old
+
+
+def _run_benchmark(repeats, samples_a, samples_b, solvers, scaling, learning, log) -> dict:
     unknown = [s for s in solvers if s not in SOLVERS]
     if unknown:
         raise ConfigurationError(f"unknown benchmark solver {unknown[0]!r}; choose from {', '.join(SOLVERS)}")
@@ -262,8 +286,6 @@ def run_benchmark(
 
 
 def _cpus() -> int:
-    import os
-
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 

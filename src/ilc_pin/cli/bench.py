@@ -2,7 +2,9 @@
 
 Prints the tables of :func:`ilc_pin.bench.format_report` (progress on stderr) and, with
 ``--json FILE``, writes the same numbers as JSON. ``--laws`` runs :mod:`ilc_pin.bench.laws`
-instead: trials to tolerance with Eq. 14 and with the identified-model law. Needs the ``bench`` extra
+instead: trials to tolerance with Eq. 14 and with the identified-model law; ``--product``
+:mod:`ilc_pin.bench.product`: whole processes against their floors and a SciPy SLSQP ILC.
+Needs the ``bench`` extra
 (``pip install 'ilc_pin[bench]'``: scipy, pin-pink) unless ``--solvers`` leaves the peers out.
 """
 
@@ -15,9 +17,7 @@ from ..bench import SOLVERS, format_report, run_benchmark
 from ..errors import ConfigurationError
 from ..files import write_json_atomic
 
-__all__ = ["HELP", "add_arguments", "run"]
-
-HELP = "time the constrained IK beside SciPy SLSQP and pink (problems A and B), and the learning loop"
+__all__ = ["add_arguments", "run"]
 
 
 def _ints(text: str) -> list[int]:
@@ -53,11 +53,28 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="instead: trials to tolerance, Eq. 14 against the identified-model law, noise-free and noisy",
     )
+    parser.add_argument(
+        "--product",
+        action="store_true",
+        help="instead: whole ilc-pin processes against their floors and a SciPy SLSQP ILC "
+        "(medians of --repeats)",
+    )
     parser.add_argument("--json", metavar="FILE", help="also write the table as JSON")
 
 
 def run(args: argparse.Namespace) -> int:
     log = lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True)  # noqa: E731
+    if args.product:
+        from ..bench.product import bench_product, format_product
+
+        if args.repeats < 1:
+            raise ConfigurationError("--repeats must be >= 1")
+        report = bench_product(args.repeats, log=log)
+        print(format_product(report))
+        if args.json:
+            write_json_atomic(args.json, report)
+            print(f"wrote {args.json}")
+        return 0
     if args.laws:
         from ..bench.laws import bench_laws, format_laws
 

@@ -27,9 +27,8 @@ from ..robot import Robot, load_robot
 from ..runs.session import RunSession
 from ..wear import patch_urdf
 
-__all__ = ["HELP", "add_arguments", "run"]
+__all__ = ["add_arguments", "run"]
 
-HELP = "identify link-length and zero-offset errors from a run's trials; write a calibrated URDF"
 
 _CHECK_POSTURES = 200  # random in-limit configurations for the --truth comparison
 

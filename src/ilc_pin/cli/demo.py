@@ -23,9 +23,7 @@ from ..runs.table import TrialTable
 from ..task import PlanarTask
 from ..trajectory import figure_eight
 
-__all__ = ["HELP", "add_arguments", "run"]
-
-HELP = "the bundled worn 4-link arm learning the figure-eight under its joint limits"
+__all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

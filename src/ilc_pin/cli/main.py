@@ -1,8 +1,9 @@
 """``ilc-pin``: the command line. ``build_parser()`` and ``main(argv) -> int``; nothing else
 in the package reads ``argv``.
 
-Each sub-command lives in ``ilc_pin.cli.<name>`` and provides ``HELP`` (one line),
-``add_arguments(parser)`` and ``run(args) -> int``. Exit codes: 0 success (converged), 1 finished
+Each sub-command lives in ``ilc_pin.cli.<name>`` and provides ``add_arguments(parser)`` and
+``run(args) -> int``; its one-line help is in :data:`COMMANDS`, so that ``ilc-pin --help``
+imports no sub-command. Exit codes: 0 success (converged), 1 finished
 without success (not converged), 2 bad input (one line on stderr, no traceback), 130 interrupted.
 """
 
@@ -10,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -18,8 +20,22 @@ from ..errors import IlcPinError
 
 __all__ = ["COMMANDS", "build_parser", "main"]
 
-COMMANDS = ("reproduce", "demo", "info", "wear", "run", "record", "status", "calibrate", "sim-robot", "bench")
-"""Sub-commands, in the order ``--help`` lists them (modules under ``ilc_pin.cli``)."""
+COMMANDS = {
+    "reproduce": "run the paper's experiments (Table 1, Figs. 1, 3-5, Arimoto): reproduce.json, figures, "
+    "REPORT.md",
+    "demo": "the bundled worn 4-link arm learning the figure-eight under its joint limits",
+    "info": "show a URDF's joints, limits, frames (the --ee candidates) and link lengths",
+    "wear": "write a worn URDF: scaled links, offset joints, random wear (everything else kept)",
+    "run": "learn a joint trajectory for any robot: URDFs or example-robot-data arms, worn models, run dirs",
+    "record": "record the measurement of a run's pending trial (a robot driven by hand), write the next "
+    "commands",
+    "status": "show a run's trials, its pending command and what to do next",
+    "calibrate": "identify link-length and zero-offset errors from a run's trials; write a calibrated URDF",
+    "sim-robot": "a stand-in robot for --plant-cmd: a worn URDF, encoder offsets, tracker noise, occlusions",
+    "bench": "time the constrained IK beside SciPy SLSQP and pink (problems A and B), and the learning loop",
+}
+"""Sub-commands and their one-line help, in the order ``--help`` lists them (the modules
+``ilc_pin.cli.<name>``, dashes as underscores)."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -29,7 +45,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every sub-command, or, with ``only``, of that one (the others listed with
+    their help but not imported: ``ilc-pin --help`` and each command import only what they use)."""
     parser = _Parser(
         prog="ilc-pin",
         description="Task-space iterative learning control for manipulators with kinematic "
@@ -38,17 +56,24 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"ilc-pin {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name in COMMANDS:
-        module = importlib.import_module(f"ilc_pin.cli.{name.replace('-', '_')}")
-        p = sub.add_parser(name, help=module.HELP, description=module.HELP)
-        module.add_arguments(p)
-        p.set_defaults(_run=module.run)
+    for name, text in COMMANDS.items():
+        p = sub.add_parser(name, help=text, description=text)
+        if only is None or name == only:
+            module = importlib.import_module(f"ilc_pin.cli.{name.replace('-', '_')}")
+            module.add_arguments(p)
+            p.set_defaults(_run=module.run)
     return parser
+
+
+def _command(argv: Sequence[str]) -> str | None:
+    """The sub-command ``argv`` names (its first word that is one), if any."""
+    return next((word for word in argv if word in COMMANDS), None)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run ``ilc-pin`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = build_parser(only=_command(argv) or "")
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, usage errors
@@ -61,6 +86,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("ilc-pin: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # ilc-pin info ... | head: the reader left, nothing to report
+        try:
+            sys.stdout = open(os.devnull, "w")  # noqa: SIM115 - the interpreter flushes it at exit
+        except OSError:  # pragma: no cover
+            pass
+        return 141
 
 
 if __name__ == "__main__":  # pragma: no cover

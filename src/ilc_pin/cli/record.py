@@ -20,9 +20,7 @@ from ..runs.external import print_next_step, receive, send
 from ..runs.session import RunSession
 from ..runs.table import TrialTable
 
-__all__ = ["HELP", "add_arguments", "run"]
-
-HELP = "record the measurement of a run's pending trial (a robot driven by hand), write the next commands"
+__all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

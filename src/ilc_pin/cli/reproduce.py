@@ -22,9 +22,7 @@ from typing import TextIO
 from ..files import ensure_dir, to_jsonable, write_json_atomic
 from ..paper import experiments as paper
 
-__all__ = ["HELP", "add_arguments", "run"]
-
-HELP = "run the paper's experiments (Table 1, Figs. 1, 3-5, Arimoto): reproduce.json, figures, REPORT.md"
+__all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -35,10 +35,9 @@ from ..runs.progress import TrialProgress
 from ..runs.session import RunSession
 from ..runs.settings import KEYS, load_config, merge, normalise
 from ..runs.table import TrialTable
+from ..task import SINGULAR, conditioning
 
-__all__ = ["HELP", "add_arguments", "run"]
-
-HELP = "learn a joint trajectory for any robot: URDFs or example-robot-data arms, worn models, run dirs"
+__all__ = ["add_arguments", "run"]
 
 
 # ---------------------------------------------------------------------------- arguments
@@ -47,7 +46,8 @@ defaults                  no robot given (paper, Ex. 2)           --nominal / --
   robots                  bundled planar_4link nominal / worn     actual = nominal unless --actual/--wear
   --task                  xy                                      pose
   --reference             figure8: Eq. 24 half size at (1.25, 3)  circle, r 0.05 m around the start tool
-  --start                 paper (1e-3 rad)                        auto (home posture / middle of ranges)
+  --start                 paper (1e-3 rad)                        auto (home posture / middle of ranges,
+                                                                  bent when singular)
   --gamma                 0.9                                     1
   always                  --metric max --tol 1e-6 --max-trials 20
 
@@ -269,12 +269,11 @@ def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
 
 
 def _singularity_warning(exp: Experiment) -> None:
-    _, jac = exp.task.residual(exp.nominal, exp.start, exp.task.measure(exp.nominal, exp.start))
-    sigma = np.linalg.svd(jac, compute_uv=False)
-    if sigma.size and sigma[-1] < 1e-3 and jac.shape[0] <= jac.shape[1]:
+    value = conditioning(exp.task, exp.nominal, exp.start)
+    if value < SINGULAR:
         print(
             f"ilc-pin: warning: the start configuration is near a singularity (smallest singular value "
-            f"{sigma[-1]:.1e}); choose another with --start",
+            f"{value:.1e}, per unit of reach); choose another with --start",
             file=sys.stderr,
         )
 

@@ -25,9 +25,7 @@ from ..robot import load_robot
 from ..runs.measurements import read_command
 from ..task import PoseTask, make_task, pose_to_se3, se3_to_pose
 
-__all__ = ["HELP", "add_arguments", "run"]
-
-HELP = "a stand-in robot for --plant-cmd: a worn URDF, encoder offsets, tracker noise, occlusions"
+__all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -19,9 +19,7 @@ from ..runs.session import RunSession
 from ..runs.table import TrialTable
 from ..stopping import noise_level
 
-__all__ = ["HELP", "add_arguments", "run"]
-
-HELP = "show a run's trials, its pending command and what to do next"
+__all__ = ["add_arguments", "run"]
 
 
 def _next_step(run: RunDirectory) -> str:

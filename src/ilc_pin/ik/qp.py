@@ -7,7 +7,6 @@ block-diagonally into one sparse QP. This package's only ProxSuite import.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse
 from proxsuite import proxqp
 
 __all__ = ["ReusedQP", "SOLVED", "SparseBlocks", "dense_qp"]
@@ -55,6 +54,8 @@ class SparseBlocks:
     """
 
     def __init__(self, count: int, n: int, m: int, box: bool = False):
+        import scipy.sparse  # here: 0.14 s to import, and only the batched IK needs it
+
         blocks = np.arange(count)
         self.shape = (count, n, m)
         self.box = box

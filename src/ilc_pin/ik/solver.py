@@ -58,7 +58,7 @@ import numpy as np
 from ..robot import Robot
 from ..task import Task
 from .batch import BatchSolver
-from .kernels import convex_on_null_space, ls_multipliers, ls_stationarity
+from .kernels import activate, convex_on_null_space, ls_multipliers, ls_stationarity
 from .kinematics import make_kinematics
 from .path import PathSolver
 from .results import CONVERGED, ITERATION_CAP, UNREACHABLE, IKBatch, IKResult, statuses
@@ -196,14 +196,18 @@ class IKSolver:
     def solve_batch(self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None) -> IKBatch:
         """Solve independent samples ``y_des`` (N, size), each from its own start ``theta0[j]``
         ((N, nq), default the rest posture): the results of ``[solve(y, t) for ...]`` (to the
-        solver's tolerances), computed in batched rounds (:class:`~ilc_pin.ik.batch.BatchSolver`).
+        solver's tolerances), computed in batched rounds (:class:`~ilc_pin.ik.batch.BatchSolver`)
+        by the compiled kernels (compiled on the first call: :func:`~ilc_pin.ik.kernels.activate`).
         ``progress(done, N)`` is called as samples finish."""
+        activate()
         return self._batch.solve(y_des, theta0, progress)
 
     def solve_path(self, y_des: np.ndarray, theta0: np.ndarray | None = None, progress=None) -> IKBatch:
         """Solve a trajectory ``y_des`` (N, size) warm-started sample to sample from ``theta0``:
         the results of sample-to-sample :meth:`solve` calls, computed by a predictor and batched
-        rounds (:class:`~ilc_pin.ik.path.PathSolver`). ``progress(done, N)`` as samples finish."""
+        rounds (:class:`~ilc_pin.ik.path.PathSolver`), compiled as :meth:`solve_batch`.
+        ``progress(done, N)`` as samples finish."""
+        activate()
         return self._path.solve(y_des, theta0, progress)
 
     @property
@@ -446,7 +450,7 @@ def warm_up() -> None:
     """Compile the solver's numba kernels (:mod:`ilc_pin.ik.kernels`), or load them from numba's
     cache: a short path, a batch and single solves on the bundled planar 4-link arm. The first
     call after installation compiles (about 10 s on a 2-core machine); later processes load the
-    machine code in well under a second. Called by ``scripts/_env.sh`` after installing."""
+    machine code in about half a second. Called by ``scripts/_env.sh`` after installing."""
     from ..bundled import bundled_urdf
     from ..robot import load_robot
     from ..task import PlanarTask

@@ -1,10 +1,12 @@
-"""Compiled (numba) kernels of the IK, by what they serve: :mod:`.linalg` (shared: Lagrangian
-Hessians, convexity on ``null(J)``, least-squares multipliers and stationarity), :mod:`.rounds`
-(a batched SQP round, :mod:`ilc_pin.ik.batch`) and :mod:`.predict` (warm-start predictors of
-:mod:`ilc_pin.ik.batch` and :mod:`ilc_pin.ik.path`). Arrays in, arrays out; see
-:mod:`.linalg` for why they exist and how numba caches them."""
+"""The IK's kernels (compiled by numba on demand: :mod:`.dispatch`), by what they serve:
+:mod:`.linalg` (shared: Lagrangian Hessians, convexity on ``null(J)``, least-squares
+multipliers and stationarity), :mod:`.rounds` (a batched SQP round, :mod:`ilc_pin.ik.batch`)
+and :mod:`.predict` (warm-start predictors of :mod:`ilc_pin.ik.batch` and
+:mod:`ilc_pin.ik.path`). Arrays in, arrays out; see :mod:`.linalg` for why they exist and how
+numba caches them."""
 
-from .linalg import compiled, convex_on_null_space, lagrangian_hessians, ls_multipliers, ls_stationarity
+from .dispatch import COMPILE_FROM, activate, active, worth_compiling
+from .linalg import convex_on_null_space, lagrangian_hessians, ls_multipliers, ls_stationarity
 from .predict import face_step, path_step, predict_steps
 from .rounds import (
     accept_steps,
@@ -18,10 +20,12 @@ from .rounds import (
 )
 
 __all__ = [
+    "COMPILE_FROM",
     "accept_steps",
+    "activate",
+    "active",
     "advance",
     "blocks_ok",
-    "compiled",
     "converged",
     "convex_on_null_space",
     "face_guesses",
@@ -34,4 +38,5 @@ __all__ = [
     "predict_steps",
     "round_blocks",
     "round_end",
+    "worth_compiling",
 ]

@@ -2,8 +2,10 @@
 on the null space of ``J``, least-squares multipliers and stationarity, small dense solves.
 
 The kernels of :mod:`ilc_pin.ik` replace numpy glue that cost 2-5 us per operation whatever the
-number of samples (README, Performance) by one loop over the samples, compiled once by numba
-(``cache=True``: the machine code is kept in ``__pycache__`` and reloaded by later processes).
+number of samples (README, Performance) by one loop over the samples, compiled by numba when a
+trial is large enough to repay numba's start-up (:mod:`~ilc_pin.ik.kernels.dispatch`;
+``cache=True``: the machine code is kept in ``__pycache__`` and reloaded by later processes).
+The kernels the single-sample IK calls also have a numpy form, run until they are compiled.
 Three modules, by what they serve: this one (used by all), :mod:`~ilc_pin.ik.kernels.rounds`
 (the batched rounds of :mod:`~ilc_pin.ik.batch`) and :mod:`~ilc_pin.ik.kernels.predict` (the
 warm-start predictors of :mod:`~ilc_pin.ik.batch` and :mod:`~ilc_pin.ik.path`). Each kernel's
@@ -20,10 +22,10 @@ Shapes: ``k`` samples, ``n`` joints, ``m`` task rows.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
+
+from .dispatch import kernel
 
 __all__ = [
-    "compiled",
     "convex_on_null_space",
     "lagrangian_hessians",
     "ls_multipliers",
@@ -31,17 +33,78 @@ __all__ = [
 ]
 
 
-def compiled(fn):
-    """``numba.njit`` with the machine code cached on disk (next to this file, or in numba's
-    user-wide cache when this folder is read-only); compiled in memory in every process when no
-    cache location is writable."""
+# ---------------------------------------------------------------------------- numpy forms
+# The same formulas as the kernels below, vectorised over the samples: what runs before the
+# kernels are compiled (:mod:`~ilc_pin.ik.kernels.dispatch`), for the single-sample IK.
+def _np_lagrangian_hessians(hess0, j6, lam, q_map, strict_upper, out):
+    q = (lam @ q_map).reshape(-1, 6, 6)
+    m = j6.transpose(0, 2, 1) @ q @ j6
+    upper = np.triu(m, 1)
+    out[...] = hess0 + upper + upper.transpose(0, 2, 1)
+    if not strict_upper:
+        n = m.shape[1]
+        out.reshape(len(m), -1)[:, :: n + 1] += m.reshape(len(m), -1)[:, :: n + 1]
+    return out
+
+
+def _cholesky_ok(a: np.ndarray, floor: float) -> np.ndarray | None:
+    """The lower Cholesky factor of ``a``, or ``None`` when a pivot is not above ``floor``
+    (LAPACK's test is ``> 0``; the floor is checked on the factor's diagonal)."""
     try:
-        return njit(cache=True)(fn)
-    except RuntimeError:  # numba: "cannot cache function ...: no locator available"
-        return njit(fn)
+        low = np.linalg.cholesky(a)
+    except np.linalg.LinAlgError:
+        return None
+    d = np.diagonal(low)
+    return low if np.all(d * d > floor) and np.all(np.isfinite(low)) else None
 
 
-@compiled
+def _np_convex_on_null_space(hess, jac):
+    jtj = jac.transpose(0, 2, 1) @ jac
+    hmax = np.abs(hess).max(axis=(1, 2))
+    jmax = np.diagonal(jtj, axis1=1, axis2=2).max(axis=1)
+    rho = 1e3 * (1.0 + hmax) / np.maximum(jmax, 1e-12)
+    a = hess + rho[:, None, None] * jtj
+    return np.array([_cholesky_ok(a[s], 0.0) is not None for s in range(len(a))], dtype=bool)
+
+
+def _np_multipliers(grad, jac, free):
+    """``-(J_f J_f^T)^-1 J_f g`` of one sample, ``None`` when ``J_f J_f^T`` is singular."""
+    jf = jac * free
+    low = _cholesky_ok(jf @ jf.T, 1e-300)
+    if low is None:
+        return None
+    z = np.linalg.solve(low, -(jf @ grad))
+    return np.linalg.solve(low.T, z)
+
+
+def _np_ls_multipliers(grad, jac):
+    k, m, n = jac.shape
+    lam, ok = np.zeros((k, m)), np.ones(k, dtype=bool)
+    free = np.ones(n)
+    for s in range(k):
+        got = _np_multipliers(grad[s], jac[s], free)
+        if got is None:
+            ok[s] = False
+        else:
+            lam[s] = got
+    return lam, ok
+
+
+def _np_ls_stationarity(grad, jac, at_lower, at_upper):
+    out = np.empty(len(grad))
+    for s in range(len(grad)):
+        lam = _np_multipliers(grad[s], jac[s], ~(at_lower[s] | at_upper[s]))
+        if lam is None:
+            out[s] = np.inf
+            continue
+        v = grad[s] + jac[s].T @ lam
+        v = np.where(at_lower[s] & (v > 0.0), 0.0, v)
+        v = np.where(at_upper[s] & (v < 0.0), 0.0, v)
+        out[s] = np.abs(v).max(initial=0.0)
+    return out
+
+
+@kernel
 def cholesky(a, size, floor):
     """The lower Cholesky factor ``L`` (``a = L L^T``) of ``a[:size, :size]``, in place in its
     lower triangle; ``False`` as soon as a pivot is not above ``floor``."""
@@ -61,7 +124,7 @@ def cholesky(a, size, floor):
     return True
 
 
-@compiled
+@kernel
 def hessian_one(hess0, j6, lam, q_map, strict_upper, out, q, qj):
     """:func:`lagrangian_hessians` of one sample: (n, n), (6, n), (m,), (m, 36), -, (n, n) out;
     work arrays ``q`` (36,), ``qj`` (6, n)."""
@@ -90,7 +153,7 @@ def hessian_one(hess0, j6, lam, q_map, strict_upper, out, q, qj):
                 out[j, i] = hess0[j, i] + acc
 
 
-@compiled
+@kernel(numpy=_np_lagrangian_hessians)
 def lagrangian_hessians(hess0, j6, lam, q_map, strict_upper, out):
     """``out[s] = hess0 + sym(J6_s^T Q(lam_s) J6_s)``, the exact Hessian of the Lagrangian.
 
@@ -105,7 +168,7 @@ def lagrangian_hessians(hess0, j6, lam, q_map, strict_upper, out):
     return out
 
 
-@compiled
+@kernel
 def convex_one(hess, jac, a, jtj):
     """:func:`convex_on_null_space` of one sample: (n, n), (m, n) -> bool; work arrays ``a``,
     ``jtj`` (n, n)."""
@@ -133,7 +196,7 @@ def convex_one(hess, jac, a, jtj):
     return cholesky(a, n, 0.0)
 
 
-@compiled
+@kernel(numpy=_np_convex_on_null_space)
 def convex_on_null_space(hess, jac):
     """The convexity test of the SQP of ``k`` samples: ``hess + rho J^T J`` positive definite
     (Cholesky pivots > 0) with ``rho = 1e3 (1 + max|hess|) / max(max_j ||J e_j||^2, 1e-12)``,
@@ -147,7 +210,7 @@ def convex_on_null_space(hess, jac):
     return ok
 
 
-@compiled
+@kernel
 def ls_multipliers_one(grad, jac, at_lower, at_upper, lam, a):
     """``lam = -(J_f J_f^T)^-1 J_f g`` of one sample into ``lam`` (m,), ``J_f`` being ``J`` with
     the columns of the joints at a bound zeroed; ``False`` when ``J_f J_f^T`` is singular (a
@@ -181,7 +244,7 @@ def ls_multipliers_one(grad, jac, at_lower, at_upper, lam, a):
     return True
 
 
-@compiled
+@kernel(numpy=_np_ls_multipliers)
 def ls_multipliers(grad, jac):
     """The least-squares multipliers ``lam = -(J J^T)^-1 J g`` (``g + J^T lam`` orthogonal to
     the rows of ``J``) per sample: (k, n), (k, m, n) -> ``(lam (k, m), ok (k,))``, ``ok`` false
@@ -198,7 +261,7 @@ def ls_multipliers(grad, jac):
     return lam, ok
 
 
-@compiled
+@kernel
 def ls_stationarity_one(grad, jac, at_lower, at_upper, lam, a):
     """:func:`ls_stationarity` of one sample: (n,), (m, n), (n,), (n,) -> float; work arrays
     ``lam`` (m,), ``a`` (m, m)."""
@@ -219,7 +282,7 @@ def ls_stationarity_one(grad, jac, at_lower, at_upper, lam, a):
     return worst
 
 
-@compiled
+@kernel(numpy=_np_ls_stationarity)
 def ls_stationarity(grad, jac, at_lower, at_upper):
     """``max |P(g + J^T lam)|`` per sample, with the free joints' least-squares multipliers
     ``lam = -(J_f J_f^T)^-1 J_f g`` (``J_f``: ``J`` with the columns of the joints at a bound
@@ -236,7 +299,7 @@ def ls_stationarity(grad, jac, at_lower, at_upper):
     return out
 
 
-@compiled
+@kernel
 def solve_dense(a, b):
     """``a x = b`` by Gaussian elimination with partial pivoting (``a``, ``b`` overwritten);
     returns ``False`` when a pivot is zero or not finite (singular ``a``)."""

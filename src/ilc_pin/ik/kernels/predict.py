@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .linalg import compiled, hessian_one, solve_dense
+from .dispatch import kernel
+from .linalg import hessian_one, solve_dense
 
 __all__ = ["face_step", "path_step", "predict_steps"]
 
 
-@compiled
+@kernel
 def _face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult, ws_b, ws_i, ws_f):
     """:func:`face_step` with the caller's work arrays: ``ws_b`` (2, n) bool, ``ws_i`` (n,)
     int, ``ws_f`` (n + (n + m)^2 + n + m,) float (see :func:`_workspace`)."""
@@ -101,14 +102,14 @@ def _face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, s
     return False
 
 
-@compiled
+@kernel
 def _workspace(n, m):
     """The work arrays of :func:`_face_step` for ``n`` joints and ``m`` task rows."""
     full = n + m
     return np.empty((2, n), dtype=np.bool_), np.empty(n, dtype=np.int64), np.empty(n + full * full + full)
 
 
-@compiled
+@kernel
 def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, step, mult):
     """A predictor step of ``IKSolver.solve_path``: the SQP step with the joints on a bound held
     there, by the equality-constrained QP's KKT system on the free joints ``F``::
@@ -129,7 +130,7 @@ def face_step(hess, grad, jac, r, theta, lower, upper, trust, snap, push_tol, st
     )
 
 
-@compiled
+@kernel
 def _position_second_order(j6, d, m, out):
     """``out[i] = d^T Hess(p_i) d`` for the tool position ``p`` (rows ``i < m``), from the
     LOCAL_WORLD_ALIGNED Jacobian ``J6 = (v; omega)`` (6, n): ``d2p / dq_j dq_k = omega_a x v_b``
@@ -154,7 +155,7 @@ def _position_second_order(j6, d, m, out):
                 out[2] += w * cz
 
 
-@compiled
+@kernel
 def _predict_step(
     hess,
     grad,
@@ -225,7 +226,7 @@ def _predict_step(
     return True
 
 
-@compiled
+@kernel
 def predict_steps(
     hess, grad, jac, r, theta, j6, lower, upper, trust, snap, push_tol, corrections, use, pred, mult
 ):
@@ -273,7 +274,7 @@ def predict_steps(
     return found
 
 
-@compiled
+@kernel
 def path_step(
     hess0, q_map, strict_upper, two_w, rest, j6, lam, jac, r, theta, lower, upper, trust, snap, push_tol, out
 ):

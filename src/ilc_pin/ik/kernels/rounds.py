@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .linalg import compiled, convex_one, hessian_one, ls_stationarity_one
+from .dispatch import kernel
+from .linalg import convex_one, hessian_one, ls_stationarity_one
 
 __all__ = [
     "accept_steps",
@@ -24,7 +25,7 @@ __all__ = [
 ]
 
 
-@compiled
+@kernel
 def held_blocks(
     hess, grad, jac, r, theta, lower, upper, at_lower, at_upper, h_out, g_out, a_out, b_out, c_out
 ):
@@ -65,7 +66,7 @@ def held_blocks(
             b_out[s, i] = -(r[s, i] + jc)
 
 
-@compiled
+@kernel
 def blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper, trust, solved, push_tol):
     """``blocks.BlockSteps.ok``: (k,) mask of the steps ``x`` that solve their sample's boxed QP.
 
@@ -118,7 +119,7 @@ def blocks_ok(hess, grad, jac, r, theta, x, y, at_lower, at_upper, lower, upper,
     return ok
 
 
-@compiled
+@kernel
 def converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt_tol, res_out, grad_out):
     """The convergence test of a batched round (``batch.BatchSolver._chunk``), per sample:
     ``||r|| <= tol`` and either ``max|x| <= step_tol`` or the projected Lagrangian gradient
@@ -168,7 +169,7 @@ def converged(theta, r, jac, y, x, rest, two_w, lower, upper, tol, step_tol, kkt
     return conv
 
 
-@compiled
+@kernel
 def face_guesses(hess, grad, jac, theta, x, y, at_lower, at_upper, lower, upper, trust, push_tol, rows):
     """The next active-set guess of the batched round (``batch.BatchSolver._chunk``) for the samples
     ``rows`` whose step was refused: the held joints, less those whose bound multiplier
@@ -211,7 +212,7 @@ def face_guesses(hess, grad, jac, theta, x, y, at_lower, at_upper, lower, upper,
     return g_lo, g_hi, face
 
 
-@compiled
+@kernel
 def round_blocks(hess, grad, jac, r, theta, lower, upper, snap, h_out, g_out, a_out, b_out, c_out):
     """The first QP of a batched round: the joints within ``snap`` of a bound held there
     (masks returned as ``(at_lower, at_upper)``), blocks by :func:`held_blocks`."""
@@ -228,7 +229,7 @@ def round_blocks(hess, grad, jac, r, theta, lower, upper, snap, h_out, g_out, a_
     return at_lower, at_upper
 
 
-@compiled
+@kernel
 def accept_steps(
     x_qp, c, hess, grad, jac, r, theta, y, at_lower, at_upper, lower, upper, trust, solved, push_tol
 ):
@@ -244,7 +245,7 @@ def accept_steps(
     return x, theta + x, ok
 
 
-@compiled
+@kernel
 def advance(new, lower, upper, idx, theta, iters):
     """Accept a round's steps: ``th = clip(new)`` (k, n), written to ``theta[idx]``, and one
     more iteration in ``iters[idx]``; returns ``th``."""
@@ -260,7 +261,7 @@ def advance(new, lower, upper, idx, theta, iters):
     return th
 
 
-@compiled
+@kernel
 def round_end(
     theta,
     r,

@@ -1,0 +1,77 @@
+"""Imports on demand: ``ilc-pin --help``, ``info``, ``wear``, bad-input errors and a small run
+import none of the heavy libraries that only other commands (or large trials) need, and
+``--help`` not even Pinocchio (each case in a fresh interpreter)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import ROOT
+
+HEAVY = ("numba", "scipy", "meshcat", "matplotlib", "yourdfpy", "trimesh")
+
+SCRIPT = """
+import contextlib, io, json, sys
+from ilc_pin.cli import main
+with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    code = main(json.loads(sys.argv[1]))
+heavy = sorted({name.split(".")[0] for name in sys.modules} & set(json.loads(sys.argv[2])))
+print(json.dumps({"code": code, "heavy": heavy}))
+"""
+
+
+@pytest.mark.parametrize(
+    "argv, code",
+    [
+        (["info", "urdf/arm6_nominal.urdf"], 0),
+        (["info", "urdf/arm6_nominal.urdf", "--json"], 0),
+        (["wear", "urdf/arm6_nominal.urdf", "-o", "{tmp}/w.urdf", "--scale", "joint3=1.02"], 0),
+        (["wear", "urdf/arm6_nominal.urdf", "-o", "{tmp}/w.urdf", "--random", "1e-3", "--zero-offset",
+          "joint2=0.01"], 0),
+        (["info", "missing.urdf"], 2),
+        (["wear", "urdf/arm6_nominal.urdf", "-o", "{tmp}/w.urdf", "--scale", "joint9=1.1"], 2),
+        (["wear", "urdf/arm6_nominal.urdf", "-o", "{tmp}/w.urdf"], 2),
+    ],
+    ids=["info", "info-json", "wear", "wear-random", "info-missing", "wear-unknown-joint", "wear-nothing"],
+)  # fmt: skip
+def test_info_and_wear_import_no_heavy_library(argv, code, tmp_path):
+    _check(argv, code, HEAVY, tmp_path)
+
+
+def _check(argv, code, banned, tmp_path) -> None:
+    """``ilc-pin ARGV`` in a fresh interpreter exits with ``code`` and loads none of ``banned``."""
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    done = subprocess.run(
+        [sys.executable, "-c", SCRIPT, json.dumps(argv), json.dumps(list(banned))],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    result = json.loads(done.stdout)
+    assert result["code"] == code, argv
+    assert result["heavy"] == [], f"ilc-pin {' '.join(argv)} imported {result['heavy']}"
+
+
+@pytest.mark.parametrize(
+    "argv, code, also",
+    [
+        (["--help"], 0, ("pinocchio", "proxsuite", "numpy")),
+        (["run", "--help"], 0, ()),
+        (["info", "--help"], 0, ("pinocchio",)),
+        (["run", "--nominal", "missing.urdf"], 2, ()),
+        (["run", "--gamma", "-1"], 2, ()),
+        (["run", "--max-trials", "2", "--out", "{tmp}/run"], 1, ()),  # 61 samples: no compiled kernels
+        (["run", "--max-trials", "2", "--out", "{tmp}/run", "--law", "model"], 0, ("numba",)),
+    ],
+    ids=["help", "run-help", "info-help", "run-missing", "run-bad-gain", "run-small", "run-model-law"],
+)  # fmt: skip
+def test_the_command_line_imports_only_what_the_command_needs(argv, code, also, tmp_path):
+    """``also``: modules that must not be loaded either (``--help`` loads no Pinocchio, ProxSuite or
+    numpy; the model law needs scipy for its least squares but no numba)."""
+    banned = [m for m in HEAVY if not (m == "scipy" and "--law" in argv)] + list(also)
+    _check(argv, code, banned, tmp_path)
