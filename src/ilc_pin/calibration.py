@@ -399,7 +399,9 @@ def calibrate(robot: Robot, task: Task, trials: Sequence[tuple[np.ndarray, np.nd
         # the noise level after fitting every numerically determined direction (linear model)
         resid = r - u[:, numeric] @ (u[:, numeric].T @ r)
         dof = max(m - int(numeric.sum()), 1)
-        sigma = float(np.linalg.norm(resid) / math.sqrt(dof))
+        # at least round-off (1e-9 of the nominal's residual, as for outliers): with exact data
+        # the fit's residual is ~1e-16 and directions of round-off signal would count
+        sigma = max(float(np.linalg.norm(resid) / math.sqrt(dof)), 1e-9 * before[0])
         chosen = numeric & (signal > _SIGNIFICANCE * sigma)
         basis = (scale[:, None] * vt[chosen].T) if chosen.any() else np.zeros((n_par, 0))
 
