@@ -128,7 +128,9 @@ def test_session_block_runs_trial_by_trial_into_its_run_directory(tmp_path, monk
     assert result.status == "converged"
     run = tmp_path / "runs" / "lib"
     stored = sorted(p.name for p in (run / "trials").iterdir())
-    assert stored == [f"trial_{k:04d}.json" for k in range(1, len(result.trials) + 1)]
+    assert stored == [
+        f"trial_{k:04d}.{ext}" for k in range(1, len(result.trials) + 1) for ext in ("json", "npz")
+    ]
     assert json.loads((run / "run.json").read_text())["status"] == "converged"
     shape = re.search(r"theta = session.plan\(\)  # \((\d+), (\d+)\) joints", _python_block("session")[1])
     assert shape and ns["theta"].shape == (int(shape.group(1)), int(shape.group(2)))
@@ -313,7 +315,7 @@ def test_worn_panda_command_converges_in_4_trials(checkout, capsys):
     assert code == 0
     assert re.search(r"^converged: .* at trial 4; limit violations: 0$", out, re.MULTILINE)
     (run_dir,) = (checkout / "runs").iterdir()  # the default runs/<date-time>
-    assert len(list((run_dir / "trials").iterdir())) == 4
+    assert len(list((run_dir / "trials").glob("trial_*.json"))) == 4
     assert "package://example-robot-data/" in (run_dir / "actual.urdf").read_text()
 
 
@@ -493,7 +495,7 @@ def test_on_a_real_robot_with_a_command(stand_in, capsys):
         code, out = _cli(_command(f"ilc-pin run --nominal urdf/arm6_nominal.urdf --tol 1e-6 {flags}"), capsys)
         assert code == 1 and "plateau: no improvement beyond the noise over the last 3 trials" in out
         run = stand_in / "runs" / name
-        trials = len(list((run / "trials").iterdir()))
+        trials = len(list((run / "trials").glob("trial_*.json")))
         noise = re.search(r"noise level about (\S+) per coordinate", out).group(1)
         figures[name] = (trials, noise, *(1e3 * v for v in _replayed(run)))
     (f, s) = figures["floor"], figures["schedule"]
@@ -509,7 +511,7 @@ def test_on_a_real_robot_calibrate_first(stand_in, capsys):
     section = " ".join(_section("On a real robot").split())
     code, _ = _cli(_command("ilc-pin run --nominal urdf/arm6_nominal.urdf --reference sweep"), capsys)
     assert code == 1  # the trial cap of 1: one trial to calibrate from
-    assert len(list((stand_in / "runs" / "sweep" / "trials").iterdir())) == 1
+    assert len(list((stand_in / "runs" / "sweep" / "trials").glob("trial_*.json"))) == 1
     assert _cli(_command("ilc-pin wear urdf/arm6_worn.urdf --zero-offset"), capsys)[0] == 0
     code, out = _cli(_command("ilc-pin calibrate runs/sweep"), capsys)
     assert code == 0
