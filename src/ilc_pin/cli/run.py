@@ -24,8 +24,6 @@ import numpy as np
 
 from ..errors import ConfigurationError, OutputError
 from ..ilc import TrialRecord
-from ..norms import NORMS
-from ..robots import EXAMPLE_ROBOTS
 from ..runs.directory import THETA_FILE
 from ..runs.experiment import Experiment
 from ..runs.external import CommandPlant, PlantError, print_next_step, send
@@ -36,6 +34,7 @@ from ..runs.session import RunSession
 from ..runs.settings import KEYS, load_config, merge, normalise
 from ..runs.table import TrialTable
 from ..task import SINGULAR, conditioning
+from .flags import add_robot_arguments, add_stopping_arguments, add_task_arguments
 
 __all__ = ["add_arguments", "run"]
 
@@ -59,60 +58,14 @@ exit codes: 0 converged, 1 not converged (reason printed), 2 bad input, 130 inte
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.epilog = EPILOG
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
-    g = parser.add_argument_group("robots")
-    g.add_argument("--nominal", metavar="URDF", help="the model the IK uses (default: bundled planar_4link)")
-    g.add_argument(
-        "--robot", metavar="NAME", help=f"an example-robot-data arm as nominal: {', '.join(EXAMPLE_ROBOTS)}"
-    )
-    g.add_argument(
-        "--actual", metavar="URDF", help="the robot the trials run on (same joints as the nominal)"
-    )
-    g.add_argument(
-        "--wear",
-        metavar="SPEC",
-        help="actual = nominal worn by SPEC, written like 'ilc-pin wear' flags, in quotes: "
-        "--wear '--scale joint3=1.02 --offset joint6=0,0,0.003'",
-    )
-    g.add_argument(
-        "--ee", metavar="FRAME", help="end-effector frame (see 'ilc-pin info'); default: the last frame"
-    )
-    g.add_argument(
-        "--lock", nargs="+", action="extend", metavar="JOINT=VALUE", help="remove joints, fixed at VALUE"
-    )
-    g.add_argument(
-        "--limits",
-        nargs="+",
-        action="extend",
-        metavar="JOINT=LO:HI",
-        help="override URDF joint limits [rad or m]",
-    )
-    g.add_argument(
-        "--no-limits", action="store_true", default=None, help="do not enforce joint limits in the IK"
-    )
-
-    g = parser.add_argument_group("task and reference")
-    g.add_argument("--task", choices=("xy", "position", "pose"), help="tracked coordinates (defaults below)")
-    g.add_argument(
-        "--reference",
-        metavar="NAME|FILE.csv",
-        help="figure8, circle, pointing, sweep (for calibrate), or a CSV with a header row",
-    )
-    g.add_argument("--center", metavar="X,Y[,Z]|start|paper", help="centre of figure8/circle [m]")
-    g.add_argument("--radius", metavar="R", help="circle radius / figure-eight half-width [m]")
-    g.add_argument("--samples", metavar="N", help="samples of figure8/circle (default 61 / 100)")
-    g.add_argument("--normal", choices=("x", "y", "z"), help="world axis normal to the figure's plane (z)")
-    g.add_argument(
-        "--target", metavar="X,Y[,Z[,QX,QY,QZ,QW]]", help="pointing target (default: start + R along x)"
-    )
-    g.add_argument("--start", metavar="auto|paper|Q1,Q2,...", help="start configuration and IK rest posture")
+    add_robot_arguments(parser)
+    add_task_arguments(parser)
 
     g = parser.add_argument_group("learning")
     g.add_argument(
         "--gamma", metavar="G|paper", help="learning gain: a number, per-component list, or 'paper'"
     )
-    g.add_argument("--max-trials", metavar="N", help="trial cap, counting resumed trials (default 20)")
-    g.add_argument("--tol", metavar="E", help="stop when the metric is below E (default 1e-6)")
-    g.add_argument("--metric", choices=tuple(NORMS), help="stopping norm (default: max = max_j ||e(j)||)")
+    add_stopping_arguments(g)
     g.add_argument(
         "--law",
         choices=("paper", "model"),
