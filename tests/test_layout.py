@@ -15,7 +15,7 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "ilc_pin"
-EDGES = ("ilc_pin.cli", "ilc_pin.viz", "ilc_pin.paper", "ilc_pin.runs", "ilc_pin.bench")
+EDGES = ("ilc_pin.cli", "ilc_pin.viz", "ilc_pin.paper", "ilc_pin.runs", "ilc_pin.bench", "ilc_pin.studies")
 EDGE_LIBRARIES = ("meshcat", "matplotlib", "argparse", "pink")
 MAX_MODULE, MAX_CLASS, MAX_FUNCTION = 800, 400, 120  # lines
 

@@ -195,6 +195,7 @@ def solve_trial(
     warm: np.ndarray | None,
     theta0: np.ndarray | None,
     progress: Progress | None = None,
+    batched: bool | None = None,
 ) -> tuple[np.ndarray, dict[str, int], float]:
     """IK of every sample of one trial.
 
@@ -204,11 +205,12 @@ def solve_trial(
     and an :class:`IKSolver` solves it at once (:meth:`IKSolver.solve_batch` with ``warm``,
     :meth:`IKSolver.solve_path` without); a smaller one (and any other object with
     ``solve(y, theta0)``) is solved sample by sample (:meth:`IKSolver.solve`: the same optimum,
-    without numba's start-up cost; :mod:`ilc_pin.ik.kernels.dispatch`).
+    without numba's start-up cost; :mod:`ilc_pin.ik.kernels.dispatch`). ``batched`` decides
+    instead when given (``True``: a process that runs many trials, a study's worker).
     """
     n = len(y_des)
     batch = getattr(solver, "solve_batch" if warm is not None else "solve_path", None)
-    if batch is not None and worth_compiling(n):  # compiled on its first call
+    if batch is not None and (worth_compiling(n) if batched is None else batched):  # compiled on first call
         out = batch(y_des, warm if warm is not None else theta0, progress=progress)
         return out.theta, out.counts(), float(out.residual.max(initial=0.0))
     results, prev = [], theta0
@@ -244,6 +246,8 @@ class Learner:
             (:func:`~ilc_pin.stopping.stop_reason`).
         plateau: the plateau rule's fraction (the best error of the last 3 trials must be this
             much below the best before them), ``None`` for no plateau rule.
+        batched: solve each trial with the compiled batched IK (``True``), sample by sample
+            (``False``), or by the trial's size (``None``: :func:`solve_trial`).
 
     Measured rows of NaN are samples not measured (occluded): left out of the norms and the
     gain, their desired pose kept for the next trial, and no convergence while any remains.
@@ -273,10 +277,11 @@ class Learner:
         law: str = "paper",
         noisy: bool = False,
         plateau: float | None = 0.2,
+        batched: bool | None = None,
     ):
         task = solver.task
         self.solver, self.task = solver, task
-        self.noisy, self.plateau = noisy, plateau
+        self.noisy, self.plateau, self.batched = noisy, plateau, batched
         self.y_ref = task.validate(y_ref)
         self.gain = gain if isinstance(gain, Gain) else FixedGain(gain)
         if metric not in _norms.NORMS:
@@ -314,7 +319,9 @@ class Learner:
         <ilc_pin.robot.Robot.unwrap>`). ``progress(done, N)``."""
         if self.stop is not None:
             raise RuntimeError(f"the learning has stopped ({self.stop[0]}): no trial to plan")
-        theta, statuses, worst = solve_trial(self._plan.solver, self.y_des, self.warm, self.theta0, progress)
+        theta, statuses, worst = solve_trial(
+            self._plan.solver, self.y_des, self.warm, self.theta0, progress, self.batched
+        )
         robot = self.solver.robot
         if robot.continuous:  # no 2 pi jump between neighbouring samples
             theta = robot.unwrap(theta)

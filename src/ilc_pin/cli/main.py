@@ -31,6 +31,7 @@ COMMANDS = {
     "commands",
     "status": "show a run's trials, its pending command and what to do next",
     "calibrate": "identify link-length and zero-offset errors from a run's trials; write a calibrated URDF",
+    "study": "many learning runs on Dask: worn twins x gains x laws x noise; results.parquet, summary, plots",
     "sim-robot": "a stand-in robot for --plant-cmd: a worn URDF, encoder offsets, tracker noise, occlusions",
     "bench": "time the constrained IK beside SciPy SLSQP and pink (problems A and B), and the learning loop",
 }
