@@ -223,6 +223,7 @@ def _edit_csv(path: Path) -> None:
         ([], ["--normal", "x"], None, {"reference_sha256"}),
         ([], ["--reference", "figure8"], None, {"reference_sha256"}),
         (["--reference", "ref.csv"], [], _edit_csv, {"reference_sha256"}),
+        (["--reference", "pointing"], ["--target", "0.5,0.1,0.6"], None, {"reference_sha256"}),
         # start
         ([], ["--start", "0,0.3,1.2,0,1.4,0.1"], None, {"start"}),
         # gain
@@ -252,6 +253,7 @@ def _edit_csv(path: Path) -> None:
         "normal",
         "reference",
         "csv-contents",
+        "target",
         "start",
         "gamma",
         "gamma-paper",

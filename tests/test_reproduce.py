@@ -134,7 +134,13 @@ def test_fig3c_matches_the_paper_at_gamma_1_and_fails_above_the_linearised_edge(
         if g > edge + 0.1:
             assert r["trials"] is None, g
         if 0.2 <= g < edge - 0.2:
-            assert r["trials"] is not None and r["trials"] <= 40, g
+            assert r["trials"] is not None, g
+    # fewer trials towards the fastest gain, more beyond it (the linearised rate |1 - gamma lambda|)
+    fastest = data["stability"]["fastest_gamma_measured"]
+    converged = sorted((g, r["trials"]) for g, r in rows.items() if r["trials"] is not None)
+    for (g1, n1), (g2, n2) in zip(converged, converged[1:], strict=False):
+        assert n1 >= n2 if g2 <= fastest else n1 <= n2, (g1, n1, g2, n2)
+    assert converged[0][1] > rows[fastest]["trials"] < converged[-1][1]
 
 
 def test_stability_bounds(data):
