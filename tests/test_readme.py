@@ -180,6 +180,14 @@ NOT_RUN = {
     "./scripts/test": "sets up .venv, then the whole suite, this file included",
     "python3 -m venv .venv && .venv/bin/pip install -e .": "a network install: the venv running this",
     ".venv/bin/pip install -e '.[test]'": "a network install: the venv running this",
+    "ilc-pin study --robots 20 --wear-random 0.005 --gamma 0.8,1,1.2 --law paper,model --noise 0,2e-5 --tol 1e-4 "
+    "--max-trials 10 --out studies/planar": "240 runs, about a minute on 2 cores; tests/test_study.py runs small "
+    "studies through the same code",
+    "dask scheduler --host 127.0.0.1 --port 8786": "a long-running server; tests/test_study.py starts one on a free port",
+    "dask worker tcp://127.0.0.1:8786 --nworkers 2 --nthreads 1": "a long-running server; tests/test_study.py "
+    "starts workers",
+    "ilc-pin study --robots 200 --wear-random 0.005 --gamma 0.8,1 --scheduler tcp://127.0.0.1:8786 --out "
+    "studies/big": "needs the cluster above; tests/test_study.py runs a study on the one it starts",
 }
 
 

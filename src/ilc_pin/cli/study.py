@@ -277,7 +277,7 @@ def _compute(args, spec, rows, store, total) -> None:
 def _print_groups(rows) -> None:
     from ..studies.summary import groups
 
-    print(f"{'law':>6} {'noise':>8} {'gamma':>6} {'runs':>5} {'conv':>6} {'trials':>7} {'floor':>9}")
+    print(f"{'law':>6} {'noise':>8} {'gamma':>6} {'runs':>5} {'conv':>6} {'trials':>7} {'final':>9}")
     for g in groups(rows):
         trials = f"{g.trials_median:g}" if g.trials_median == g.trials_median else "-"
         print(

@@ -4,7 +4,8 @@ trials, and to what error; written as ``summary.md`` and three plots.
 Statistics over the group's twins: ``converged`` the share of runs whose stopping metric went
 below tol; ``trials`` the median (and the 25th and 75th percentiles) of the trials the converged
 runs took (trials to tolerance); ``floor`` the median of the last trial's noise-free error
-``true_max`` over all runs (the error floor the noise leaves); ``violations`` their sum.
+``true_max`` over all runs (where the learning left the tool: below tol for converged runs, the
+floor the noise leaves for runs that stopped on it); ``violations`` their sum.
 """
 
 from __future__ import annotations
@@ -76,8 +77,8 @@ def summary_markdown(
     lines += [f"- {key}: {value}" for key, value in settings.items()]
     lines += [f"- runs: {len(rows)} of {total}" + ("" if len(rows) == total else " (study not finished)"), ""]
     lines += [
-        "| law | noise | gamma | runs | converged | trials to tol (median [p25, p75]) | error floor "
-        "(median true max) | violations |",
+        "| law | noise | gamma | runs | converged | trials to tol (median [p25, p75]) | final error "
+        "(median noise-free max) | violations |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for g in gs:
@@ -159,7 +160,11 @@ def write_plots(rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
     for (law, gamma), members in by_gamma.items():
         members = sorted(members, key=lambda g: g.noise)
         ax.plot([g.noise for g in members], [g.floor for g in members], "o-", label=f"{law}, gamma {gamma:g}")
-    ax.set(xlabel="measurement noise sigma", ylabel="median noise-free max error", title="Error floor")
+    ax.set(
+        xlabel="measurement noise sigma",
+        ylabel="median noise-free max error, last trial",
+        title="Final error against noise",
+    )
     if all(g.floor > 0 for g in gs):
         ax.set_yscale("log")
     ax.legend(fontsize=8)
