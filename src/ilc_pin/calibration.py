@@ -36,6 +36,11 @@ Measurements: samples with a non-finite coordinate (an occluded marker, a blank 
 out; after the fit, samples whose residual exceeds 5 robust standard deviations (median
 absolute deviation) are left out as outliers and the fit is repeated once; both counts are
 reported.
+
+The pieces are shared with :mod:`ilc_pin.campaign` (markers measured by a tracker in its own
+frame): the frame's parameter twists (``_Model.twists``), the identifiability rule
+(:func:`determine_directions`, :class:`Directions`), the noise level, the standard errors and the
+outlier rule (:func:`outlier_mask`).
 """
 
 from __future__ import annotations
@@ -54,11 +59,16 @@ from .task import PoseTask, Task, _VectorTask
 __all__ = [
     "Calibration",
     "CalibrationError",
+    "Directions",
     "Parameter",
     "apply_changes",
     "calibrate",
     "chain_parameters",
+    "determine_directions",
     "differences",
+    "noise_level",
+    "origin_changes",
+    "outlier_mask",
 ]
 
 _NUMERIC_RANK = 1e-8  # singular values below this share of the largest are numerical zeros
@@ -214,15 +224,36 @@ class _Model:
         self.set(p)
         return replace(self.robot, model=self.model.copy())
 
+    def placement(self, q: np.ndarray) -> pin.SE3:
+        """The frame's placement at ``q`` with the working model (its kinematics then current in
+        ``self.data``, for :meth:`twists`)."""
+        pin.forwardKinematics(self.model, self.data, q)
+        pin.updateFramePlacements(self.model, self.data)
+        return self.data.oMf[self.robot.frame_id]
+
+    def twists(self) -> np.ndarray:
+        """``(6, P)``: the frame's twist in its own (LOCAL) frame [m, rad] per unit change of each
+        parameter, at the configuration of the last :meth:`placement` (Pinocchio's kinematic
+        regressor times the parameter maps of the module docstring)."""
+        fid = self.robot.frame_id
+        reg = pin.computeFrameKinematicRegressor(self.model, self.data, fid, pin.LOCAL)  # (6, 6 njoints-6)
+        cols = np.empty((6, len(self.maps)))
+        for i, (target, kind, vec) in enumerate(self.maps):
+            if target[0] == "joint":
+                jid = target[1]
+                block = reg[:, 6 * (jid - 1) : 6 * jid]
+                local = self.model.jointPlacements[jid].rotation.T @ vec if kind == "t" else vec
+                cols[:, i] = block[:, :3] @ local if kind == "t" else block[:, 3:] @ local
+            else:  # the frame itself: its local twist
+                local = self.model.frames[fid].placement.rotation.T @ vec
+                cols[:, i] = np.concatenate([local, np.zeros(3)])
+        return cols
+
     def residuals(self, task: Task, theta: np.ndarray, y: np.ndarray, jacobian: bool):
         """``(r (N, dim), A (N, dim, P))`` at the working model's parameters."""
-        model, data, fid = self.model, self.data, self.robot.frame_id
-        n_par = len(self.maps)
         rs, jacs = [], []
         for q, yj in zip(theta, y, strict=True):
-            pin.forwardKinematics(model, data, q)
-            pin.updateFramePlacements(model, data)
-            pose = data.oMf[fid]
+            pose = self.placement(q)
             if isinstance(task, PoseTask):
                 delta = pin.XYZQUATToSE3(yj).actInv(pose)
                 rs.append(pin.log6(delta).vector)
@@ -230,23 +261,108 @@ class _Model:
                 rs.append(pose.translation[task.rows] - yj)
             if not jacobian:
                 continue
-            reg = pin.computeFrameKinematicRegressor(model, data, fid, pin.LOCAL)  # (6, 6 njoints-6)
-            cols = np.empty((6, n_par))
-            for i, (target, kind, vec) in enumerate(self.maps):
-                if target[0] == "joint":
-                    jid = target[1]
-                    block = reg[:, 6 * (jid - 1) : 6 * jid]
-                    local = self.model.jointPlacements[jid].rotation.T @ vec if kind == "t" else vec
-                    cols[:, i] = block[:, :3] @ local if kind == "t" else block[:, 3:] @ local
-                else:  # the tool frame itself: its local twist
-                    local = self.model.frames[fid].placement.rotation.T @ vec
-                    cols[:, i] = np.concatenate([local, np.zeros(3)])
+            cols = self.twists()
             if isinstance(task, PoseTask):
                 jacs.append(pin.Jlog6(delta) @ cols)
             else:
                 jacs.append((pose.rotation @ cols[:3])[task.rows])
         r = np.array(rs)
         return (r, np.array(jacs)) if jacobian else (r, None)
+
+
+@dataclass(frozen=True)
+class Directions:
+    """The parameter directions a linearised least-squares problem ``A dp ~ -r`` determines (the
+    module docstring's identifiability rule).
+
+    Attributes:
+        scale: ``D``, the inverse column norms of ``A`` (0 for a column at round-off: a parameter
+            the data cannot see), shape (P,).
+        singular_values: ``s`` of ``A D``, largest first.
+        vt: ``V^T`` of ``A D``, shape (len(s), P).
+        chosen: per singular direction, whether it is determined (numerically nonzero, and its
+            signal above the significance level).
+    """
+
+    scale: np.ndarray
+    singular_values: np.ndarray
+    vt: np.ndarray
+    chosen: np.ndarray
+
+    @property
+    def count(self) -> int:
+        """How many directions are determined."""
+        return int(np.count_nonzero(self.chosen))
+
+    @property
+    def basis(self) -> np.ndarray:
+        """``D V_K`` (P, K): the parameter changes ``p = D V_K z`` the data determine."""
+        return self.scale[:, None] * self.vt[self.chosen].T
+
+    @property
+    def identified(self) -> np.ndarray:
+        """Per parameter, whether its own direction lies in the determined span
+        (``||V_K^T e_i|| > 1 - 1e-8`` in scaled coordinates)."""
+        return np.linalg.norm(self.vt[self.chosen], axis=0) > _IDENTIFIED
+
+    def limited(self, n: int) -> Directions:
+        """The same with only the ``n`` determined directions of largest singular value."""
+        chosen = self.chosen & (np.cumsum(self.chosen) <= max(n, 0))
+        return replace(self, chosen=chosen)
+
+    def standard_errors(self, jac_basis: np.ndarray, noise: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(std, identified)`` per parameter: ``std = sqrt(diag(noise^2 B (J^T J)^-1 B^T))`` with
+        ``B`` the :attr:`basis` and ``J`` (m, K) the residual's Jacobian along it (``U_K S_K`` at
+        the point of linearisation); NaN where the parameter is not identified."""
+        identified = self.identified
+        if not self.count:
+            return np.full(len(self.scale), np.nan), identified
+        basis = self.basis
+        cov = basis @ np.linalg.pinv(jac_basis.T @ jac_basis) @ basis.T * noise**2
+        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        return np.where(identified, std, np.nan), identified
+
+
+def determine_directions(
+    a: np.ndarray, r: np.ndarray, floor: float, used: int = 0, significance: bool = True
+) -> Directions:
+    """The directions of the parameters that the residual ``r`` (m,) and its Jacobian ``a`` (m, P)
+    determine: ``A D = U S V^T`` (columns scaled to unit norm), ``v_k`` determined when
+    ``s_k > 1e-8 s_1`` and ``|u_k^T r| > 3 sigma``, ``sigma`` the noise level after fitting every
+    numerically determined direction (at least ``floor``, the round-off of exact data), with
+    ``m - rank - used`` degrees of freedom (``used``: parameters fitted besides these). Without
+    ``significance``, every numerically determined direction (parameters that must be fitted
+    whatever their signal, such as a tracker's frame)."""
+    n_par = a.shape[1]
+    norms = np.linalg.norm(a, axis=0)  # a column at round-off level is a parameter the data cannot see
+    seen = norms > _NUMERIC_RANK * max(float(norms.max(initial=0.0)), 1e-300)
+    scale = np.where(seen, 1.0 / np.where(seen, norms, 1.0), 0.0)
+    if n_par == 0 or a.shape[0] == 0:
+        return Directions(scale, np.zeros(0), np.zeros((0, n_par)), np.zeros(0, bool))
+    u, s, vt = np.linalg.svd(a * scale, full_matrices=False)
+    numeric = s > _NUMERIC_RANK * max(float(s[0]), 1e-300)
+    signal = np.abs(u.T @ r)
+    resid = r - u[:, numeric] @ (u[:, numeric].T @ r)  # after fitting every numerical direction
+    dof = max(r.size - int(numeric.sum()) - used, 1)
+    sigma = max(float(np.linalg.norm(resid) / math.sqrt(dof)), floor)
+    if not significance:
+        return Directions(scale, s, vt, numeric)
+    return Directions(scale, s, vt, numeric & (signal > _SIGNIFICANCE * sigma))
+
+
+def noise_level(r: np.ndarray, fitted: int) -> float:
+    """The residual's noise level per coordinate, ``||r|| / sqrt(m - fitted)``."""
+    return float(np.linalg.norm(r) / math.sqrt(max(np.size(r) - fitted, 1)))
+
+
+def outlier_mask(per: np.ndarray, keep: np.ndarray, floor: float) -> np.ndarray:
+    """Samples whose residual norm ``per`` exceeds the median of the ``keep`` ones by 5 robust
+    standard deviations (1.4826 median absolute deviations), and ``floor`` (round-off)."""
+    if not keep.any():
+        return np.zeros(len(per), dtype=bool)
+    median = float(np.median(per[keep]))
+    robust = 1.4826 * float(np.median(np.abs(per[keep] - median)))
+    return per > max(median + _OUTLIER * robust, floor)
 
 
 @dataclass(frozen=True)
@@ -299,18 +415,7 @@ class Calibration:
     def origin_changes(self) -> dict[str, tuple[np.ndarray, float]]:
         """``{joint: (dxyz [m], zero [rad])}`` for the URDF writer
         (:func:`ilc_pin.wear.patch_urdf`): every joint with a nonzero change."""
-        out: dict[str, tuple[np.ndarray, float]] = {}
-        for param, change in zip(self.parameters, self.change, strict=True):
-            if abs(change) <= 1e-12:  # [m or rad]: round-off of the parameters not moved
-                continue
-            dxyz, zero = out.get(param.joint, (np.zeros(3), 0.0))
-            if param.kind == "zero":
-                zero = float(change)
-            else:
-                dxyz = dxyz.copy()
-                dxyz["xyz".index(param.kind)] = float(change)
-            out[param.joint] = (dxyz, zero)
-        return out
+        return origin_changes(self.parameters, self.change)
 
     def estimates(self) -> list[tuple[Parameter, float, float, bool]]:
         """``(parameter, change, std error, identified)`` rows."""
@@ -318,6 +423,25 @@ class Calibration:
             (p, float(c), float(s), bool(i))
             for p, c, s, i in zip(self.parameters, self.change, self.std_error, self.identified, strict=True)
         ]
+
+
+def origin_changes(
+    parameters: Sequence[Parameter], change: np.ndarray
+) -> dict[str, tuple[np.ndarray, float]]:
+    """``{joint: (dxyz [m], zero [rad])}``: the parameter ``change`` per joint (for
+    :func:`ilc_pin.wear.patch_urdf`), every joint with a nonzero change."""
+    out: dict[str, tuple[np.ndarray, float]] = {}
+    for param, value in zip(parameters, change, strict=True):
+        if abs(value) <= 1e-12:  # [m or rad]: round-off of the parameters not moved
+            continue
+        dxyz, zero = out.get(param.joint, (np.zeros(3), 0.0))
+        if param.kind == "zero":
+            zero = float(value)
+        else:
+            dxyz = dxyz.copy()
+            dxyz["xyz".index(param.kind)] = float(value)
+        out[param.joint] = (dxyz, zero)
+    return out
 
 
 def apply_changes(robot: Robot, changes: dict[str, float]) -> Robot:
@@ -389,21 +513,8 @@ def calibrate(robot: Robot, task: Task, trials: Sequence[tuple[np.ndarray, np.nd
     keep = np.ones(len(theta), dtype=bool)
     for _ in range(2):  # a fit, then once more without the outliers it revealed
         r, a = r0[keep].reshape(-1), a0[keep].reshape(-1, n_par)
-        norms = np.linalg.norm(a, axis=0)  # a column at round-off level is a parameter the data cannot see
-        seen = norms > _NUMERIC_RANK * max(float(norms.max(initial=0.0)), 1e-300)
-        scale = np.where(seen, 1.0 / np.where(seen, norms, 1.0), 0.0)
-        u, s, vt = np.linalg.svd(a * scale, full_matrices=False)
-        numeric = s > _NUMERIC_RANK * max(float(s[0]), 1e-300) if s.size else np.zeros(0, bool)
-        m = r.size
-        signal = np.abs(u.T @ r)
-        # the noise level after fitting every numerically determined direction (linear model)
-        resid = r - u[:, numeric] @ (u[:, numeric].T @ r)
-        dof = max(m - int(numeric.sum()), 1)
-        # at least round-off (1e-9 of the nominal's residual, as for outliers): with exact data
-        # the fit's residual is ~1e-16 and directions of round-off signal would count
-        sigma = max(float(np.linalg.norm(resid) / math.sqrt(dof)), 1e-9 * before[0])
-        chosen = numeric & (signal > _SIGNIFICANCE * sigma)
-        basis = (scale[:, None] * vt[chosen].T) if chosen.any() else np.zeros((n_par, 0))
+        directions = determine_directions(a, r, floor=1e-9 * before[0])
+        basis = directions.basis
 
         def fun(z, basis=basis, keep=keep):
             work.set(basis @ z)
@@ -422,33 +533,22 @@ def calibrate(robot: Robot, task: Task, trials: Sequence[tuple[np.ndarray, np.nd
         p = basis @ z
         work.set(p)
         r_all = work.residuals(task, theta, y, jacobian=False)[0]
-        per = np.linalg.norm(r_all, axis=1)
-        robust = 1.4826 * float(np.median(np.abs(per[keep] - np.median(per[keep]))))
-        # beyond 5 robust deviations, and beyond round-off (1e-9 of the nominal's residual)
-        outliers = per > max(float(np.median(per[keep])) + _OUTLIER * robust, 1e-9 * before[0])
+        outliers = outlier_mask(np.linalg.norm(r_all, axis=1), keep, floor=1e-9 * before[0])
         if not outliers.any() or (~keep == outliers).all():
             break
         keep = ~outliers
     r_fit = r_all[keep]
-    dof = max(r_fit.size - int(chosen.sum()), 1)
-    noise = float(np.linalg.norm(r_fit) / math.sqrt(dof))
-    if chosen.any():
-        vk, sk = vt[chosen], s[chosen]
-        cov = (scale[:, None] * vk.T) @ np.diag(noise**2 / sk**2) @ (vk * scale[None, :])
-        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        share = np.linalg.norm(vk, axis=0)  # ||V_K^T e_i||
-    else:
-        std, share = np.full(n_par, np.nan), np.zeros(n_par)
-    identified = share > _IDENTIFIED
-    std = np.where(identified, std, np.nan)
+    noise = noise_level(r_fit, directions.count)
+    # the linearised problem at the nominal: its Jacobian along the determined directions is U_K S_K
+    std, identified = directions.standard_errors(a @ basis, noise)
     after = _norms(r_fit)
     return Calibration(
         parameters=tuple(work.params),
         change=p,
         std_error=std,
         identified=identified,
-        determined=int(chosen.sum()),
-        singular_values=s,
+        determined=directions.count,
+        singular_values=directions.singular_values,
         noise=noise,
         rms_before=_norms(r0[keep])[0] if keep.any() else before[0],
         max_before=_norms(r0[keep])[1] if keep.any() else before[1],
