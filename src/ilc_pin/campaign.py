@@ -74,6 +74,7 @@ __all__ = [
     "calibrate_campaign",
     "kabsch",
     "predict_markers",
+    "random_postures",
 ]
 
 _FAILED = 0.025  # [m] rms with the nominal joints beyond which the registration failed
@@ -134,7 +135,13 @@ class CampaignCalibration:
 
     Attributes:
         parameters: the chain's parameters to the marker link (:func:`chain_parameters`).
-        change, std_error, identified: per parameter [m or rad] (std NaN where not identified).
+        change, std_error, identified: per parameter [m or rad] (std NaN where not identified):
+            identified when its own direction lies in the span of the directions moved (the rule
+            of :mod:`ilc_pin.calibration`).
+        identifiable: per parameter, whether its direction lies in the span the postures
+            determine numerically, whatever the noise (not: redundant with the base, the markers
+            or other joints' parameters; identifiable but not identified: a direction through it
+            lies below 3 noise levels).
         determined: joint directions moved (after validation).
         base: the robot base frame in the tracker's frame; ``base_std`` (6,): standard errors of
             its right perturbation ``delta`` (translation [m], rotation [rad], base frame axes).
@@ -155,6 +162,7 @@ class CampaignCalibration:
     change: np.ndarray
     std_error: np.ndarray
     identified: np.ndarray
+    identifiable: np.ndarray
     determined: int
     base: pin.SE3
     base_std: np.ndarray
@@ -177,10 +185,19 @@ class CampaignCalibration:
     robot: Robot
 
     @property
-    def unidentified(self) -> list[Parameter]:
-        """The joint parameters the data cannot determine on their own (kept at the nominal when
-        no determined direction moves them)."""
-        return [p for p, i in zip(self.parameters, self.identified, strict=True) if not i]
+    def redundant(self) -> list[Parameter]:
+        """The joint parameters these postures cannot identify (redundant: kept at the nominal
+        when no moved direction touches them; the base or the markers take what they do)."""
+        return [p for p, i in zip(self.parameters, self.identifiable, strict=True) if not i]
+
+    @property
+    def weak(self) -> list[Parameter]:
+        """Identifiable joint parameters not identified at this noise level."""
+        return [
+            p
+            for p, i, j in zip(self.parameters, self.identifiable, self.identified, strict=True)
+            if i and not j
+        ]
 
 
 # ---------------------------------------------------------------------------- kinematics
@@ -274,6 +291,14 @@ def predict_markers(robot: Robot, theta: np.ndarray, base: pin.SE3, markers: np.
         pose = robot.placement(q)
         out[j] = _apply(base, _apply(pose, markers))
     return out
+
+
+def random_postures(robot: Robot, n: int, rng: np.random.Generator) -> np.ndarray:
+    """``n`` postures (n, nq) drawn uniformly within ``robot``'s bounds (an unbounded joint within
+    [-pi, pi]) [rad or m]."""
+    lower = np.where(np.isfinite(robot.lower), robot.lower, -np.pi)
+    upper = np.where(np.isfinite(robot.upper), robot.upper, np.pi)
+    return rng.uniform(lower, upper, size=(n, robot.nq))
 
 
 # ---------------------------------------------------------------------------- steps
@@ -385,14 +410,12 @@ def _fit_calibrated(model: _Markers, rows: np.ndarray, nominal: _Fit, limit: int
 
     p, x = split(_solve(fun, jac, kp + bn.shape[1]))
     base, markers = _nuisance(x, nominal.base, nominal.markers)
-    # standard errors of a fit along every direction the postures determine (what the data can
-    # say of each identifiable parameter; the directions not moved lie below 3 noise levels)
+    # standard errors along the directions fitted, at the solution
     r, a = model.residuals(p, base, markers, rows, jacobian=True)
-    bp = numeric.basis
-    basis = np.zeros((n_par + model.n_nuisance, bp.shape[1] + bn.shape[1]))
-    basis[:n_par, : bp.shape[1]], basis[n_par:, bp.shape[1] :] = bp, bn
+    basis = np.zeros((n_par + model.n_nuisance, kp + bn.shape[1]))
+    basis[:n_par, :kp], basis[n_par:, kp:] = bp, bn
     jb = a @ basis
-    cov = basis @ np.linalg.pinv(jb.T @ jb) @ basis.T * noise_level(r, kp + bn.shape[1]) ** 2
+    cov = basis @ np.linalg.pinv(jb.T @ jb) @ basis.T * noise_level(r, basis.shape[1]) ** 2
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     return _Fit(p, base, markers, model.all_residuals(p, base, markers), joints, nuisance, std, numeric)
 
@@ -520,8 +543,9 @@ def _result(model, rows, nominal, calibrated, used, outliers, dropped, base, sca
     return CampaignCalibration(
         parameters=tuple(model.work.params),
         change=calibrated.change,
-        std_error=np.where(calibrated.identifiable.identified, calibrated.std[:n_par], np.nan),
-        identified=calibrated.identifiable.identified,
+        std_error=np.where(calibrated.directions.identified, calibrated.std[:n_par], np.nan),
+        identified=calibrated.directions.identified,
+        identifiable=calibrated.identifiable.identified,
         determined=calibrated.directions.count,
         base=calibrated.base,
         base_std=std_n[:6],

@@ -27,20 +27,69 @@ from ..robot import Robot, load_robot
 from ..runs.session import RunSession
 from ..wear import patch_urdf
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["add_arguments", "print_table", "run"]
 
 
 _CHECK_POSTURES = 200  # random in-limit configurations for the --truth comparison
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("run_dir", metavar="RUN_DIR", help="a run directory of 'ilc-pin run'")
+    parser.add_argument("run_dir", nargs="?", metavar="RUN_DIR", help="a run directory of 'ilc-pin run'")
     parser.add_argument("-o", "--output", required=True, metavar="CALIBRATED.urdf", help="the URDF to write")
     parser.add_argument(
-        "--trials", default="all", metavar="all|1,2,...", help="the trials to use (default all)"
+        "--trials", default="all", metavar="all|1,2,...", help="the trials to use (default all; RUN_DIR)"
     )
     parser.add_argument("--truth", metavar="WORN.urdf", help="the true robot, to compare with (simulation)")
     parser.add_argument("--json", metavar="FILE", help="also write the results as JSON")
+    campaign = parser.add_argument_group(
+        "from a measurement campaign (instead of RUN_DIR): markers on a link, measured by a tracker"
+    )
+    campaign.add_argument("--nominal", metavar="URDF", help="the nominal robot description")
+    campaign.add_argument(
+        "--data",
+        metavar="CAMPAIGN.csv",
+        help="x1,y1,z1,...,xK,yK,zK [m] and a column per joint, a row per posture",
+    )
+    campaign.add_argument("--markers-on", metavar="LINK", help="the link the markers are fixed on")
+    campaign.add_argument("--validate", type=int, metavar="K", help="K-fold validation over the postures")
+    campaign.add_argument(
+        "--base",
+        metavar="X,Y,Z,ROLL,PITCH,YAW",
+        help="the robot base in the tracker's frame to start from [m, rad]",
+    )
+    campaign.add_argument(
+        "--drop-outliers", action="store_true", help="leave the outlying postures out (default: report them)"
+    )
+
+
+_CAMPAIGN_FLAGS = {"nominal": "--nominal", "data": "--data", "markers_on": "--markers-on"}
+_CAMPAIGN_ONLY = {"validate": "--validate", "base": "--base", "drop_outliers": "--drop-outliers"}
+
+
+def _form(args: argparse.Namespace) -> str:
+    """``"run"`` or ``"campaign"``: which of the two forms ``args`` give (one line otherwise)."""
+    given = [flag for dest, flag in _CAMPAIGN_FLAGS.items() if getattr(args, dest)]
+    extra = [flag for dest, flag in _CAMPAIGN_ONLY.items() if getattr(args, dest) not in (None, False)]
+    if args.run_dir is not None:
+        if given or extra:
+            raise ConfigurationError(
+                f"give either RUN_DIR or --nominal URDF --data CAMPAIGN.csv --markers-on LINK, not both "
+                f"(RUN_DIR {args.run_dir} with {', '.join(given + extra)})"
+            )
+        return "run"
+    if not given and not extra:
+        raise ConfigurationError(
+            "nothing to calibrate from: give RUN_DIR (a run's trials) or --nominal URDF --data CAMPAIGN.csv "
+            "--markers-on LINK (a tracker's campaign)"
+        )
+    missing = [flag for dest, flag in _CAMPAIGN_FLAGS.items() if not getattr(args, dest)]
+    if missing:
+        raise ConfigurationError(
+            f"a campaign needs --nominal, --data and --markers-on; missing {', '.join(missing)}"
+        )
+    if args.trials.strip().lower() != "all":
+        raise ConfigurationError("--trials selects a run's trials; a campaign uses all its postures")
+    return "campaign"
 
 
 def _pick(trials, spec: str):
@@ -74,12 +123,13 @@ def _tool_errors(truth: Robot, models: dict[str, Robot], seed: int = 0) -> dict[
     return out
 
 
-def _print(cal: Calibration, task: str, truth_change: np.ndarray | None) -> None:
+def print_table(rows, truth_change: np.ndarray | None) -> None:
+    """The parameter table: ``rows`` of ``(parameter, change, std error, identified)``."""
     head = f"{'joint':<24} {'param':<5} {'nominal':>10} {'estimate':>10} {'change':>10} {'std err':>9}  id"
     if truth_change is not None:
         head += f" {'truth':>10}"
     print(head)
-    for k, (p, change, se, ident) in enumerate(cal.estimates()):
+    for k, (p, change, se, ident) in enumerate(rows):
         mult, unit = (1e3, "mm") if p.kind != "zero" else (1e3, "mrad")
         nominal = p.nominal * mult
         line = (
@@ -90,6 +140,10 @@ def _print(cal: Calibration, task: str, truth_change: np.ndarray | None) -> None
         if truth_change is not None:
             line += f" {truth_change[k] * mult:>+10.4f}"
         print(line)
+
+
+def _print(cal: Calibration, task: str, truth_change: np.ndarray | None) -> None:
+    print_table(cal.estimates(), truth_change)
     units = "m" if task != "pose" else "m and rad (twist)"
     print(
         f"residual per sample [{units}]: rms {cal.rms_before:.3e} -> {cal.rms_after:.3e}, "
@@ -107,6 +161,10 @@ def _print(cal: Calibration, task: str, truth_change: np.ndarray | None) -> None
 
 
 def run(args: argparse.Namespace) -> int:
+    if _form(args) == "campaign":
+        from .calibrate_campaign import run_campaign
+
+        return run_campaign(args)
     out = Path(args.output)
     if out.is_dir():
         raise OutputError(f"-o {out}: is a directory; give a file name")

@@ -30,8 +30,11 @@ COMMANDS = {
     "record": "record the measurement of a run's pending trial (a robot driven by hand), write the next "
     "commands",
     "status": "show a run's trials, its pending command and what to do next",
-    "calibrate": "identify link-length and zero-offset errors from a run's trials; write a calibrated URDF",
+    "calibrate": "identify link-length and zero-offset errors from a run's trials or a tracker's campaign; "
+    "write a calibrated URDF",
     "sim-robot": "a stand-in robot for --plant-cmd: a worn URDF, encoder offsets, tracker noise, occlusions",
+    "sim-campaign": "a simulated calibration campaign: markers on a link seen by a tracker, as a CSV for "
+    "calibrate --data",
     "bench": "time the constrained IK beside SciPy SLSQP and pink (problems A and B), and the learning loop",
 }
 """Sub-commands and their one-line help, in the order ``--help`` lists them (the modules
