@@ -117,6 +117,20 @@ def _axis(jmodel) -> np.ndarray | None:
     return None
 
 
+def _parent_frame(model: pin.Model, f: int) -> int:
+    """The frame ``f`` hangs from. Pinocchio 4.1's reduced model (a joint locked on the chain) gives
+    the locked joint's frame itself as its parent: then the last body frame before it on the same
+    Pinocchio joint (its parent link)."""
+    parent = model.frames[f].parentFrame
+    if parent < f:
+        return parent
+    joint = model.frames[f].parentJoint
+    for g in range(f - 1, -1, -1):
+        if model.frames[g].type == pin.FrameType.BODY and model.frames[g].parentJoint == joint:
+            return g
+    return 0
+
+
 def _elements(robot: Robot) -> list[_Element]:
     """The URDF joints on the path from the root link to the tool frame, root first."""
     model = robot.model
@@ -124,7 +138,7 @@ def _elements(robot: Robot) -> list[_Element]:
     f = robot.frame_id
     while f > 0:
         path.append(f)
-        f = model.frames[f].parentFrame
+        f = _parent_frame(model, f)
     path.reverse()
     out = []
     downstream: tuple[str, int] = ("frame", robot.frame_id)
@@ -132,7 +146,7 @@ def _elements(robot: Robot) -> list[_Element]:
         frame = model.frames[f]
         if frame.type == pin.FrameType.JOINT:
             jid = frame.parentJoint
-            link = model.frames[frame.parentFrame]
+            link = model.frames[_parent_frame(model, f)]
             placement = model.jointPlacements[jid]
             origin = link.placement.inverse() * placement
             out.append(
@@ -146,7 +160,7 @@ def _elements(robot: Robot) -> list[_Element]:
             )
             downstream = ("joint", jid)
         elif frame.type == pin.FrameType.FIXED_JOINT:
-            link = model.frames[frame.parentFrame]
+            link = model.frames[_parent_frame(model, f)]
             origin = link.placement.inverse() * frame.placement
             out.append(_Element(frame.name, origin, link.placement.rotation.copy(), downstream, None))
     return out[::-1]
