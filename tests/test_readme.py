@@ -231,6 +231,16 @@ _REAL_ROBOT = {  # "On a real robot", run by the tests below
 }
 
 
+_TRACKER = (  # "Calibrating from tracker data", run by the test below
+    "ilc-pin wear urdf/arm6_worn.urdf -o arm6_tracked.urdf --name arm6_tracked --zero-offset joint2=0.003 "
+    "--zero-offset joint5=-0.002",
+    "ilc-pin sim-campaign --actual arm6_tracked.urdf --markers-on link6 --postures 60 --seed 1 "
+    "-o campaign.csv",
+    "ilc-pin calibrate --nominal urdf/arm6_nominal.urdf --data campaign.csv --markers-on link6 -o "
+    "arm6_from_tracker.urdf --validate 5 --json campaign.json --truth arm6_tracked.urdf",
+)
+
+
 def test_every_bash_command_is_run_here_or_listed_as_not_run():
     run_here = {
         "ilc-pin info urdf/arm6_nominal.urdf",
@@ -241,6 +251,7 @@ def test_every_bash_command_is_run_here_or_listed_as_not_run():
         '--offset panda_joint7=0,0.003,0"',
         "ilc-pin run --actual urdf/arm6_worn.urdf --nominal urdf/arm6_nominal.urdf --out runs/cal",
         "ilc-pin calibrate runs/cal -o arm6_calibrated.urdf --truth urdf/arm6_worn.urdf",
+        *_TRACKER,
         *_REAL_ROBOT,
     }
     assert sorted(_bash_commands()) == sorted(run_here | set(NOT_RUN))
@@ -332,6 +343,24 @@ def test_the_calibration_commands_print_what_the_readme_says(checkout, capsys):
     nominal, calibrated = float(error.group(1)), float(error.group(2))
     assert f"{nominal:.1f} mm -> {calibrated:.3f} mm" in section
     assert (checkout / "arm6_calibrated.urdf").exists()
+
+
+def test_the_tracker_campaign_commands_print_and_write_what_the_readme_shows(checkout, capsys):
+    section = _section("Calibrating from tracker data")
+    for command in _TRACKER:
+        code, out = _cli(command, capsys)
+        assert code == 0, command
+    assert out.splitlines() == _output_block_after(_TRACKER[-1]).splitlines()  # to every printed digit
+    report = json.loads((checkout / "campaign.json").read_text())
+    assert f"stays at {report['rms_heldout_calibrated_mm']:.3f} mm" in section
+    assert f"against the nominal's {report['rms_heldout_nominal_mm']:.1f} mm" in section
+    assert (checkout / "arm6_from_tracker.urdf").is_file()
+    truth = {
+        (p["joint"], p["kind"]): t for p, t in zip(report["parameters"], report["truth_change"], strict=True)
+    }
+    z = [abs(p["change"] - truth[(p["joint"], p["kind"])]) / p["std_error"] for p in report["parameters"]
+         if p["identified"]]  # fmt: skip
+    assert max(z) < 2.3 and "within 2.3 standard errors of the truth" in section
 
 
 # ---------------------------------------------------------------------------- TOML example
