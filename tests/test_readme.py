@@ -180,14 +180,15 @@ NOT_RUN = {
     "./scripts/test": "sets up .venv, then the whole suite, this file included",
     "python3 -m venv .venv && .venv/bin/pip install -e .": "a network install: the venv running this",
     ".venv/bin/pip install -e '.[test]'": "a network install: the venv running this",
-    "ilc-pin study --robots 20 --wear-random 0.005 --gamma 0.8,1,1.2 --law paper,model --noise 0,2e-5 --tol 1e-4 "
-    "--max-trials 10 --out studies/planar": "240 runs, about a minute on 2 cores; tests/test_study.py runs small "
-    "studies through the same code",
-    "dask scheduler --host 127.0.0.1 --port 8786": "a long-running server; tests/test_study.py starts one on a free port",
-    "dask worker tcp://127.0.0.1:8786 --nworkers 2 --nthreads 1": "a long-running server; tests/test_study.py "
-    "starts workers",
-    "ilc-pin study --robots 200 --wear-random 0.005 --gamma 0.8,1 --scheduler tcp://127.0.0.1:8786 --out "
-    "studies/big": "needs the cluster above; tests/test_study.py runs a study on the one it starts",
+    "ilc-pin study --robots 20 --wear-random 0.005 --gamma 0.8,1,1.2 --law paper,model --noise 0,2e-5 "
+    "--tol 1e-4 --max-trials 10 --out studies/planar": "240 runs, about a minute on 2 cores; "
+    "tests/test_study.py runs small studies through the same code",
+    "dask scheduler --host 127.0.0.1 --port 8786": "a long-running server; tests/test_study.py starts "
+    "one on a free port",
+    "dask worker tcp://127.0.0.1:8786 --nworkers 2 --nthreads 1": "a long-running server; "
+    "tests/test_study.py starts workers",
+    "ilc-pin study --robots 200 --wear-random 0.005 --gamma 0.8,1 --scheduler tcp://127.0.0.1:8786 "
+    "--out studies/big": "needs the cluster above; tests/test_study.py runs a study on the one it starts",
 }
 
 
@@ -239,6 +240,16 @@ _REAL_ROBOT = {  # "On a real robot", run by the tests below
 }
 
 
+_TRACKER = (  # "Calibrating from tracker data", run by the test below
+    "ilc-pin wear urdf/arm6_worn.urdf -o arm6_tracked.urdf --name arm6_tracked --zero-offset joint2=0.003 "
+    "--zero-offset joint5=-0.002",
+    "ilc-pin sim-campaign --actual arm6_tracked.urdf --markers-on link6 --postures 60 --seed 1 "
+    "-o campaign.csv",
+    "ilc-pin calibrate --nominal urdf/arm6_nominal.urdf --data campaign.csv --markers-on link6 -o "
+    "arm6_from_tracker.urdf --validate 5 --json campaign.json --truth arm6_tracked.urdf",
+)
+
+
 def test_every_bash_command_is_run_here_or_listed_as_not_run():
     run_here = {
         "ilc-pin info urdf/arm6_nominal.urdf",
@@ -249,6 +260,7 @@ def test_every_bash_command_is_run_here_or_listed_as_not_run():
         '--offset panda_joint7=0,0.003,0"',
         "ilc-pin run --actual urdf/arm6_worn.urdf --nominal urdf/arm6_nominal.urdf --out runs/cal",
         "ilc-pin calibrate runs/cal -o arm6_calibrated.urdf --truth urdf/arm6_worn.urdf",
+        *_TRACKER,
         *_REAL_ROBOT,
     }
     assert sorted(_bash_commands()) == sorted(run_here | set(NOT_RUN))
@@ -340,6 +352,24 @@ def test_the_calibration_commands_print_what_the_readme_says(checkout, capsys):
     nominal, calibrated = float(error.group(1)), float(error.group(2))
     assert f"{nominal:.1f} mm -> {calibrated:.3f} mm" in section
     assert (checkout / "arm6_calibrated.urdf").exists()
+
+
+def test_the_tracker_campaign_commands_print_and_write_what_the_readme_shows(checkout, capsys):
+    section = _section("Calibrating from tracker data")
+    for command in _TRACKER:
+        code, out = _cli(command, capsys)
+        assert code == 0, command
+    assert out.splitlines() == _output_block_after(_TRACKER[-1]).splitlines()  # to every printed digit
+    report = json.loads((checkout / "campaign.json").read_text())
+    assert f"stays at {report['rms_heldout_calibrated_mm']:.3f} mm" in section
+    assert f"against the nominal's {report['rms_heldout_nominal_mm']:.1f} mm" in section
+    assert (checkout / "arm6_from_tracker.urdf").is_file()
+    truth = {
+        (p["joint"], p["kind"]): t for p, t in zip(report["parameters"], report["truth_change"], strict=True)
+    }
+    z = [abs(p["change"] - truth[(p["joint"], p["kind"])]) / p["std_error"] for p in report["parameters"]
+         if p["identified"]]  # fmt: skip
+    assert max(z) < 2.3 and "within 2.3 standard errors of the truth" in section
 
 
 # ---------------------------------------------------------------------------- TOML example
