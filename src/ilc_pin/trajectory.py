@@ -115,7 +115,7 @@ def load_reference_csv(
 
     Raises:
         InvalidReference: missing file, missing/extra columns, non-numeric or non-finite values,
-        fewer than ``min_rows`` rows.
+            fewer than ``min_rows`` rows.
     """
     path = Path(path)
     try:

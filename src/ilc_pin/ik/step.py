@@ -32,7 +32,8 @@ class SampleSteps:
     the batch and path solvers (which fall back on them sample by sample).
 
     Args:
-        lower, upper: joint bounds (nq,) [rad or m], infinite where unbounded.
+        lower: lower joint bounds (nq,) [rad or m], ``-inf`` where unbounded.
+        upper: upper joint bounds (nq,) [rad or m], ``+inf`` where unbounded.
         trust: half-width ``Delta`` of the trust box on each step [rad or m].
         damping: ``mu``, added to the least-squares Hessian's diagonal.
         m: task rows (equality constraints of the SQP step).

@@ -26,7 +26,9 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -34,6 +36,9 @@ from ..calibration import chain_parameters
 from ..errors import IlcPinError
 from ..ilc import TrialRecord
 from .measurements import Measurement, MeasurementError, read_command, read_measurement
+
+if TYPE_CHECKING:
+    from .session import RunSession
 
 __all__ = [
     "CommandPlant",
@@ -96,7 +101,13 @@ class CommandPlant:
     POLL = 0.1  # [s]
     GRACE = 5.0  # [s] between SIGTERM and SIGKILL: a robot's driver may need to stop the arm
 
-    def __init__(self, session, template: str, timeout: float | None = None, check=None):
+    def __init__(
+        self,
+        session: RunSession,
+        template: str,
+        timeout: float | None = None,
+        check: Callable[[], None] | None = None,
+    ):
         if "{command}" not in template or "{measured}" not in template:
             raise IlcPinError(
                 f"--plant-cmd {template!r}: give both {{command}} (the joints to execute) and {{measured}} "
