@@ -64,3 +64,20 @@ def reproduced(tmp_path_factory):
         patch.setattr(paper_figures, "save", keep)
         code = main(["reproduce", "--out", str(out), "--fast"])
     return out, code, console.getvalue(), drawn
+
+
+@pytest.fixture
+def checkout(tmp_path, monkeypatch):
+    """A scratch directory that looks like the checkout to the pages' relative paths (``urdf/``)."""
+    (tmp_path / "urdf").symlink_to(URDF)
+    monkeypatch.chdir(tmp_path)
+    return tmp_path
+
+
+@pytest.fixture
+def stand_in(checkout, monkeypatch):
+    """The checkout, with ``ilc-pin`` on PATH for the shell that runs ``--plant-cmd``."""
+    import sys
+
+    monkeypatch.setenv("PATH", f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}")
+    return checkout

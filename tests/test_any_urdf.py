@@ -291,8 +291,8 @@ def test_a_degenerate_but_consistent_pose_task_still_converges(tmp_path, capsys)
 
 # ---------------------------------------------------------------------------- the zoo
 def _robot_table() -> dict[str, dict[str, str]]:
-    """The README's table of the arms ``--robot`` knows, by name."""
-    text = (ROOT / "README.md").read_text()
+    """The table of the arms ``--robot`` knows (docs/tutorials/own-urdf.md), by name."""
+    text = (ROOT / "docs" / "tutorials" / "own-urdf.md").read_text()
     start = text.index("| `--robot` | tool frame |")
     lines = text[start:].split("\n\n")[0].splitlines()
     header = [c.strip().strip("`") for c in lines[0].strip("|").split("|")]
@@ -303,7 +303,7 @@ def _robot_table() -> dict[str, dict[str, str]]:
 ZOO = _robot_table()
 
 
-def test_the_readme_table_lists_every_robot():
+def test_the_robot_table_lists_every_robot():
     assert sorted(ZOO) == sorted(EXAMPLE_ROBOTS)
     for name, row in ZOO.items():
         robot = load_example_robot(name)
@@ -363,7 +363,7 @@ def _zoo_run(tmp_path, argv, task):
 
 @pytest.mark.parametrize("name", sorted(ZOO))
 def test_the_zoo_learns_a_5cm_circle_from_the_shell(tmp_path, capsys, name):
-    """Each row of the README's robot table, run as it says, gives the table's numbers."""
+    """Each row of the robot table (docs/tutorials/own-urdf.md), run as it says, gives its numbers."""
     row = ZOO[name]
     wear = f"--scale {row['J (scaled)']}=1.02 --offset {row['K (offset)']}=0.003,0,0"
     manifest = _zoo_run(tmp_path, ["run", "--robot", name, "--wear", wear], row["task"])

@@ -360,7 +360,8 @@ def test_noise_is_seeded_per_trial(tmp_path):
 
 
 def test_the_readme_laws_table_is_the_benchmark():
-    """Every number of the README's trials-to-tolerance table, recomputed (``ilc-pin bench --laws``)."""
+    """Every number of the README's trials-to-tolerance table (shown in docs/ as a snippet), and of
+    what docs/tutorials/calibration.md says about it, recomputed (``ilc-pin bench --laws``)."""
     import re
 
     from conftest import ROOT
@@ -368,8 +369,10 @@ def test_the_readme_laws_table_is_the_benchmark():
     from ilc_pin.bench.laws import bench_laws
 
     readme = (ROOT / "README.md").read_text()
-    section = readme[readme.index("## What is wrong with the robot") :]
-    rows = [line for line in section.splitlines() if line.startswith("| ") and "mm |" in line]
+    table = readme[readme.index("--8<-- [start:laws]") : readme.index("--8<-- [end:laws]")]
+    rows = [line for line in table.splitlines() if line.startswith("| ") and "mm |" in line]
+    tutorial = (ROOT / "docs" / "tutorials" / "calibration.md").read_text()
+    section = tutorial[tutorial.index("## Trials to tolerance") :]
     report = bench_laws()
     assert len(rows) == len(report["cases"])
     for line, row in zip(rows, report["cases"], strict=True):

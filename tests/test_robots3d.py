@@ -17,13 +17,13 @@ WEAR = {
     "panda": "--scale panda_joint3=1.02 --scale panda_joint5=0.985 --offset panda_joint7=0,0.003,0",
     "ur5": "--scale elbow_joint=1.02 --scale wrist_1_joint=0.985 --offset wrist_2_joint=0.003,0,0",
 }
-# the README: "The same with an arm from example-robot-data (Panda, worn as in step 2, converges in 4 trials)"
+# docs/tutorials/own-urdf.md: "The same with an arm from example-robot-data (Panda, ... 4 trials)"
 README_TRIALS = {"panda": 4}
 
 
 def _check_learnt(out, trials: int | None) -> dict:
     """The run converged at the first trial whose error is below the default tol 1e-6 (metric
-    ``max``), after ``trials`` trials when the README gives the count, inside the bounds."""
+    ``max``), after ``trials`` trials when the tutorial gives the count, inside the bounds."""
     m = json.loads((out / "run.json").read_text())
     s = m["summary"]
     assert m["status"] == "converged" and s["metric"] == "max" and s["tol"] == 1e-6
@@ -59,7 +59,7 @@ def test_bundled_arm6_learns_its_worn_twin(tmp_path, capsys):
     out = tmp_path / "arm6"
     argv = ["run", "--nominal", str(URDF / "arm6_nominal.urdf"), "--actual", str(URDF / "arm6_worn.urdf")]
     assert main([*argv, "--max-trials", "6", "--out", str(out)]) == 0
-    _check_learnt(out, 4)  # the README's table in "Your own robot": converged at trial 4
+    _check_learnt(out, 4)  # the robot table of docs/tutorials/own-urdf.md: converged at trial 4
 
 
 @pytest.mark.parametrize("name", sorted(EXAMPLE_ROBOTS))
