@@ -9,7 +9,7 @@ trials to a max error of ``1e-6``, and with a 0.02 mm measurement noise (laser-t
 of twelve trials) and the trials to reach 1.5 times it. The wide sweep's first noisy trial is
 calibrated and its tool error on random in-limit configurations compared with the nominal's.
 FIGAROH, when installed, is not run here (it wants a YAML description and a subclass per
-robot); the README quotes its figures measured on the same kind of data.
+robot); docs/tutorials/calibration.md quotes its figures measured on the same kind of data.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """``ilc-pin reproduce``: every experiment of the paper beside the printed values.
 
-Writes ``DIR/reproduce.json`` (one key per experiment, see the README), the figures as PNG
+Writes ``DIR/reproduce.json`` (one key per experiment, see docs/paper.md), the figures as PNG
 (``fig3c.png``, ``fig3d.png``, ``fig4.png``, ``fig5.png``, ``literal_eq24.png``,
 ``arimoto.png``) and ``DIR/REPORT.md`` (each of our numbers beside the paper's, every
 difference explained). Each experiment is an entry of :data:`EXPERIMENTS`: a key of the JSON

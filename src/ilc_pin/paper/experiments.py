@@ -402,7 +402,7 @@ def stability(rows: Sequence[dict], setup: TwoLinkSetup | None = None) -> dict:
         "paper_claim": PAPER_STABLE_BELOW,
         "fastest_gamma_measured": fastest,
         "fastest_gamma_predicted": fastest_pred,
-        # details (see the README's reproduce.json section)
+        # details (see docs/paper.md, reproduce.json)
         "converged_trial": conv.index,
         "measured_bound_next": edge_next,
         "fastest_gammas_measured": tied,

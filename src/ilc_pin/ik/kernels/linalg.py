@@ -2,7 +2,7 @@
 on the null space of ``J``, least-squares multipliers and stationarity, small dense solves.
 
 The kernels of :mod:`ilc_pin.ik` replace numpy glue that cost 2-5 us per operation whatever the
-number of samples (README, Performance) by one loop over the samples, compiled by numba when a
+number of samples (docs/performance.md) by one loop over the samples, compiled by numba when a
 trial is large enough to repay numba's start-up (:mod:`~ilc_pin.ik.kernels.dispatch`;
 ``cache=True``: the machine code is kept in ``__pycache__`` and reloaded by later processes).
 The kernels the single-sample IK calls also have a numpy form, run until they are compiled.
