@@ -4,7 +4,7 @@
 The study is ``ilc-pin study``'s default profile (the bundled planar 4-link arm on the
 figure-eight under Eq. 23's limits, stop below 1e-6 m or after 20 trials) over ``--robots``
 twins worn by N(0, (5 mm)^2) per origin coordinate, gains 0.8 and 1: ``2 x robots`` rows, in
-the automatic batches (at most 16 rows per task, at least 4 tasks per worker). Each repeat starts
+the automatic batches (at most 8 rows per task, at least 4 tasks per worker). Each repeat starts
 a fresh :class:`distributed.LocalCluster` (single-threaded worker processes, as ``ilc-pin
 study --workers W``) and runs every row (:func:`ilc_pin.studies.engine.run_rows`); 1 and 2
 workers alternate. Reported, as medians over ``--repeats``:

@@ -97,7 +97,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="a local cluster of W single-threaded workers (default: cores)",
     )
     g.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="an existing Dask cluster's scheduler")
-    g.add_argument("--batch", metavar="ROWS", type=int, help="rows per task (default: automatic, <= 16)")
+    g.add_argument("--batch", metavar="ROWS", type=int, help="rows per task (default: automatic, <= 8)")
     g = parser.add_argument_group("output")
     g.add_argument("--out", metavar="DIR", required=True, help="the study directory (rerun: the same DIR)")
 

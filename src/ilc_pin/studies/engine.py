@@ -30,8 +30,9 @@ __all__ = ["EngineReport", "INSTALL", "batches", "require_dask", "run_rows"]
 INSTALL = "pip install 'dask[distributed]' pyarrow"
 """The exact command that installs what ``ilc-pin study`` needs (or the extra ``ilc_pin[dask]``)."""
 
-MAX_BATCH = 16
-"""At most this many rows per task (a lost task costs little; progress stays fine-grained)."""
+MAX_BATCH = 8
+"""At most this many rows per task (a lost task costs little; progress stays fine-grained; the
+last tasks balance the workers: 1.79x on 2 workers with 8, 1.66x with 16, scripts/bench_study.py)."""
 TASKS_PER_SLOT = 4
 """At least this many tasks per worker thread when the study is large enough (load balance)."""
 
