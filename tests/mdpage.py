@@ -172,3 +172,20 @@ def in_order(shown: str, out: str) -> bool:
     """Every line of ``shown`` is a line of ``out``, in the same order."""
     lines = iter(out.splitlines())
     return all(any(line == got for got in lines) for line in shown.splitlines())
+
+
+def options(command: str) -> set[str]:
+    """The option strings of ``ilc-pin COMMAND`` (without ``-h``/``--help``), from the parser."""
+    from ilc_pin.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction"]
+    return {o for a in sub.choices[command]._actions for o in a.option_strings} - {"-h", "--help"}
+
+
+def commands() -> list[str]:
+    """Every ``ilc-pin`` sub-command, in the parser's order."""
+    from ilc_pin.cli import build_parser
+
+    (sub,) = [a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"]
+    return list(sub.choices)

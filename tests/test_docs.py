@@ -19,10 +19,10 @@ import sys
 import numpy as np
 import pytest
 from conftest import ROOT
-from mdpage import PLACEHOLDER, Page, cli
+from mdpage import PLACEHOLDER, Page, cli, commands, options
 
 import ilc_pin
-from ilc_pin.cli import build_parser, main
+from ilc_pin.cli import main
 from ilc_pin.errors import IlcPinError
 
 DOCS = ROOT / "docs"
@@ -91,7 +91,7 @@ def test_every_module_is_in_the_api_reference_except_the_sub_commands():
     documented = set()
     for page in (DOCS / "api").glob("*.md"):
         documented |= set(re.findall(r"^::: ([\w.]+)$", page.read_text(), re.MULTILINE))
-    sub_commands = {f"ilc_pin.cli.{name.replace('-', '_')}" for name in _commands()}
+    sub_commands = {f"ilc_pin.cli.{name.replace('-', '_')}" for name in commands()}
     wanted = set(_modules()) - sub_commands - {"ilc_pin", "ilc_pin.cli"}
     assert documented == wanted, (wanted - documented, documented - wanted)
     index = Page("docs/api/index.md").text  # the top-level names, each in the overview's table
@@ -152,27 +152,16 @@ def test_every_example_on_the_troubleshooting_page_prints_the_line_it_shows(chec
 
 
 # ---------------------------------------------------------------------------- the command-line page
-def _options(command: str) -> set[str]:
-    parser = build_parser()
-    (sub,) = [a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction"]
-    return {o for a in sub.choices[command]._actions for o in a.option_strings} - {"-h", "--help"}
-
-
-def _commands() -> list[str]:
-    (sub,) = [a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"]
-    return list(sub.choices)
-
-
 def test_the_run_flag_table_documents_exactly_the_run_flags():
     rows = CLI_PAGE.table("| flag | meaning |")
     flags = {f for row in rows for f in re.findall(r"(--[a-z][\w-]*)", row["flag"])}
-    assert flags == _options("run")
+    assert flags == options("run")
 
 
 def test_the_bench_options_are_the_bench_flags():
     perf = Page("docs/performance.md").section("Method")
-    options = set(re.findall(r"`(--[a-z][\w-]*)", perf.split("Options:")[1].split("\n\n")[0]))
-    assert options | {"--json"} == _options("bench")
+    listed = set(re.findall(r"`(--[a-z][\w-]*)", perf.split("Options:")[1].split("\n\n")[0]))
+    assert listed | {"--json"} == options("bench")
     assert "`--json FILE` writes the same table" in perf
 
 

@@ -15,9 +15,8 @@ import re
 
 import numpy as np
 from conftest import ROOT
-from mdpage import Page
+from mdpage import Page, commands, options
 
-from ilc_pin.cli import build_parser
 from ilc_pin.paper import experiments as paper
 
 README = Page("README.md")
@@ -88,17 +87,6 @@ def test_minimal_example_converges_and_prints_status_and_eq15_per_trial():
 
 
 # ---------------------------------------------------------------------------- the command table
-def _options(command: str) -> set[str]:
-    parser = build_parser()
-    (sub,) = [a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction"]
-    return {o for a in sub.choices[command]._actions for o in a.option_strings} - {"-h", "--help"}
-
-
-def _commands() -> list[str]:
-    (sub,) = [a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction"]
-    return list(sub.choices)
-
-
 def test_the_command_table_lists_every_command_with_flags_it_has():
     rows = README.table("| command | what it does |")
     listed = {}
@@ -106,10 +94,10 @@ def test_the_command_table_lists_every_command_with_flags_it_has():
         words = row["command"].split()
         assert words[0] == "ilc-pin"
         listed[words[1]] = set(re.findall(r"(?<![\w-])--?[a-z][\w-]*", row["command"]))
-    assert set(listed) == set(_commands())
+    assert set(listed) == set(commands())
     for command, flags in listed.items():
-        assert flags <= _options(command), (command, flags - _options(command))
-    assert listed["demo"] == _options("demo")  # the demo's flags are only documented here
+        assert flags <= options(command), (command, flags - options(command))
+    assert listed["demo"] == options("demo")  # the demo's flags are only documented here
 
 
 # ---------------------------------------------------------------------------- the paper's numbers

@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..files import write_text_atomic
-from .measurements import MeasurementError, _rows
+from .measurements import MeasurementError, _rows, read_bytes
 
 __all__ = ["CampaignData", "read_campaign", "write_campaign"]
 
@@ -117,12 +117,7 @@ def read_campaign(path: str | Path, joint_names: Sequence[str]) -> CampaignData:
         MeasurementError: anything the module docstring lists as refused.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise MeasurementError(path, "no such file") from None
-    except OSError as exc:
-        raise MeasurementError(path, exc.strerror or str(exc)) from None
+    data = read_bytes(path)
     header, rows = _rows(path, data)
     markers, joints, ignored = _columns(path, header, joint_names)
     numbers = sorted(markers)

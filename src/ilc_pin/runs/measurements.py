@@ -32,7 +32,7 @@ import numpy as np
 from ..errors import IlcPinError
 from ..task import Task
 
-__all__ = ["Measurement", "MeasurementError", "read_command", "read_measurement"]
+__all__ = ["Measurement", "MeasurementError", "read_bytes", "read_command", "read_measurement"]
 
 _MISSING = ("", "nan")
 _QUATERNION_TOL = 1e-3  # |q| may differ from 1 by this much (rounded output); it is then normalised
@@ -80,6 +80,17 @@ def _rows(path: Path, data: bytes) -> tuple[list[str], list[list[str]]]:
     return header, rows[1:]
 
 
+def read_bytes(path: Path) -> bytes:
+    """The bytes of a file ilc-pin reads; a missing or unreadable one is a
+    :class:`MeasurementError` naming it."""
+    try:
+        return path.read_bytes()
+    except FileNotFoundError:
+        raise MeasurementError(path, "no such file") from None
+    except OSError as exc:
+        raise MeasurementError(path, exc.strerror or str(exc)) from None
+
+
 def read_measurement(
     path: str | Path,
     task: Task,
@@ -106,12 +117,7 @@ def read_measurement(
         MeasurementError: anything listed in the module docstring.
     """
     path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        raise MeasurementError(path, "no such file") from None
-    except OSError as exc:
-        raise MeasurementError(path, exc.strerror or str(exc)) from None
+    data = read_bytes(path)
     sha = hashlib.sha256(data).hexdigest()
     for trial, other in sorted((earlier or {}).items()):
         if other == sha:
