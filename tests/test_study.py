@@ -402,6 +402,14 @@ def test_an_output_that_is_not_a_study_is_refused(tmp_path):
         assert _hashes(tmp_path) == before
 
 
+def test_a_scheduler_that_does_not_answer_is_one_line_and_nothing_written(tmp_path):
+    port = _free_port()  # nothing listens there
+    out = tmp_path / "out"
+    code, _, stderr = _cli(*STUDY, "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(out))
+    assert code == 2 and f"--scheduler tcp://127.0.0.1:{port}: cannot connect" in stderr, stderr
+    assert stderr.count("\n") == 1 and not out.exists()
+
+
 def test_without_dask_the_study_names_the_install_command(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
     code, _, stderr = _cli(*STUDY, "--out", str(tmp_path / "out"))

@@ -225,7 +225,6 @@ def _compute(args, spec, rows, store, total) -> None:
     from ..studies.engine import run_rows
 
     workers = args.workers if args.workers is not None else (None if args.scheduler else os.cpu_count() or 1)
-    store.start({"workers": workers, "scheduler": args.scheduler, "batch": args.batch, "rows": len(rows)})
     bar = _Bar(total, len(store.rows))
 
     def on_batch(result: dict[str, Any]) -> None:
@@ -234,9 +233,21 @@ def _compute(args, spec, rows, store, total) -> None:
 
     old = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        report = run_rows(spec, rows, on_batch, workers=workers, scheduler=args.scheduler, batch=args.batch)
+        report = run_rows(
+            spec,
+            rows,
+            on_batch,
+            workers=workers,
+            scheduler=args.scheduler,
+            batch=args.batch,
+            on_connected=lambda: store.start(
+                {"workers": workers, "scheduler": args.scheduler, "batch": args.batch, "rows": len(rows)}
+            ),
+        )
     except KeyboardInterrupt:
         bar.close()
+        if not store.started:  # stopped before the cluster answered: nothing written
+            raise
         store.finish("interrupted")
         print(
             f"ilc-pin: stopped; {len(store.rows)} of {total} rows kept in {store.path}; rerun the same "

@@ -129,9 +129,12 @@ def run_rows(
     workers: int | None = None,
     scheduler: str | None = None,
     batch: int | None = None,
+    on_connected: Callable[[], None] | None = None,
 ) -> EngineReport:
     """Run ``rows`` of the study ``spec`` on Dask; ``on_batch(result)`` for each finished task
-    (:func:`~ilc_pin.studies.runner.run_batch`'s result). ``KeyboardInterrupt`` cancels what is
+    (:func:`~ilc_pin.studies.runner.run_batch`'s result); ``on_connected()`` once the cluster
+    answers, before any task is sent (a scheduler that cannot be reached raises a
+    :class:`ConfigurationError` before it). ``KeyboardInterrupt`` cancels what is
     still queued and stops the cluster (a local one) before it propagates."""
     from distributed import as_completed
 
@@ -141,6 +144,8 @@ def run_rows(
     try:
         report.start_s = time.perf_counter() - t0
         report.workers = sum(client.nthreads().values())
+        if on_connected is not None:
+            on_connected()
         work = batches(rows, report.workers, batch)
         digest = spec_digest(spec)
         t1 = time.perf_counter()

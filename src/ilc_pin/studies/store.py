@@ -111,6 +111,7 @@ class StudyStore:
     def __init__(self, path: Path, manifest: dict[str, Any], rows: dict[int, dict[str, Any]], resumed: bool):
         self.path, self.manifest, self.rows, self.resumed = path, manifest, rows, resumed
         self._merged = time.monotonic()
+        self.started = False  # this invocation wrote study.json (start())
 
     @classmethod
     def open(
@@ -193,6 +194,7 @@ class StudyStore:
         self.manifest["invocations"].append({"started": _now(), **to_jsonable(invocation)})
         self.manifest.update(status="running", done=len(self.rows), versions=_versions())
         write_json_atomic(self.path / STUDY_FILE, self.manifest)
+        self.started = True
 
     def add(self, rows: list[dict[str, Any]]) -> None:
         """Store the finished rows of one batch (a part file at once; merged every few seconds)."""
