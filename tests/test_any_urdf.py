@@ -264,8 +264,30 @@ def test_a_pose_task_the_chain_cannot_perform_is_refused_before_trial_1(tmp_path
     assert main(["run", "--robot", "so101", "--task", "pose", "--out", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
-    assert "pose task asks for 6 independent tool motions" in err and "has 5 joints" in err
+    assert "pose task asks for 6 independent tool motions" in err and "gives only 5 (5 joints)" in err
     assert "use --task position" in err and not (tmp_path / "run").exists()
+
+
+def test_the_motions_a_chain_gives_are_its_generic_rank_not_its_joint_count(tmp_path, capsys):
+    from ilc_pin.task import fitting_task, generic_rank, make_task
+
+    planar = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
+    arm6 = load_robot(URDF / "arm6_nominal.urdf", "tool")
+    ranks = {name: generic_rank(make_task(name), planar) for name in ("xy", "position", "pose")}
+    assert ranks == {"xy": 2, "position": 2, "pose": 3}  # x, y (and yaw): 4 joints, no z
+    assert generic_rank(make_task("pose"), arm6) == 6
+    assert (
+        fitting_task(make_task("pose"), planar) == "xy"
+        and fitting_task(make_task("position"), planar) == "xy"
+    )
+    assert fitting_task(make_task("pose"), arm6) == "position"
+    # 4 joints >= 3 position coordinates, yet no z: a circle across z is refused before trial 1
+    out = tmp_path / "run"
+    code = main(["run", "--task", "position", "--normal", "x", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.count("\n") == 1 and not out.exists(), err
+    assert "position task asks for 3 independent tool motions" in err and "gives only 2 (4 joints)" in err
+    assert err.rstrip().endswith("use --task xy")
 
 
 def test_a_stalling_underactuated_run_stops_with_the_reason(tmp_path, capsys):
@@ -279,7 +301,7 @@ def test_a_stalling_underactuated_run_stops_with_the_reason(tmp_path, capsys):
     manifest = json.loads((out / "run.json").read_text())
     assert manifest["status"] == "underactuated" and len(manifest["trials"]) == 2
     assert "the pose task asks for 6 independent tool motions" in captured.err
-    assert "has 4 joints; the position task fits it" in captured.err
+    assert "gives only 3 (4 joints); the xy task fits it" in captured.err  # x, y, yaw; no z
 
 
 def test_a_degenerate_but_consistent_pose_task_still_converges(tmp_path, capsys):

@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .task import fitting_task
+from .task import fitting_task, generic_rank
 
 __all__ = [
     "CONVERGED",
@@ -109,24 +109,28 @@ def noise_level(trials: Sequence, predict=None) -> float | None:
 
 
 def underactuated_reason(robot, task, trials: Sequence) -> tuple[str, str] | None:
-    """``(UNDERACTUATED, reason)`` when the arm has fewer joints than the task has dimensions (a
-    6-D pose on a 5-joint chain), the last trial's IK left samples unreachable, and learning has
-    stopped winning: the error fell by less than 10 % since the trial before. Learning cannot add
-    the motions the joints do not give, so the run stops there instead of trying until the error
-    grows. A degenerate but consistent task (the planar arm's pose, whose out-of-plane
-    coordinates never change) keeps learning: its error falls by 23 % or more per trial even
-    while its IK reports samples out of the nominal model's reach. ``None`` otherwise."""
+    """``(UNDERACTUATED, reason)`` when the chain cannot move the tool in every direction of the
+    task (its :func:`~ilc_pin.task.generic_rank` is below ``task.dim``: a 6-D pose on a 5-joint
+    chain), the last trial's IK left samples unreachable, and learning has stopped winning: the
+    error fell by less than 10 % since the trial before. Learning cannot add the motions the
+    joints do not give, so the run stops there instead of trying until the error grows. A
+    degenerate but consistent task (the planar arm's pose, whose out-of-plane coordinates never
+    change) keeps learning: its error falls by 23 % or more per trial even while its IK reports
+    samples out of the nominal model's reach. ``None`` otherwise."""
     record = trials[-1]
     unreachable = record.ik_status.get("unreachable", 0)
-    if not unreachable or robot.nq >= task.dim or len(trials) < 2:
+    if not unreachable or len(trials) < 2:
         return None
     before, now = trials[-2].e_norm, record.e_norm
     if not (math.isfinite(before) and math.isfinite(now)) or now < 0.9 * before:
         return None
-    fit = fitting_task(task, robot.nq)
+    rank = generic_rank(task, robot)
+    if rank >= task.dim:
+        return None
+    fit = fitting_task(task, robot)
     return UNDERACTUATED, (
         f"{unreachable} of {len(record.theta)} samples unreachable in trial {record.index} and the error "
         f"no longer falls ({before:.3g} -> {now:.3g}): the {task.name} task asks for {task.dim} "
-        f"independent tool motions and the chain to {robot.frame_name!r} has {robot.nq} joints"
-        + (f"; the {fit} task fits it" if fit else "")
+        f"independent tool motions and the chain to {robot.frame_name!r} gives only {rank} "
+        f"({robot.nq} joints)" + (f"; the {fit} task fits it" if fit else "")
     )

@@ -34,6 +34,7 @@ __all__ = [
     "WELL_CONDITIONED",
     "conditioning",
     "fitting_task",
+    "generic_rank",
     "make_task",
     "motion_deficit",
     "pose_to_se3",
@@ -208,11 +209,14 @@ def motion_deficit(task: Task, robot: Robot, q: np.ndarray, targets: np.ndarray)
     return rank, worst
 
 
-def fitting_task(task: Task, joints: int) -> str | None:
-    """The largest built-in task smaller than ``task`` that ``joints`` joints can perform in
-    general: ``position`` for a pose, ``xy`` for a position; ``None`` when there is none."""
-    for name, dim in (("position", 3), ("xy", 2)):
-        if dim < task.dim and joints >= dim:
+def fitting_task(task: Task, robot: Robot) -> str | None:
+    """The largest built-in task smaller than ``task`` whose every direction ``robot``'s chain can
+    move the tool in (its :func:`generic_rank` equals its dimension): ``position`` or ``xy`` for a
+    pose (``xy`` for a planar arm, whose position task lacks z), ``xy`` for a position; ``None``
+    when there is none."""
+    for name in ("position", "xy"):
+        candidate = make_task(name)
+        if candidate.dim < task.dim and generic_rank(candidate, robot) >= candidate.dim:
             return name
     return None
 
@@ -264,6 +268,16 @@ def conditioning(task: Task, robot: Robot, q: np.ndarray) -> float:
     q = np.asarray(q, dtype=float)
     reach = _reach(robot)
     sigma = _scaled_singular_values(task, robot, q, reach)
+    rank = max(_rank(sigma), generic_rank(task, robot))
+    return float(sigma[rank - 1]) if rank else 0.0
+
+
+def generic_rank(task: Task, robot: Robot) -> int:
+    """How many independent tool motions of ``task`` the chain gives at all: the largest rank of
+    the task Jacobian (tolerance ``1e-6 sigma_max``, translation rows per unit of reach) at 8
+    postures drawn inside the bounds with a fixed seed (continuous joints in [-pi, pi]). Below
+    ``task.dim`` for a 6-D pose on a 5-joint chain, or for a planar arm's position (no z)."""
+    reach = _reach(robot)
     lo = np.where(
         np.isfinite(robot.lower),
         robot.lower,
@@ -271,8 +285,4 @@ def conditioning(task: Task, robot: Robot, q: np.ndarray) -> float:
     )
     hi = np.where(np.isfinite(robot.upper), robot.upper, lo + 2 * np.pi)
     rng = np.random.default_rng(0)
-    rank = max(
-        [_rank(sigma)]
-        + [_rank(_scaled_singular_values(task, robot, rng.uniform(lo, hi), reach)) for _ in range(8)]
-    )
-    return float(sigma[rank - 1]) if rank else 0.0
+    return max(_rank(_scaled_singular_values(task, robot, rng.uniform(lo, hi), reach)) for _ in range(8))

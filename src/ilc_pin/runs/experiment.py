@@ -39,7 +39,15 @@ from ..files import to_jsonable
 from ..gains import Gain, make_gain, make_schedule
 from ..robot import Robot, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
-from ..task import WELL_CONDITIONED, Task, conditioning, fitting_task, make_task, motion_deficit
+from ..task import (
+    WELL_CONDITIONED,
+    Task,
+    conditioning,
+    fitting_task,
+    generic_rank,
+    make_task,
+    motion_deficit,
+)
 from ..wear import parse_wear_spec, wear_urdf
 from .directory import sha256_bytes, sha256_file
 from .reference import reference_from_settings
@@ -277,18 +285,21 @@ def _start(s: dict[str, Any], task: Task, robot: Robot, limited: Robot) -> tuple
 
 
 def _check_task_fits(task: Task, robot: Robot, start: np.ndarray, reference: np.ndarray) -> None:
-    """Refuse a task with more dimensions than the chain has joints when the reference asks, from a
-    non-singular start, for motions the joints do not give (to first order, more than 5 % of a
-    sample's displacement); a degenerate but consistent task (the planar arm's pose) passes."""
-    if robot.nq >= task.dim:
+    """Refuse a task with more dimensions than the chain gives tool motions
+    (:func:`~ilc_pin.task.generic_rank`) when the reference asks, from a non-singular start, for
+    motions the joints do not give (to first order, more than 5 % of a sample's displacement); a
+    degenerate but consistent task (the planar arm's pose) passes."""
+    generic = generic_rank(task, robot)
+    if generic >= task.dim:
         return
     rank, outside = motion_deficit(task, robot, start, reference)
-    if rank < robot.nq or outside <= 0.05:  # a singular start says nothing; the trials will tell
+    if rank < generic or outside <= 0.05:  # a singular start says nothing; the trials will tell
         return
-    fit = fitting_task(task, robot.nq)
+    fit = fitting_task(task, robot)
     raise ConfigurationError(
         f"the {task.name} task asks for {task.dim} independent tool motions and the chain to "
-        f"{robot.frame_name!r} has {robot.nq} joints: the reference asks for motions they do not give "
+        f"{robot.frame_name!r} gives only {generic} ({robot.nq} joints): the reference asks for motions "
+        "they do not give "
         f"({outside:.0%} of a sample's displacement)" + (f"; use --task {fit}" if fit else "")
     )
 
