@@ -427,3 +427,24 @@ def test_the_scaling_benchmark_runs_and_finds_the_same_rows():
     assert "study: 4 rows (2 twins x 2 gains), median of 1 repeats" in done.stdout
     assert "speed-up of 2 workers over 1:" in done.stdout
     assert "rows identical with 1 and 2 workers, in every repeat: True" in done.stdout
+
+
+def test_the_local_cluster_listens_on_the_loopback_only():
+    import psutil
+
+    from ilc_pin.studies.engine import _connect
+
+    client, cluster = _connect(2, None)
+    try:
+        me = psutil.Process()
+        listening = [
+            c.laddr.ip
+            for p in [me, *me.children(recursive=True)]
+            for c in p.net_connections(kind="inet")
+            if c.status == psutil.CONN_LISTEN
+        ]
+        assert len(client.nthreads()) == 2
+        assert len(listening) >= 3 and set(listening) == {"127.0.0.1"}, listening  # scheduler + workers
+    finally:
+        client.close()
+        cluster.close()
