@@ -167,6 +167,75 @@ def test_a_frame_named_like_a_joint_is_the_body_frame():
     assert "gripperStator" in info.value.frames
 
 
+def _hand_arm(tmp_path):
+    """A planar 3-link arm whose last joint is named like the link it moves from ('hand')."""
+    return _write(
+        tmp_path,
+        "hand",
+        _link("base") + _link("upper") + _link("hand") + _link("finger") + _link("tip")
+        + _joint("shoulder", "revolute", "base", "upper")
+        + _joint("elbow", "revolute", "upper", "hand", xyz="1 0 0")
+        + _joint("hand", "revolute", "hand", "finger", xyz="0.5 0 0")
+        + _joint("tip_joint", "fixed", "finger", "tip", xyz="0.2 0 0"),
+    )  # fmt: skip
+
+
+def _full_pose(urdf, ee, values) -> pin.SE3:
+    """The BODY frame ``ee`` by Pinocchio on the URDF as written, joints at ``values`` (others 0)."""
+    model = pin.buildModelFromUrdf(str(urdf))
+    data, q = model.createData(), np.zeros(model.nq)
+    for name, value in values.items():
+        q[model.joints[model.getJointId(name)].idx_q] = value
+    pin.framesForwardKinematics(model, data, q)
+    return pin.SE3(data.oMf[model.getFrameId(ee, pin.FrameType.BODY)])
+
+
+@pytest.mark.parametrize(("ee", "lock"), [("hand", {}), ("tip", {"hand": 0.4}), ("finger", {"hand": -0.3})])
+def test_a_locked_joint_named_like_a_link_is_locked_and_every_frame_keeps_its_name(tmp_path, ee, lock):
+    """Pinocchio's buildReducedModel looks frames up by name alone ("Several frames match")."""
+    path = _hand_arm(tmp_path)
+    robot = load_robot(path, ee, lock=lock)
+    assert robot.joint_names == ["shoulder", "elbow"]
+    assert robot.off_chain == (() if lock else ("hand",)) and dict(robot.locked) == lock
+    full = pin.buildModelFromUrdf(str(path))
+    assert sorted(robot.frame_names) == sorted(f.name for f in full.frames)  # no temporary name left
+    kinds = sorted(str(f.type) for f in robot.model.frames if f.name == "hand")
+    assert kinds == ["BODY", "FIXED_JOINT"]  # the link, and the joint now fixed
+    tool = robot.model.frames[robot.frame_id]
+    assert tool.name == ee and tool.type == pin.FrameType.BODY
+    for q in ([0.0, 0.0], [0.3, -1.1], [-1.9, 1.7]):
+        want = _full_pose(path, ee, {"shoulder": q[0], "elbow": q[1], **lock})
+        np.testing.assert_allclose(robot.placement(q).homogeneous, want.homogeneous, atol=1e-12)
+    with pytest.raises(FrameNotFound) as info:
+        robot.with_frame("palm")
+    assert sorted(info.value.frames) == sorted(f.name for f in full.frames)
+
+
+SO100 = ROBOTS / "so_arm_description" / "urdf" / "so100.urdf"  # link and joint 'gripper'
+
+
+@pytest.mark.parametrize(
+    ("ee", "off_chain"), [("gripper", ("gripper",)), ("wrist", ("wrist_roll", "gripper"))]
+)
+def test_so100_upstream_of_its_gripper_joint_loads_with_its_own_frame_names(ee, off_chain):
+    robot = load_robot(SO100, ee)
+    assert robot.off_chain == off_chain and robot.nq == 6 - len(off_chain)
+    full = pin.buildModelFromUrdf(str(SO100))
+    assert sorted(robot.frame_names) == sorted(f.name for f in full.frames)
+    assert robot.model.frames[robot.frame_id].name == ee
+    q = np.array([-0.34, 1.2, -0.31, 1.14, 0.67][: robot.nq])
+    want = _native_tool_pose(SO100, ee, robot.joint_names, q)
+    np.testing.assert_allclose(robot.placement(q).homogeneous, want.homogeneous, atol=1e-12)
+
+
+@pytest.mark.parametrize("ee", ["gripper", "wrist"])
+def test_so100_learns_a_circle_from_its_file(tmp_path, capsys, ee):
+    argv = ["run", "--nominal", str(SO100), "--ee", ee, "--task", "position"]
+    manifest = _zoo_run(tmp_path, [*argv, "--wear", "--scale elbow_flex=1.02"], "position")
+    assert manifest["robots"]["nominal"]["ee"] == ee and len(manifest["trials"]) == 4
+    assert f"end-effector {ee!r}" in capsys.readouterr().out
+
+
 def test_no_frame_lookup_without_a_frame_type_in_the_package():
     calls = []
     for path in (ROOT / "src" / "ilc_pin").rglob("*.py"):

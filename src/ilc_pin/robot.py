@@ -16,7 +16,7 @@ Any URDF a user brings, as measured on example-robot-data's arms:
   continuous joint. ``--limits`` may bound one like any revolute joint.
 * **frames by name**: a body or operational frame is preferred to a joint frame of the same name
   (they coincide for fixed joints; z1's ``gripperStator``, SO-100's ``gripper``), see
-  :func:`find_frame`.
+  :func:`find_frame`; locking a joint named like a link keeps both frames, with their names.
 * **the tool's chain only**: joints that do not move the end-effector frame (the other arm,
   the head, the wheels, the grippers of a tree robot) are locked, at zero projected onto their
   bounds (Pinocchio's neutral configuration for joints of more coordinates) and listed in
@@ -347,15 +347,50 @@ def _reduce(full: pin.Model, path: Path, lower, upper, lock: Mapping[str, float]
             k = jmodel.idx_q
             q_ref[k] = float(lock[joint]) if joint in lock else min(max(0.0, lower[k]), upper[k])
         ids.append(full.getJointId(joint))
+    unique, original_names = _unique_frame_names(full)
     try:
-        model = pin.buildReducedModel(full, sorted(ids), q_ref)
+        model = pin.buildReducedModel(unique, sorted(ids), q_ref)
     except Exception as exc:  # noqa: BLE001 - pinocchio raises bare RuntimeError/ValueError
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise UnsupportedRobot(
             f"{path}: cannot lock {', '.join(lock) or 'the joints off the tool chain'} ({first})"
         ) from None
+    for frame in model.frames:  # the names users see: the URDF's, not the temporary ones
+        frame.name = original_names.get(frame.name, frame.name)
     keep = [full.joints[full.getJointId(j)].idx_q for j in _coordinate_joints(model)]
     return model, lower[keep], upper[keep]
+
+
+def _unique_frame_names(model: pin.Model) -> tuple[pin.Model, dict[str, str]]:
+    """``model``, or a copy whose frames that share a name with another frame are renamed to
+    unique temporary names, and ``{temporary: original}``.
+
+    Pinocchio 4.1's ``buildReducedModel`` finds frames by name without a type (a locked joint's
+    frame, a frame's previous frame), so a locked joint named like a link (SO-100's ``gripper``)
+    raises "Several frames match the filter". Joint frames keep their names (the joint's name is
+    how it finds them) and so does the universe frame; the others that clash are renamed, and
+    their names restored on the reduced model, whose frames keep their types.
+    """
+    count: dict[str, int] = {}
+    for frame in model.frames:
+        count[frame.name] = count.get(frame.name, 0) + 1
+    clashing = [
+        i
+        for i, frame in enumerate(model.frames)
+        if i > 0 and count[frame.name] > 1 and frame.type != pin.FrameType.JOINT
+    ]
+    if not clashing:
+        return model, {}
+    copy, taken, original = model.copy(), set(count) | set(model.names), {}
+    for i in clashing:
+        name = copy.frames[i].name
+        temporary = f"{name}#ilc_pin{i}"
+        while temporary in taken:
+            temporary += "_"
+        taken.add(temporary)
+        original[temporary] = name
+        copy.frames[i].name = temporary
+    return copy, original
 
 
 def parse_limit_overrides(specs: Sequence[str]) -> dict[str, tuple[float, float]]:
