@@ -321,6 +321,16 @@ def test_a_floating_joint_off_the_chain_is_locked(tmp_path):
     assert robot.joint_names == ["arm"] and robot.off_chain == ("hover",)
 
 
+def test_the_settings_call_a_continuous_joint_given_limits_bounded(tmp_path, capsys):
+    path = str(_spinner(tmp_path))
+    argv = ["run", "--nominal", path, "--ee", "tool", "--task", "xy", "--max-trials", "1"]
+    main([*argv, "--out", str(tmp_path / "free")])
+    assert "continuous: spin (unbounded angles [rad]" in capsys.readouterr().out
+    main([*argv, "--limits", "spin=-3:3", "--out", str(tmp_path / "bounded")])
+    out = capsys.readouterr().out
+    assert "continuous:" not in out and "--limits overrides" in out
+
+
 def test_a_continuous_joint_given_limits_is_bounded_in_the_ik(tmp_path):
     robot = load_robot(_spinner(tmp_path), "tool", limits={"spin": (-0.5, 0.5)})
     solver = IKSolver(robot, PlanarTask())

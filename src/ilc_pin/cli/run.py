@@ -206,8 +206,10 @@ def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
             f"chain:   {nom.nq} joints move {nom.frame_name!r}; {len(nom.off_chain)} others do not and are "
             f"locked ({names})"
         )
-    if nom.continuous:
-        print(f"continuous: {', '.join(nom.continuous)} (unbounded angles [rad], unwrapped along samples)")
+    k = {joint: i for i, joint in enumerate(nom.joint_names)}
+    unbounded = [j for j in nom.continuous if np.isinf(nom.lower[k[j]]) and np.isinf(nom.upper[k[j]])]
+    if unbounded:  # a continuous joint given --limits is bounded like a revolute joint
+        print(f"continuous: {', '.join(unbounded)} (unbounded angles [rad], unwrapped along samples)")
     print(f"task:    {exp.task.name}; reference: {exp.reference_label}")
     print(f"start:   {exp.resolved['start_from']}: {np.round(exp.start, 4).tolist()}")
     metric = _METRIC_NAMES.get(exp.metric, exp.metric)
