@@ -8,8 +8,9 @@ trials to a max error of ``1e-6``, and with a 0.02 mm measurement noise (laser-t
 ``NoisyPlant``, seeded), reporting each law's error floor (the median max error of its last four
 of twelve trials) and the trials to reach 1.5 times it. The wide sweep's first noisy trial is
 calibrated and its tool error on random in-limit configurations compared with the nominal's.
-FIGAROH, when installed, is not run here (it wants a YAML description and a subclass per
-robot); docs/tutorials/calibration.md quotes its figures measured on the same kind of data.
+FIGAROH is not run here (it wants a YAML description and a subclass per robot, and ~1 GB in a
+venv of its own): ``scripts/bench_figaroh.py`` runs it beside ``ilc_pin.calibration.calibrate``
+on the same recorded data, and docs/tutorials/calibration.md records its table.
 """
 
 from __future__ import annotations
@@ -168,9 +169,12 @@ def bench_laws(seed: int = 0, log=None, noisy: bool = True) -> dict:
     try:
         import figaroh  # noqa: F401
 
-        figaroh_note = "installed, not run: it needs a YAML robot description and a subclass"
+        figaroh_note = "installed; compared on the same data by scripts/bench_figaroh.py (run it here)"
     except ImportError:
-        figaroh_note = "not installed (pip install figaroh: ~1 GB, 60 packages); its column is skipped"
+        figaroh_note = (
+            "not installed (~1 GB, 60 packages); scripts/bench_figaroh.py compares it on the same data, "
+            "in a venv of its own (its docstring says how)"
+        )
     return {"tol": TOL, "noise": NOISE, "max_trials": MAX_TRIALS, "cases": rows, "figaroh": figaroh_note}
 
 
