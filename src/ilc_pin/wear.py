@@ -183,25 +183,27 @@ def make_wear_spec(
 ) -> WearSpec:
     """A :class:`WearSpec` from ``JOINT=FACTOR``, ``JOINT=DX,DY,DZ`` and ``JOINT=RAD`` items (each
     joint once per kind)."""
-    scales: dict[str, float] = {}
-    for text in scale:
-        joint, factor = _parse_joint_value("--scale", text, "JOINT=FACTOR, e.g. joint3=1.02")
-        if joint in scales:
-            raise ConfigurationError(f"--scale: joint {joint!r} given twice")
-        scales[joint] = factor
-    offsets: dict[str, tuple[float, float, float]] = {}
-    for text in offset:
-        joint, delta = _parse_offset(text)
-        if joint in offsets:
-            raise ConfigurationError(f"--offset: joint {joint!r} given twice")
-        offsets[joint] = delta
-    zeros: dict[str, float] = {}
-    for text in zero_offset:
-        joint, angle = _parse_joint_value("--zero-offset", text, "JOINT=RAD, e.g. joint2=0.002")
-        if joint in zeros:
-            raise ConfigurationError(f"--zero-offset: joint {joint!r} given twice")
-        zeros[joint] = angle
+    scales = _per_joint(
+        "--scale", scale, lambda t: _parse_joint_value("--scale", t, "JOINT=FACTOR, e.g. joint3=1.02")
+    )
+    offsets = _per_joint("--offset", offset, _parse_offset)
+    zeros = _per_joint(
+        "--zero-offset",
+        zero_offset,
+        lambda t: _parse_joint_value("--zero-offset", t, "JOINT=RAD, e.g. joint2=0.002"),
+    )
     return WearSpec(scales, offsets, float(sigma), int(seed), zeros)
+
+
+def _per_joint(flag: str, items: Sequence[str], parse) -> dict:
+    """``{joint: value}`` from ``parse(item) -> (joint, value)`` of each item, each joint once."""
+    out: dict = {}
+    for text in items:
+        joint, value = parse(text)
+        if joint in out:
+            raise ConfigurationError(f"{flag}: joint {joint!r} given twice")
+        out[joint] = value
+    return out
 
 
 _SPEC_FLAGS = ("--scale", "--offset", "--zero-offset", "--random", "--seed")

@@ -10,6 +10,7 @@ rerun the same command to compute the rest).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import signal
 import sys
@@ -19,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from ..errors import ConfigurationError
-from ..runs.settings import KEYS, merge, normalise
+from ..runs.settings import merge, normalise
 from .flags import add_robot_arguments, add_stopping_arguments, add_task_arguments
 
 __all__ = ["add_arguments", "run"]
@@ -103,7 +104,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _settings(args: argparse.Namespace) -> dict[str, Any]:
-    return merge({key: normalise(key, getattr(args, key, None)) for key in _RUN_KEYS if key in KEYS})
+    return merge({key: normalise(key, getattr(args, key, None)) for key in _RUN_KEYS})
 
 
 class _Bar:
@@ -120,7 +121,7 @@ class _Bar:
         rate = (self.done - self.first) / max(1e-9, time.monotonic() - self.start)
         left = (self.total - self.done) / rate if rate > 0 else float("nan")
         filled = int(30 * self.done / self.total)
-        eta = f", {int(left // 60)}:{int(left % 60):02d} left" if left == left else ""
+        eta = f", {int(left // 60)}:{int(left % 60):02d} left" if math.isfinite(left) else ""
         sys.stderr.write(
             f"\rstudy [{'#' * filled}{' ' * (30 - filled)}] {self.done}/{self.total} rows, "
             f"{rate:.1f} rows/s{eta}\x1b[K"
@@ -290,7 +291,7 @@ def _print_groups(rows) -> None:
 
     print(f"{'law':>6} {'noise':>8} {'gamma':>6} {'runs':>5} {'conv':>6} {'trials':>7} {'final':>9}")
     for g in groups(rows):
-        trials = f"{g.trials_median:g}" if g.trials_median == g.trials_median else "-"
+        trials = f"{g.trials_median:g}" if not math.isnan(g.trials_median) else "-"
         print(
             f"{g.law:>6} {g.noise:>8g} {g.gamma:>6g} {g.runs:>5} {100 * g.converged:>5.0f}% {trials:>7} "
             f"{g.floor:>9.2e}"

@@ -26,6 +26,7 @@ import tempfile
 import time
 from collections import Counter
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from ..calibration import Parameter, chain_parameters
@@ -100,7 +101,7 @@ class StudyContext:
             noises=tuple(float(s) for s in d["noises"]),
         )
         with tempfile.TemporaryDirectory(prefix="ilc-pin-study-") as tmp:
-            exp = build_experiment(merge(spec["settings"]), tmp)  # type: ignore[arg-type]
+            exp = build_experiment(merge(spec["settings"]), Path(tmp))
         return cls(exp, design, chain_parameters(exp.actual), exp.actual)
 
 
@@ -154,7 +155,12 @@ def run_row(ctx: StudyContext, row: Row, twin: Robot | None = None) -> dict[str,
     counts: Counter[str] = Counter()
     for t in trials:
         counts.update(t.ik_status)
-    true_e = task.errors(exp.reference, plant.execute(last.theta))
+    # the noise-free error of the last commands: the measured one when there is no noise
+    true_max = (
+        float(last.norms["max"])
+        if row.noise == 0
+        else float(NORMS["max"](task.errors(exp.reference, plant.execute(last.theta))))
+    )
     return {
         "row": row.index,
         "robot": row.robot,
@@ -169,7 +175,7 @@ def run_row(ctx: StudyContext, row: Row, twin: Robot | None = None) -> dict[str,
         **{f"error_{name}": float(last.norms[name]) for name in NORMS},
         "error_first": float(trials[0].e_norm),
         "error_best": float(min(t.e_norm for t in trials)),
-        "true_max": float(NORMS["max"](true_e)),
+        "true_max": true_max,
         "violations": int(result.violations),
         "active_bounds": int(last.active_bounds),
         "ik_converged": int(counts.get("converged", 0)),

@@ -89,13 +89,14 @@ def _differences(stored: Any, now: Any, path: str = "") -> list[str]:
             out += _differences(stored.get(key), now.get(key), f"{path}.{key}" if path else key)
         return out
     if stored != now:
-
-        def short(v: Any) -> str:
-            text = json.dumps(v)
-            return text if len(text) <= 50 else text[:47] + "..."
-
-        return [f"{path}: {short(stored)} -> {short(now)}"]
+        return [f"{path}: {_short(stored)} -> {_short(now)}"]
     return []
+
+
+def _short(value: Any) -> str:
+    """``value`` as JSON, cut to 50 characters."""
+    text = json.dumps(value)
+    return text if len(text) <= 50 else text[:47] + "..."
 
 
 class StudyStore:

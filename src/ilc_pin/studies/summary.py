@@ -41,10 +41,11 @@ class Group:
 
 def groups(rows: Sequence[dict[str, Any]]) -> list[Group]:
     """The groups of ``rows`` (study result rows), sorted by law, noise, gamma."""
-    keys = sorted({(r["law"], r["noise"], r["gamma"]) for r in rows})
+    by_key: dict[tuple[str, float, float], list[dict[str, Any]]] = {}
+    for r in rows:
+        by_key.setdefault((r["law"], r["noise"], r["gamma"]), []).append(r)
     out = []
-    for law, noise, gamma in keys:
-        members = [r for r in rows if (r["law"], r["noise"], r["gamma"]) == (law, noise, gamma)]
+    for (law, noise, gamma), members in sorted(by_key.items()):
         done = np.array([r["trials"] for r in members if r["converged"]], dtype=float)
         q = np.percentile(done, [25, 50, 75]) if len(done) else np.full(3, np.nan)
         out.append(
