@@ -231,7 +231,11 @@ def test_csv_reference_with_time_column(tmp_path, capsys):
     (tmp_path / "ref.csv").write_text("\n".join(rows) + "\n")
     out = tmp_path / "r"
     assert main(["run", "--reference", str(tmp_path / "ref.csv"), "--out", str(out)]) == 0
-    np.testing.assert_array_equal(np.loadtxt(out / "reference.csv", delimiter=",", skiprows=1), samples)
+    # a reference with a t column is timed: reference.csv keeps its times first, in the task's order
+    assert (out / "reference.csv").read_text().splitlines()[0] == "t,x,y"
+    stored = np.loadtxt(out / "reference.csv", delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(stored[:, 0], [0.1 * k for k in range(len(samples))])
+    np.testing.assert_array_equal(stored[:, 1:], samples)
 
 
 def test_position_task_with_a_locked_joint_and_limit_overrides(tmp_path, capsys):

@@ -380,7 +380,7 @@ def test_a_changed_command_file_is_refused(waiting, tmp_path, capsys):
 
 
 def test_a_t_column_must_agree_with_the_reference(tmp_path, capsys):
-    """A reference CSV with ``t``: a measurement's ``t`` must match it (in any column order)."""
+    """A reference CSV with ``t`` is timed: a measurement's ``t`` must match it (in any column order)."""
     angles = np.linspace(0, 2 * np.pi, 20, endpoint=False)
     ref = tmp_path / "ref.csv"
     xy = [(float(0.62 + 0.03 * np.cos(a)), float(0.03 * np.sin(a))) for a in angles]
@@ -391,8 +391,9 @@ def test_a_t_column_must_agree_with_the_reference(tmp_path, capsys):
     measured = tmp_path / "m.csv"
     command = run / "commands" / "trial_0001.csv"
     assert main(["sim-robot", str(command), str(measured), *STAND_IN, "--task", "position"]) == 0
-    rows = _cells(measured.read_text())
-    timed = [["z", "t", "x", "y"]] + [[r[2], repr(0.5 * k), r[0], r[1]] for k, r in enumerate(rows[1:])]
+    rows = _cells(measured.read_text())  # a timed command: sim-robot writes t [s], then x, y, z
+    assert rows[0] == ["t", "x", "y", "z"] and [r[0] for r in rows[1:]] == [repr(0.5 * k) for k in range(20)]
+    timed = [["z", "t", "x", "y"]] + [[r[3], repr(0.5 * k), r[1], r[2]] for k, r in enumerate(rows[1:])]
     late = [list(r) for r in timed]
     late[4][1] = "1.6"  # sample 4 (line 5) is at t = 1.5 s
     (tmp_path / "late.csv").write_text(_join(late))
@@ -405,7 +406,7 @@ def test_a_t_column_must_agree_with_the_reference(tmp_path, capsys):
     (tmp_path / "timed.csv").write_text(_join(timed))
     assert main(["record", str(run), str(tmp_path / "timed.csv")]) in (0, 1)
     (trial,) = _trials(run)
-    np.testing.assert_allclose(trial.y, np.array(rows[1:], dtype=float), rtol=0, atol=0)
+    np.testing.assert_allclose(trial.y, np.array([r[1:] for r in rows[1:]], dtype=float), rtol=0, atol=0)
 
 
 # ---------------------------------------------------------------------------- failing plants

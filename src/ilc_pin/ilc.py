@@ -26,7 +26,9 @@ from .calibration import apply_changes
 from .gains import AdaptiveGain, FixedGain, Gain, make_gain, paper_gain
 from .ik import IKSolver
 from .ik.kernels import worth_compiling
+from .ik.timed import solve_within_rates
 from .laws import Plan, make_law
+from .limits import RateBoxes, RateLimits, rate_violations
 from .plant import Plant
 from .stopping import (  # the statuses, importable from here as before
     CONVERGED,
@@ -44,6 +46,7 @@ __all__ = [
     "Gain",
     "ILCResult",
     "Learner",
+    "Timing",
     "TrialRecord",
     "make_gain",
     "make_record",
@@ -115,6 +118,16 @@ Observer = Callable[[TrialRecord], None]
 Progress = Callable[[int, int], None]
 
 
+@dataclass(frozen=True)
+class Timing:
+    """What makes a trial timed: the sample times ``t`` (N,) [s] (``t_0 = 0``, strictly
+    increasing) and the joint velocity and acceleration limits every commanded trajectory keeps
+    (:mod:`ilc_pin.limits`)."""
+
+    t: np.ndarray
+    limits: RateLimits
+
+
 def count_violations(theta: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> int:
     """Number of joint values strictly outside ``[lower, upper]``."""
     theta = np.asarray(theta)
@@ -135,11 +148,14 @@ def make_record(
     ik_status: dict[str, int] | None = None,
     ik_residual_max: float = 0.0,
     active_tol: float = 1e-7,
+    timing: Timing | None = None,
 ) -> TrialRecord:
     """The record of trial ``index``: commanded ``theta`` (N, nq), measured ``y`` (N * size values;
     a row with a NaN is a sample not measured, an occlusion), the error ``e = y_ref (-) y`` (NaN
     rows where not measured) and every norm of :data:`ilc_pin.norms.NORMS` over the measured
-    samples."""
+    samples. ``violations`` counts the joint values outside ``[lower, upper]`` and, for a timed
+    trial (``timing``), the velocities and accelerations beyond its limits
+    (:func:`~ilc_pin.limits.rate_violations`)."""
     y = np.asarray(y, dtype=float).reshape(len(theta), task.size)
     missing = np.isnan(y).any(axis=1)
     y[missing] = np.nan
@@ -161,7 +177,8 @@ def make_record(
         ik_residual_max=ik_residual_max,
         active_bounds=int(np.count_nonzero(mask)),
         active_mask=mask,
-        violations=count_violations(theta, lower, upper),
+        violations=count_violations(theta, lower, upper)
+        + (rate_violations(theta, timing.t, timing.limits)[0] if timing is not None else 0),
         unmeasured=int(np.count_nonzero(missing)),
     )
 
@@ -197,7 +214,7 @@ def solve_trial(
     progress: Progress | None = None,
     batched: bool | None = None,
 ) -> tuple[np.ndarray, dict[str, int], float]:
-    """IK of every sample of one trial.
+    """IK of every sample of one trial: ``(theta (N, nq), status counts, largest residual)``.
 
     Warm starts: from ``warm[j]`` (the same sample of the previous trial) when given, else from
     the previous sample's solution (``theta0`` for the first sample). A trial of at least
@@ -208,11 +225,24 @@ def solve_trial(
     without numba's start-up cost; :mod:`ilc_pin.ik.kernels.dispatch`). ``batched`` decides
     instead when given (``True``: a process that runs many trials, a study's worker).
     """
+    theta, status, residual = solve_samples(solver, y_des, warm, theta0, progress, batched)
+    return theta, dict(Counter(status)), float(residual.max(initial=0.0))
+
+
+def solve_samples(
+    solver: IKSolver,
+    y_des: np.ndarray,
+    warm: np.ndarray | None,
+    theta0: np.ndarray | None,
+    progress: Progress | None = None,
+    batched: bool | None = None,
+) -> tuple[np.ndarray, list[str], np.ndarray]:
+    """:func:`solve_trial` sample by sample: ``(theta (N, nq), statuses (N), residuals (N,))``."""
     n = len(y_des)
     batch = getattr(solver, "solve_batch" if warm is not None else "solve_path", None)
     if batch is not None and (worth_compiling(n) if batched is None else batched):  # compiled on first call
         out = batch(y_des, warm if warm is not None else theta0, progress=progress)
-        return out.theta, out.counts(), float(out.residual.max(initial=0.0))
+        return out.theta, list(out.status), np.asarray(out.residual, dtype=float)
     results, prev = [], theta0
     for j in range(n):
         res = solver.solve(y_des[j], warm[j] if warm is not None else prev)
@@ -221,9 +251,7 @@ def solve_trial(
         if progress is not None:
             progress(j + 1, n)
     theta = np.array([res.theta for res in results], dtype=float).reshape(n, solver.robot.nq)
-    statuses = Counter(res.status for res in results)
-    worst = max((res.residual for res in results), default=0.0)
-    return theta, dict(statuses), worst
+    return theta, [res.status for res in results], np.array([res.residual for res in results], dtype=float)
 
 
 class Learner:
@@ -278,10 +306,17 @@ class Learner:
         noisy: bool = False,
         plateau: float | None = 0.2,
         batched: bool | None = None,
+        timing: Timing | None = None,
     ):
         task = solver.task
         self.solver, self.task = solver, task
         self.noisy, self.plateau, self.batched = noisy, plateau, batched
+        self.timing = timing
+        self._boxes = (
+            RateBoxes(timing.t, solver.robot.lower, solver.robot.upper, timing.limits) if timing else None
+        )
+        self.untimed: tuple[np.ndarray, list[str]] | None = None  # the last plan before the rates
+        self.plan_status: list[str] = []  # the IK status of each sample of the last plan
         self.y_ref = task.validate(y_ref)
         self.gain = gain if isinstance(gain, Gain) else FixedGain(gain)
         if metric not in _norms.NORMS:
@@ -294,6 +329,7 @@ class Learner:
         self.trials: list[TrialRecord] = list(history)
         self.stop: tuple[str, str] | None = None
         self._planned: tuple[np.ndarray, dict[str, int], float] | None = None
+        self._planned_for: np.ndarray | None = None  # the y_des that plan was made for
         if self.trials:
             last = self.trials[-1]
             self._plan = self._stored_plan(last)
@@ -319,13 +355,25 @@ class Learner:
         <ilc_pin.robot.Robot.unwrap>`). ``progress(done, N)``."""
         if self.stop is not None:
             raise RuntimeError(f"the learning has stopped ({self.stop[0]}): no trial to plan")
-        theta, statuses, worst = solve_trial(
-            self._plan.solver, self.y_des, self.warm, self.theta0, progress, self.batched
+        if self._planned is not None and self._planned_for is self.y_des:
+            if progress is not None:
+                progress(len(self.y_des), len(self.y_des))
+            return self._planned[0]  # planned already (a timed run's first trial, checked when opened)
+        solver = self._plan.solver
+        theta, status, residual = solve_samples(
+            solver, self.y_des, self.warm, self.theta0, progress, self.batched
         )
         robot = self.solver.robot
         if robot.continuous:  # no 2 pi jump between neighbouring samples
             theta = robot.unwrap(theta)
-        self._planned = (theta, statuses, worst)
+        if self._boxes is not None:  # a timed trial: inside the velocity and acceleration limits too
+            self.untimed = (theta, status)
+            theta, status, residual, _ = solve_within_rates(
+                solver, self.y_des, theta, status, residual, self._boxes
+            )
+        self.plan_status = status
+        self._planned = (theta, dict(Counter(status)), float(residual.max(initial=0.0)))
+        self._planned_for = self.y_des
         return theta
 
     def replace_planned(self, theta: np.ndarray) -> None:
@@ -349,6 +397,7 @@ class Learner:
         record = make_record(
             len(self.trials) + 1, self.gamma, self.y_ref, self.y_des, theta, y, self.task,
             solver.robot.lower, solver.robot.upper, self.metric, statuses, worst, solver.active_tol,
+            self.timing,
         )  # fmt: skip
         record.law, record.model = self._plan.label, self._plan.model
         self._planned = None

@@ -41,17 +41,20 @@ def figure_eight(
     scale: float = DEFAULT_FIGURE8_SCALE,
     center: tuple[float, float] = DEFAULT_FIGURE8_CENTER,
     n_intervals: int = 60,
+    alpha: np.ndarray | None = None,
 ) -> np.ndarray:
     """The Lissajous figure-eight of Eq. 24, scaled and moved: shape (n_intervals + 1, 2) [m].
 
-    ``x = cx + scale sin(2 alpha)``, ``y = cy + scale sin(alpha + pi/2)``. ``scale=1,
-    center=(0, 0)`` is Eq. 24 as printed (it passes through the robot's base).
+    ``x = cx + scale sin(2 alpha)``, ``y = cy + scale sin(alpha + pi/2)``, ``alpha`` Eq. 24's
+    phase (:func:`minimum_jerk_phase`) unless given ((N,) [rad], a timed reference's).
+    ``scale=1, center=(0, 0)`` is Eq. 24 as printed (it passes through the robot's base).
     """
     if not (scale > 0 and math.isfinite(scale)):
         raise InvalidReference(f"figure-eight scale must be a finite number > 0, got {scale}")
     if n_intervals < 1:
         raise InvalidReference(f"figure-eight needs at least 1 interval, got {n_intervals}")
-    alpha = minimum_jerk_phase(n_intervals)
+    if alpha is None:
+        alpha = minimum_jerk_phase(n_intervals)
     x = center[0] + scale * np.sin(2 * alpha)
     y = center[1] + scale * np.sin(alpha + math.pi / 2)
     return np.column_stack([x, y])
@@ -71,14 +74,18 @@ def circle(
     n: int = 100,
     normal: str = "z",
     quaternion=None,
+    phase: np.ndarray | None = None,
 ) -> np.ndarray:
-    """A closed circle of ``n`` samples around ``center`` [m] in the plane normal to ``normal``.
+    """A closed circle of ``n`` samples around ``center`` [m] in the plane normal to ``normal``:
+    the angle ``2 pi k / n`` of sample ``k`` (the last one short of the first), or
+    ``2 pi phase_k`` with ``phase`` (n,) in [0, 1] (a timed reference: once round, from the first
+    sample back to it).
 
     With ``quaternion`` ``(qx, qy, qz, qw)`` the samples are poses at that fixed orientation
     (shape (n, 7)); otherwise positions (shape (n, 3)).
     """
     c = np.asarray(center, dtype=float).reshape(3)
-    phi = 2 * math.pi * np.arange(n) / n
+    phi = 2 * math.pi * (np.arange(n) / n if phase is None else np.asarray(phase, dtype=float))
     u, v = {"z": (0, 1), "y": (2, 0), "x": (1, 2)}[normal]
     pts = np.tile(c, (n, 1))
     pts[:, u] += radius * np.cos(phi)
@@ -89,15 +96,18 @@ def circle(
     return np.hstack([pts, np.tile(quat / np.linalg.norm(quat), (n, 1))])
 
 
-def joint_sweep(start: np.ndarray, lower: np.ndarray, upper: np.ndarray, n: int = 200) -> np.ndarray:
+def joint_sweep(
+    start: np.ndarray, lower: np.ndarray, upper: np.ndarray, n: int = 200, phase: np.ndarray | None = None
+) -> np.ndarray:
     """Joint configurations (n, nq) [rad or m] of a workspace sweep, for calibration: joint ``k``
-    (0-based) follows ``start_k + a_k sin(2 pi (k + 1) t)``, ``t`` in [0, 1], of amplitude ``a_k``
+    (0-based) follows ``start_k + a_k sin(2 pi (k + 1) t)``, ``t`` in [0, 1] (uniform, or the
+    timed reference's ``phase`` (n,)), of amplitude ``a_k``
     a fifth of its range (at most 0.6), clipped to a tenth of the range inside each bound, so
     that every joint moves at its own frequency (the parameters separate) and an arm a little
     off its model still reaches every sample. An unbounded joint counts as the range
     ``start -+ 3``."""
     start = np.asarray(start, dtype=float)
-    t = np.linspace(0.0, 1.0, n)[:, None]
+    t = (np.linspace(0.0, 1.0, n) if phase is None else np.asarray(phase, dtype=float))[:, None]
     lo = np.where(np.isfinite(lower), lower, start - 3.0)
     hi = np.where(np.isfinite(upper), upper, start + 3.0)
     amp = np.minimum(0.2 * (hi - lo), 0.6)

@@ -13,7 +13,8 @@ __all__ = ["add_robot_arguments", "add_stopping_arguments", "add_task_arguments"
 
 def add_robot_arguments(parser: argparse.ArgumentParser, *, worn: bool = True) -> None:
     """The group "robots": ``--nominal``/``--robot``, ``--ee``, ``--lock``, ``--limits``,
-    ``--no-limits``, and with ``worn`` the actual robot's ``--actual``/``--wear``."""
+    ``--no-limits``, the rate limits of timed runs (``--velocity-limits``, ``--velocity-scale``,
+    ``--acceleration-limits``), and with ``worn`` the actual robot's ``--actual``/``--wear``."""
     g = parser.add_argument_group("robots")
     g.add_argument("--nominal", metavar="URDF", help="the model the IK uses (default: bundled planar_4link)")
     g.add_argument(
@@ -45,10 +46,28 @@ def add_robot_arguments(parser: argparse.ArgumentParser, *, worn: bool = True) -
     g.add_argument(
         "--no-limits", action="store_true", default=None, help="do not enforce joint limits in the IK"
     )
+    g.add_argument(
+        "--velocity-limits",
+        nargs="+",
+        action="extend",
+        metavar="JOINT=V",
+        help="timed runs: override the URDF's joint velocity limits [rad/s or m/s]",
+    )
+    g.add_argument(
+        "--velocity-scale", metavar="F", help="timed runs: use this fraction (0, 1] of the velocity limits"
+    )
+    g.add_argument(
+        "--acceleration-limits",
+        nargs="+",
+        action="extend",
+        metavar="JOINT=A",
+        help="timed runs: joint acceleration limits [rad/s^2 or m/s^2] (URDF has none)",
+    )
 
 
 def add_task_arguments(parser: argparse.ArgumentParser) -> None:
-    """The group "task and reference": ``--task``, ``--reference`` and its shape, ``--start``."""
+    """The group "task and reference": ``--task``, ``--reference`` and its shape, ``--start``,
+    and a timed reference's ``--duration`` and ``--rate``."""
     g = parser.add_argument_group("task and reference")
     g.add_argument("--task", choices=("xy", "position", "pose"), help="tracked coordinates (defaults below)")
     g.add_argument(
@@ -64,6 +83,13 @@ def add_task_arguments(parser: argparse.ArgumentParser) -> None:
         "--target", metavar="X,Y[,Z[,QX,QY,QZ,QW]]", help="pointing target (default: start + R along x)"
     )
     g.add_argument("--start", metavar="auto|paper|Q1,Q2,...", help="start configuration and IK rest posture")
+    g.add_argument(
+        "--duration",
+        metavar="S|auto",
+        help="a timed reference: one pass in S seconds, rest to rest (quintic law); auto: the shortest "
+        "within the joint velocity and acceleration limits",
+    )
+    g.add_argument("--rate", metavar="HZ", help="samples per second of a timed reference (default 100)")
 
 
 def add_stopping_arguments(group) -> None:

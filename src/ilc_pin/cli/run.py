@@ -211,6 +211,15 @@ def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
     if unbounded:  # a continuous joint given --limits is bounded like a revolute joint
         print(f"continuous: {', '.join(unbounded)} (unbounded angles [rad], unwrapped along samples)")
     print(f"task:    {exp.task.name}; reference: {exp.reference_label}")
+    if exp.timing is not None:
+        rates, scale = exp.rates, exp.settings["velocity_scale"]
+        source = "URDF" + (", --velocity-limits" if exp.settings["velocity_limits"] else "")
+        source += f", x {scale:g}" if scale else ""
+        print(
+            f"timed:   {exp.times[-1]:g} s, {len(exp.times)} samples; velocity limits [rad/s or m/s] "
+            f"({source}): {rates.describe(rates.velocity)}; acceleration limits [rad/s^2 or m/s^2]: "
+            f"{rates.describe(rates.acceleration)}"
+        )
     print(f"start:   {exp.resolved['start_from']}: {np.round(exp.start, 4).tolist()}")
     metric = _METRIC_NAMES.get(exp.metric, exp.metric)
     law = "" if exp.law == "paper" else "Eq. 14 on the model identified from the trials so far, "

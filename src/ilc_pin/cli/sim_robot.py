@@ -2,7 +2,8 @@
 
 Implements the ``--plant-cmd`` protocol (``ilc-pin run --plant-cmd 'ilc-pin sim-robot ... {command}
 {measured}'``) and the files of the manual loop: reads the joints to execute (a header naming
-the chain's joints, one row per sample), adds each ``--zero-offset JOINT=RAD`` (an encoder
+the chain's joints, one row per sample; a timed trial's ``t`` [s] first, which the measurement file
+then carries too), adds each ``--zero-offset JOINT=RAD`` (an encoder
 offset: the joint turns to the command plus the offset), measures the tool frame of ``--urdf``
 in the task's coordinates, adds Gaussian tracker noise (``--noise`` [m per coordinate, rad for
 orientation]), leaves samples out as occluded with probability ``--drop`` (empty rows), and writes
@@ -22,7 +23,7 @@ import pinocchio as pin
 from ..errors import ConfigurationError
 from ..files import write_text_atomic
 from ..robot import load_robot
-from ..runs.measurements import read_command
+from ..runs.measurements import command_times, read_command
 from ..task import PoseTask, make_task, pose_to_se3, se3_to_pose
 
 __all__ = ["add_arguments", "run"]
@@ -65,7 +66,8 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigurationError("--noise must be >= 0 and --drop in [0, 1)")
     robot = load_robot(args.urdf, args.ee, lock=_pairs(args.lock, "--lock"))
     task = make_task(args.task)
-    theta = read_command(args.command, robot.joint_names)
+    theta = read_command(args.command, robot.joint_names, timed=None)
+    times = command_times(args.command)  # a timed trial's t [s]: the measurement carries it too
     offsets = _pairs(args.zero_offset, "--zero-offset")
     for joint, value in offsets.items():
         if joint not in robot.joint_names:
@@ -82,8 +84,9 @@ def run(args: argparse.Namespace) -> int:
         else:
             y = y + rng.normal(0.0, args.noise, y.shape)
     dropped = rng.random(len(y)) < args.drop
-    lines = [",".join(task.columns)]
-    for row, drop in zip(y, dropped, strict=True):
-        lines.append("," * (task.size - 1) if drop else ",".join(repr(float(v)) for v in row))
+    lines = [",".join((("t",) if times is not None else ()) + tuple(task.columns))]
+    for j, (row, drop) in enumerate(zip(y, dropped, strict=True)):
+        cells = "," * (task.size - 1) if drop else ",".join(repr(float(v)) for v in row)
+        lines.append(cells if times is None else f"{float(times[j])!r},{cells}")
     write_text_atomic(args.measured, "\n".join(lines) + "\n")
     return 0

@@ -50,6 +50,7 @@ one-by-one solves.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, replace
 
@@ -148,6 +149,7 @@ class IKSolver:
         self.kinematics = make_kinematics(robot, task)
         self._two_w = 2.0 * self.weights
         self.cost_hessian = np.diag(self._two_w) + damping * np.eye(n)  # 2 W + mu I
+        self.lower, self.upper = robot.lower, robot.upper  # the box of single solves (see within)
         self.steps = SampleSteps(robot.lower, robot.upper, trust, damping, task.dim)
         self._batch = BatchSolver(self)
         self._path = PathSolver(self, self._batch)
@@ -162,6 +164,24 @@ class IKSolver:
             damping=self.damping, sqp_switch=self.sqp_switch, active_tol=self.active_tol,
             restarts=self.restarts,
         )  # fmt: skip
+
+    def within(self, lower: np.ndarray, upper: np.ndarray, rest: np.ndarray | None = None) -> IKSolver:
+        """This solver with the box ``[lower, upper]`` (nq,) [rad or m] in place of the robot's
+        bounds for :meth:`solve` (a box inside them: a timed trial's velocity and acceleration
+        limits around the previous sample, :class:`~ilc_pin.limits.RateBoxes`), and with the rest
+        posture ``rest`` (nq,) of Eq. 9 when given (the previous sample: the least joint motion).
+        A light view: it shares the kinematics and the QP objects (not for use from two threads).
+        """
+        view = copy.copy(self)
+        view.lower, view.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        view.steps = self.steps.within(view.lower, view.upper)
+        if rest is not None:
+            view.theta_rest = np.asarray(rest, dtype=float)
+        return view
+
+    def _clip(self, q: np.ndarray) -> np.ndarray:
+        """Projection of ``q`` onto the solver's box."""
+        return np.minimum(np.maximum(q, self.lower), self.upper)
 
     def objective(self, theta: np.ndarray) -> float:
         """Eq. 9: ``sum w (theta - theta_rest)^2``."""
@@ -183,7 +203,7 @@ class IKSolver:
             return best
         iterations = best.iterations
         for seed in self.restart_seeds:
-            if np.allclose(self.robot.clip(seed), best.theta, atol=1e-9):
+            if np.allclose(self._clip(seed), best.theta, atol=1e-9):
                 continue
             cand = self._solve_from(y_des, seed)
             iterations += cand.iterations
@@ -216,22 +236,22 @@ class IKSolver:
         (finite bounds only), both projected onto the bounds; empty when ``restarts=False``."""
         if not self.restarts:
             return []
-        lower, upper = self.robot.lower, self.robot.upper
+        lower, upper = self.lower, self.upper
         bounded = np.isfinite(lower) & np.isfinite(upper)
         centre = self.theta_rest.copy()
         centre[bounded] = 0.5 * (lower[bounded] + upper[bounded])  # -inf + inf is no centre
-        return [self.robot.clip(self.theta_rest), self.robot.clip(centre)]
+        return [self._clip(self.theta_rest), self._clip(centre)]
 
     # ------------------------------------------------------------------ helpers
     def held(self, theta: np.ndarray):
         """``(at_lower, at_upper)`` masks of the joints within ``SNAP`` of a bound, or ``None``."""
-        at_lower = theta - self.robot.lower <= SNAP
-        at_upper = self.robot.upper - theta <= SNAP
+        at_lower = theta - self.lower <= SNAP
+        at_upper = self.upper - theta <= SNAP
         return (at_lower, at_upper) if at_lower.any() or at_upper.any() else None
 
     def _active(self, theta: np.ndarray):
         """``(at_lower, at_upper)`` masks of the joints within ``active_tol`` of a bound."""
-        return theta - self.robot.lower <= self.active_tol, self.robot.upper - theta <= self.active_tol
+        return theta - self.lower <= self.active_tol, self.upper - theta <= self.active_tol
 
     def _projected_gradient(self, theta: np.ndarray, grad: np.ndarray) -> np.ndarray:
         """``grad`` with the components that push a joint out through its bound set to zero."""
@@ -247,7 +267,7 @@ class IKSolver:
 
     def result(self, theta: np.ndarray, status: str, res: float, iterations: int) -> IKResult:
         """The :class:`IKResult` at ``theta`` (nq,), checked to lie within the bounds."""
-        lower, upper = self.robot.lower, self.robot.upper
+        lower, upper = self.lower, self.upper
         if not ((theta >= lower).all() and (theta <= upper).all()):  # pragma: no cover
             raise AssertionError("IK produced joints outside the bounds")  # every iterate is projected
         near = np.minimum(theta - lower, upper - theta) <= self.active_tol
@@ -275,9 +295,9 @@ class IKSolver:
     def _solve_from(self, y_des: np.ndarray, theta0: np.ndarray) -> IKResult:
         """The SQP / least-squares iteration from ``theta0`` (no restarts)."""
         kin = self.kinematics
-        lower, upper, tol = self.robot.lower, self.robot.upper, self.tol
+        lower, upper, tol = self.lower, self.upper, self.tol
         target = kin.target(y_des)
-        p = self._point(self.robot.clip(np.asarray(theta0, float)), target)
+        p = self._point(self._clip(np.asarray(theta0, float)), target)
         if p.res <= tol:  # the start may be a solution already: the second certificate of the loop
             at_lower, at_upper = self._active(p.theta)
             grad = self._two_w * (p.theta - self.theta_rest)
@@ -353,7 +373,7 @@ class IKSolver:
         """One least-squares (Levenberg-Marquardt) iteration that lowers the residual inside the
         box: ``(point, lam, fixed, stationary)``, ``stationary`` when ``p`` is a second-order
         stationary point of ``1/2 ||r||^2`` on the box (the nearest feasible pose)."""
-        lower, upper, kin = self.robot.lower, self.robot.upper, self.kinematics
+        lower, upper, kin = self.lower, self.upper, self.kinematics
         # a joint on a bound that the residual's gradient pushes outwards stays on it: the
         # Gauss-Newton model, blind to the large-residual curvature, would otherwise keep
         # proposing to leave it, be refused, and inflate lambda (measured: ~65 iterations
@@ -372,7 +392,7 @@ class IKSolver:
         lo = np.where(hold_up, 0.0, lo)
         newton = kin.has_hessian and kin.curvature_exact
         d = self.steps.least_squares(p.jac, p.r, lam, lo, hi, kin.curvature(p.j6, p.r) if newton else None)
-        new = self._point(self.robot.clip(p.theta + d), target)
+        new = self._point(self._clip(p.theta + d), target)
         if new.res < p.res:
             p, fixed, lam = new, self.held(new.theta), max(lam / 3.0, LM_MIN)
         else:
@@ -400,9 +420,7 @@ class IKSolver:
         is a genuine least-squares minimum under the bounds.
         """
         robot, task = self.robot, self.task
-        free = np.flatnonzero(
-            (theta - robot.lower > self.active_tol) & (robot.upper - theta > self.active_tol)
-        )
+        free = np.flatnonzero((theta - self.lower > self.active_tol) & (self.upper - theta > self.active_tol))
         if free.size == 0:
             return None
         h = 1e-5
@@ -423,7 +441,7 @@ class IKSolver:
             vec[free] = sub
             for alpha in (1.0, 0.5, 0.25, 0.1, 0.03):
                 for sign in (1.0, -1.0):
-                    cand = robot.clip(theta + sign * alpha * self.trust * vec)
+                    cand = self._clip(theta + sign * alpha * self.trust * vec)
                     if np.linalg.norm(task.residual(robot, cand, y_des)[0]) < res * (1 - 1e-9):
                         return cand
         return None

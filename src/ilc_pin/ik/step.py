@@ -15,6 +15,8 @@ damped Newton) step on ``1/2 ||r||^2`` in the same box (:meth:`SampleSteps.least
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
 from .qp import SOLVED, ReusedQP, dense_qp
@@ -52,6 +54,13 @@ class SampleSteps:
         self._ls = ReusedQP(dense_qp(n, 0, True, 1e-9))
         self._free = ReusedQP(dense_qp(n, m, False, 1e-12, mu_eq=1e-9, max_iter=20))
         self._faces: dict[int, ReusedQP] = {}  # by the number of free joints
+
+    def within(self, lower: np.ndarray, upper: np.ndarray) -> SampleSteps:
+        """These steps with the bounds ``lower``, ``upper`` (nq,): a view sharing the QPs."""
+        view = copy.copy(self)
+        view.lower, view.upper = lower, upper
+        view._lower, view._upper = np.maximum(lower, -BOUND), np.minimum(upper, BOUND)
+        return view
 
     def box(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lo = np.maximum(self._lower - theta, -self.trust)

@@ -388,11 +388,15 @@ class RunDirectory:
         self._write_manifest()
 
     # -------------------------------------------------------------- a robot executing the trials
-    def write_command(self, trial: int, theta: np.ndarray) -> Path:
+    def write_command(self, trial: int, theta: np.ndarray, times: np.ndarray | None = None) -> Path:
         """Write ``commands/trial_NNNN.csv`` (the chain's joint names, one row per sample [rad or
-        m]) and record it in run.json as the pending trial; returns the file."""
+        m]; a timed run's ``t`` [s] first) and record it in run.json as the pending trial (with
+        the file's SHA-256); returns the file."""
         ensure_dir(self.path / COMMANDS)
-        text = csv_text(self.joint_names, theta)
+        if times is None:
+            text = csv_text(self.joint_names, theta)
+        else:
+            text = csv_text(("t", *self.joint_names), np.column_stack([times, theta]))
         path = write_text_atomic(self.path / COMMANDS / _csv_name(trial), text)
         self.manifest["pending"] = {
             "trial": trial,

@@ -26,8 +26,8 @@ start configuration seeds trial 1's IK and is the rest posture of the IK's cost 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,8 @@ from ..bundled import bundled_urdf
 from ..errors import ConfigurationError
 from ..files import to_jsonable
 from ..gains import Gain, make_gain, make_schedule
+from ..ilc import Timing
+from ..limits import RateLimits
 from ..robot import Robot, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
 from ..task import (
@@ -50,7 +52,7 @@ from ..task import (
 )
 from ..wear import parse_wear_spec, wear_urdf
 from .directory import sha256_bytes, sha256_file
-from .reference import reference_from_settings
+from .timed import timed_reference
 
 __all__ = [
     "DEFAULTS_COMMON",
@@ -94,6 +96,24 @@ class Experiment:
     noise: float = 0.0  # simulated measurement noise of the built-in plant [m, rad]
     seed: int = 0  # its seed
     plant: str = "sim"  # "sim" (the actual URDF), "cmd" (--plant-cmd) or "manual" (ilc-pin record)
+    times: np.ndarray | None = None  # (N,) [s]: a timed reference's sample times (None: untimed)
+    rates: RateLimits | None = None  # the joint velocity / acceleration limits of a timed run
+    retimer: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
+
+    def retime(self, duration: float) -> tuple[np.ndarray, np.ndarray]:
+        """The reference and its times at another ``duration`` [s]: a built-in one re-sampled at
+        its rate along the quintic law, a CSV one with its times scaled (a timed run only)."""
+        if self.retimer is None:
+            assert self.times is not None
+            return self.reference, self.times * (duration / float(self.times[-1]))
+        return self.retimer(duration)
+
+    @property
+    def timing(self) -> Timing | None:
+        """The times and rate limits of a timed run (the learner keeps them), ``None`` if untimed."""
+        if self.times is None or self.rates is None:
+            return None
+        return Timing(self.times, self.rates)
 
     @property
     def external(self) -> bool:
@@ -134,6 +154,15 @@ class Experiment:
                     else {}
                 ),
                 **({"plant": "external"} if self.external else {}),
+                **(
+                    {
+                        "times_sha256": sha256_bytes(np.ascontiguousarray(self.times, dtype="<f8").tobytes()),
+                        "velocity_limits": self.rates.velocity,
+                        "acceleration_limits": self.rates.acceleration,
+                    }
+                    if self.times is not None and self.rates is not None
+                    else {}
+                ),
             }
         )
 
@@ -357,7 +386,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         "gamma": gamma if not s["gamma_schedule"] else s["gamma_schedule"],
         "gamma_schedule": s["gamma_schedule"],
     }
-    reference, label = reference_from_settings(s, defaults, profile, task, ik_robot, start, r)
+    reference, label, times, rates, retimer = timed_reference(s, defaults, profile, task, ik_robot, start, r)
     gain.value(reference[:1], reference[:1], task.dim)  # a per-component gain of the wrong size fails now
     _check_task_fits(task, ik_robot, start, reference)
     max_trials = s["max_trials"] if s["max_trials"] is not None else defaults["max_trials"]
@@ -405,4 +434,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         noise=noise,
         seed=s["seed"] or 0,
         plant=plant,
+        times=times,
+        rates=rates,
+        retimer=retimer,
     )

@@ -81,7 +81,7 @@ def check_measurement(session, path: str | Path, theta: np.ndarray, trial: int) 
     earlier = {k: sha for k, sha in directory.measurement_hashes().items() if k < trial} if directory else {}
     return read_measurement(
         path, exp.task, len(theta), predicted=predicted, plausible=plausible_distance(session),
-        reference_t=exp.resolved.get("reference_t"), earlier=earlier,
+        reference_t=exp.times, earlier=earlier,
     )  # fmt: skip
 
 
@@ -118,7 +118,7 @@ class CommandPlant:
     def execute(self, theta: np.ndarray) -> np.ndarray:
         session = self.session
         trial = len(session.trials) + 1
-        command = session.start().write_command(trial, theta)
+        command = session.start().write_command(trial, theta, session.experiment.times)
         with tempfile.TemporaryDirectory(prefix="ilc-pin-measured-") as tmp:
             measured = Path(tmp) / f"trial_{trial:04d}.csv"
             line = self.template.replace("{command}", shlex.quote(str(command))).replace(
@@ -189,7 +189,9 @@ def _stderr_fd() -> int:
 def send(session) -> Path:
     """Plan the next trial and write its command file (the pending trial); returns the file."""
     theta = session.plan()
-    return session.start(mark_resumed=False).write_command(len(session.trials) + 1, theta)
+    return session.start(mark_resumed=False).write_command(
+        len(session.trials) + 1, theta, session.experiment.times
+    )
 
 
 def print_next_step(session, command: Path, stream=None) -> None:
@@ -197,15 +199,17 @@ def print_next_step(session, command: Path, stream=None) -> None:
     stream = stream or sys.stdout
     exp = session.experiment
     columns = ",".join(exp.task.columns)
+    timed = exp.times is not None
+    when = f" over {exp.times[-1]:g} s: t [s], then" if timed else " x"
     print(
-        f"trial {len(session.trials) + 1}: the robot executes {command} ({len(exp.reference)} samples x "
+        f"trial {len(session.trials) + 1}: the robot executes {command} ({len(exp.reference)} samples{when} "
         f"{exp.nominal.nq} joints: {', '.join(exp.nominal.joint_names)} [rad or m])",
         file=stream,
     )
     print(
         f"then record what the tracker measured: ilc-pin record {session.out} MEASURED.csv  "
-        f"(columns {columns} [m], the tool frame {exp.nominal.frame_name!r} in the robot's base frame; "
-        "an empty row: not measured)",
+        f"(columns {'t [s] on the robot clock, ' if timed else ''}{columns} [m], the tool frame "
+        f"{exp.nominal.frame_name!r} in the robot's base frame; an empty row: not measured)",
         file=stream,
         flush=True,
     )
@@ -223,7 +227,8 @@ def receive(session, measured: str | Path) -> TrialRecord:
             + (f" (the pending one is trial {pending.get('trial')})" if pending else "")
             + "; start one with ilc-pin run --resume ... --plant manual"
         )
-    commanded = read_command(session.out / pending["command"], session.experiment.nominal.joint_names)
+    exp = session.experiment
+    commanded = read_command(session.out / pending["command"], exp.nominal.joint_names, exp.times is not None)
     planned = session.plan()
     if commanded.shape != planned.shape or not np.allclose(commanded, planned, rtol=0.0, atol=1e-9):
         raise IlcPinError(

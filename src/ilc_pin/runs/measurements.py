@@ -12,9 +12,10 @@ all empty (or ``nan``) is a sample not measured (an occlusion: it keeps its desi
 next trial); anything else that is not a finite number, a missing, renamed, extra or repeated
 column, too few or too many rows, an empty file, a header alone, a file identical to an earlier
 trial's measurement, a quaternion that is not a unit one, a ``t`` that disagrees with the
-reference's, and a sample farther from the nominal model's prediction for the commanded joints
-than ``plausible`` [m] (millimetres given for metres, a tracker glitch) is refused with one line
-naming the file, the line and the column.
+reference's (or is missing in a timed run), and a sample farther from the nominal model's
+prediction for the commanded joints than ``plausible`` [m] (millimetres given for metres, a
+tracker glitch; in a timed run, farther from the predicted *path*: the robot lags its commands)
+is refused with one line naming the file, the line and the column.
 """
 
 from __future__ import annotations
@@ -29,10 +30,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import IlcPinError
+from ..errors import IlcPinError, InvalidReference
 from ..task import Task
+from ..timing import check_times
 
-__all__ = ["Measurement", "MeasurementError", "read_bytes", "read_command", "read_measurement"]
+__all__ = [
+    "Measurement",
+    "MeasurementError",
+    "command_times",
+    "read_bytes",
+    "read_command",
+    "read_measurement",
+]
 
 _MISSING = ("", "nan")
 _QUATERNION_TOL = 1e-3  # |q| may differ from 1 by this much (rounded output); it is then normalised
@@ -169,10 +178,16 @@ def read_measurement(
         raise MeasurementError(path, "no sample measured: every row is empty")
     if task.name == "pose":
         _check_quaternions(path, y, measured)
-    if reference_t is not None and "t" in header:
+    if reference_t is not None:
+        if "t" not in header:
+            raise MeasurementError(
+                path, "a timed run's measurement needs a t column [s]: the time of each sample on the "
+                "robot's clock, from the start of the trial", line=1,
+            )  # fmt: skip
         _check_times(path, times, np.asarray(reference_t, float), measured)
     if predicted is not None and plausible is not None:
-        _check_plausible(path, y, np.asarray(predicted, float), plausible, measured)
+        check = _check_plausible if reference_t is None else _check_on_path
+        check(path, y, np.asarray(predicted, float), plausible, measured)
     return Measurement(y, int(np.count_nonzero(~measured)), sha, data)
 
 
@@ -222,18 +237,72 @@ def _check_plausible(
         )
 
 
-def read_command(path: str | Path, joints: Sequence[str]) -> np.ndarray:
-    """The commanded joints (N, nq) of a command file written by ilc-pin (header: ``joints``)."""
+def _check_on_path(
+    path: Path, y: np.ndarray, predicted: np.ndarray, limit: float, measured: np.ndarray
+) -> None:
+    """A timed trial: the robot lags its commands (tens of millimetres at speed), so a measured
+    position is compared with the whole path the nominal model predicts for the commands (its
+    distance to the nearest segment between two predicted samples), not with the prediction at
+    its own time. A lag along the path passes; a unit (millimetres for metres), frame (an offset
+    or rotation of the tracker) or column mistake (swapped or mirrored axes) moves the samples
+    off the path and is refused."""
+    cols = slice(0, min(3, y.shape[1]))
+    points, nodes = y[measured][:, cols], predicted[:, cols]
+    a, b = nodes[:-1], nodes[1:]
+    ab = b - a  # (S, d)
+    length2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    dist = np.empty(len(points))
+    for first in range(0, len(points), 256):  # (256, S, d) at a time: bounded memory
+        rel = points[first : first + 256, None, :] - a[None, :, :]
+        u = np.clip(np.einsum("msd,sd->ms", rel, ab) / length2, 0.0, 1.0)
+        dist[first : first + 256] = np.linalg.norm(rel - u[..., None] * ab[None, :, :], axis=2).min(axis=1)
+    bad = np.flatnonzero(dist > limit)
+    if bad.size:
+        j = int(np.flatnonzero(measured)[bad[0]])
+        raise MeasurementError(
+            path,
+            f"{1e3 * dist[bad[0]]:.1f} mm from the path the nominal model predicts for the commanded joints "
+            f"(plausible: {1e3 * limit:.1f} mm; millimetres given for metres? another frame? swapped "
+            f"columns?); {bad.size} such samples",
+            line=j + 2,
+        )
+
+
+def read_command(path: str | Path, joints: Sequence[str], timed: bool | None = False) -> np.ndarray:
+    """The commanded joints (N, nq) of a command file written by ilc-pin (header: ``joints``; for
+    a timed run ``t`` first, and the times are dropped: (N, nq) either way; ``timed=None``: either,
+    by the header). :func:`command_times` reads the times."""
     path = Path(path)
     try:
         header, rows = _rows(path, path.read_bytes())
     except FileNotFoundError:
         raise MeasurementError(path, "no such file (the pending command)") from None
-    if header != list(joints):
+    if timed is None:
+        timed = bool(header) and header[0] == "t"
+    expected = ["t", *joints] if timed else list(joints)
+    if header != expected:
         raise MeasurementError(
-            path, f"header {','.join(header)} is not the chain's joints {','.join(joints)}", line=1
+            path, f"header {','.join(header)} is not the chain's joints {','.join(expected)}", line=1
         )
     try:
-        return np.array([[float(v) for v in row] for row in rows], dtype=float)
+        values = np.array([[float(v) for v in row] for row in rows], dtype=float)
     except ValueError:
         raise MeasurementError(path, "not the numbers ilc-pin wrote: the command file was changed") from None
+    return values[:, 1:] if timed else values
+
+
+def command_times(path: str | Path) -> np.ndarray | None:
+    """The ``t`` column [s] of a command file (checked: from 0, strictly increasing), or
+    ``None`` for an untimed one."""
+    path = Path(path)
+    header, rows = _rows(path, read_bytes(path))
+    if not header or header[0] != "t":
+        return None
+    try:
+        values = [float(row[0]) for row in rows]
+    except (ValueError, IndexError):
+        raise MeasurementError(path, "a t that is not a number", column="t") from None
+    try:
+        return check_times(values, where=str(path))
+    except InvalidReference as exc:
+        raise MeasurementError(path, str(exc).removeprefix(f"{path}: "), column="t") from None

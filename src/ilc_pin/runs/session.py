@@ -38,11 +38,11 @@ from .directory import (
     REFERENCE_FILE,
     RunDirectory,
     check_writable,
-    csv_text,
     package_versions,
 )
 from .experiment import Experiment, build_experiment
 from .settings import KEYS, merge, normalise
+from .timed import check_fast_enough, reference_text
 
 __all__ = ["PER_INVOCATION", "RunSession", "default_out"]
 
@@ -158,7 +158,7 @@ class RunSession:
         self.learner = Learner(
             IKSolver(exp.nominal, exp.task, theta_rest=exp.start), exp.reference, exp.gain,
             tol=exp.tol, max_trials=exp.max_trials, metric=exp.metric, theta0=exp.start, history=history,
-            law=exp.law, noisy=exp.noisy,
+            law=exp.law, noisy=exp.noisy, timing=exp.timing,
         )  # fmt: skip
         self.observers: list[Callable[[TrialRecord], None]] = []
 
@@ -174,7 +174,10 @@ class RunSession:
         if resume is None:
             exp = build_experiment(merge(settings), Path(workdir))
             out = check_writable(exp.settings["out"]) if exp.settings["out"] else default_out()
-            return cls(exp, out, [], None)
+            session = cls(exp, out, [], None)
+            if exp.timing is not None:
+                check_fast_enough(exp, session.learner)
+            return session
         if settings.get("out"):
             raise ConfigurationError("--resume continues in its own directory; drop --out")
         stored = RunDirectory.open(resume)
@@ -213,7 +216,7 @@ class RunSession:
         exp = self.experiment
         manifest = _manifest(exp, self.out)
         if self._stored is None:
-            files = {REFERENCE_FILE: csv_text(exp.task.columns, exp.reference).encode()}
+            files = {REFERENCE_FILE: reference_text(exp).encode()}
             if exp.actual_xml is not None:
                 files[ACTUAL_FILE] = exp.actual_xml
             self.directory = RunDirectory.create(self.out, manifest, files)

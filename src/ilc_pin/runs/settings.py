@@ -46,7 +46,7 @@ REFERENCE_NAMES = ("figure8", "pointing", "circle", "sweep")
 class Key:
     """One setting: its kind and whether it changes what the trials compute (``identity``)."""
 
-    kind: str  # path | str | float | int | bool | joints | vector | reference | gamma
+    kind: str  # path | str | float | int | bool | joints | vector | reference | gamma | duration
     identity: bool = True
     choices: tuple[str, ...] = ()
 
@@ -76,6 +76,11 @@ KEYS: dict[str, Key] = {
     "noise": Key("float"),
     "seed": Key("int"),
     "gamma_schedule": Key("str"),
+    "duration": Key("duration"),
+    "rate": Key("float"),
+    "velocity_limits": Key("joints"),
+    "velocity_scale": Key("float"),
+    "acceleration_limits": Key("joints"),
     "plant": Key("str", choices=("sim", "manual")),
     "plant_cmd": Key("str", identity=False),
     "plant_timeout": Key("float", identity=False),
@@ -165,6 +170,16 @@ def normalise(key: str, value: Any, base: Path | None = None) -> Any:
         number = _number(key, value)
         if math.isnan(number):
             raise ConfigurationError(f"setting {key!r}: not a number")
+        return number
+    if kind == "duration":  # [s], or "auto": the shortest within the limits
+        if isinstance(value, str) and value.strip() == "auto":
+            return "auto"
+        try:
+            number = _number(key, value)
+        except ConfigurationError:
+            number = math.nan
+        if not (math.isfinite(number) and number > 0):
+            raise ConfigurationError(f"setting {key!r}: expected a duration > 0 [s] or 'auto', got {value!r}")
         return number
     if kind == "gamma":
         if isinstance(value, bool) or not isinstance(value, (int, float, str)):
