@@ -52,6 +52,20 @@ def _noise(directory: RunDirectory, trials) -> float | None:
         return noise_level(trials, lambda theta: np.array([exp.task.measure(exp.nominal, q) for q in theta]))
 
 
+def _timed(manifest) -> dict | None:
+    """A timed run's duration [s], sample count and rate limits (``None``: no limit), or ``None``."""
+    resolved = manifest.get("resolved", {})
+    if resolved.get("duration") is None:
+        return None
+    acc = resolved.get("acceleration_limits") or []
+    return {
+        "duration": float(resolved["duration"]),
+        "samples": manifest.get("reference", {}).get("samples"),
+        "velocity_limits": resolved.get("velocity_limits"),
+        "acceleration_limits": acc,
+    }
+
+
 def run(args: argparse.Namespace) -> int:
     directory = RunDirectory.open(args.run_dir)
     trials = directory.trials()
@@ -75,6 +89,7 @@ def run(args: argparse.Namespace) -> int:
             }
             for t in trials
         ],
+        "timed": _timed(manifest),
         "noise_level": _noise(directory, trials) if external else None,
         "pending": directory.pending,
         "next": _next_step(directory),
@@ -83,6 +98,19 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(to_jsonable(info), indent=2))
         return 0
     print(f"run {directory.path}: {info['status']}" + (f" ({info['reason']})" if info["reason"] else ""))
+    if info["timed"] is not None:
+        timed = info["timed"]
+        joints = manifest.get("robots", {}).get("nominal", {}).get("joints", [])
+
+        def listed(values) -> str:
+            pairs = [f"{j} {v:.4g}" for j, v in zip(joints, values or [], strict=False) if v is not None]
+            return ", ".join(pairs) or "none"
+
+        print(
+            f"timed: {timed['duration']:g} s, {timed['samples']} samples; velocity limits [rad/s or m/s]: "
+            f"{listed(timed['velocity_limits'])}; acceleration limits [rad/s^2 or m/s^2]: "
+            f"{listed(timed['acceleration_limits'])}"
+        )
     table = TrialTable(law=any(t.law != "paper" for t in trials), measured=external)
     for record in trials:
         table(record)
