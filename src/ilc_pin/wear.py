@@ -1,4 +1,4 @@
-"""Worn URDFs from nominal ones: longer or shorter links and offset joints.
+"""Worn URDFs from nominal ones: longer or shorter links, offset joints, heavier links, a payload.
 
 A wear specification changes the translation ``t`` of joint origins (the position of a joint's
 frame in its parent link's frame, i.e. the preceding link's length and direction)::
@@ -11,7 +11,11 @@ frame in its parent link's frame, i.e. the preceding link's length and direction
 
 Random wear draws ``n_J`` for every joint of the file in document order, three components per
 joint, from ``numpy.random.default_rng(seed)``: the same seed gives the same worn robot. Joint
-rotations (``rpy``), axes, limits, inertials, meshes and every other element are not changed.
+rotations (``rpy``), axes, limits, meshes and every other element are not changed.
+
+``--mass-scale LINK=F`` and ``--payload KG`` make a dynamically worn twin: heavier links and a
+tool load, written into the links' ``<inertial>`` elements by :mod:`ilc_pin.inertials` (where
+the formulas are).
 
 :mod:`ilc_pin.urdf_reader` reads the nominal model (joint names, types, axes and origins) from
 the file's own XML tree (lxml); the output is that tree with only the changed ``<origin>``
@@ -36,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigurationError, JointNotFound, RobotLoadError
+from .inertials import LinkChange, check_inertials, wear_inertials
 from .urdf_reader import URDFModel, parse_urdf, read_urdf, read_urdf_tree, urdf_model
 
 __all__ = [
@@ -71,6 +76,9 @@ class WearSpec:
         sigma: standard deviation of the random offset of every joint origin [m] (0: none).
         seed: seed of the random offsets.
         zero_offset: ``{joint: z}``, a rotation of a revolute joint's origin about its axis [rad].
+        mass_scale: ``{link: F}``, factor on the link's mass and inertia tensor (> 0).
+        payload: a point mass [kg] (>= 0) added at the origin of the payload link's frame.
+        payload_link: the link that carries the payload (default: see the module's docstring).
     """
 
     scale: Mapping[str, float] = field(default_factory=dict)
@@ -78,6 +86,9 @@ class WearSpec:
     sigma: float = 0.0
     seed: int = 0
     zero_offset: Mapping[str, float] = field(default_factory=dict)
+    mass_scale: Mapping[str, float] = field(default_factory=dict)
+    payload: float = 0.0
+    payload_link: str | None = None
 
     def __post_init__(self) -> None:
         for joint, factor in self.scale.items():
@@ -93,11 +104,19 @@ class WearSpec:
                 raise ConfigurationError(
                     f"--zero-offset {joint}={angle}: the angle must be a finite number [rad]"
                 )
+        for link, factor in self.mass_scale.items():
+            if not (math.isfinite(factor) and factor > 0):
+                raise ConfigurationError(
+                    f"--mass-scale {link}={factor}: the factor must be a finite number > 0"
+                )
+        if not (math.isfinite(self.payload) and self.payload >= 0):
+            raise ConfigurationError(f"--payload {self.payload}: the mass must be a finite number >= 0 [kg]")
 
     @property
     def empty(self) -> bool:
         """True when the specification changes nothing."""
-        return not self.scale and not self.offset and self.sigma == 0 and not self.zero_offset
+        kinematic = self.scale or self.offset or self.sigma != 0 or self.zero_offset
+        return not kinematic and not self.mass_scale and self.payload == 0
 
     def to_args(self) -> list[str]:
         """The specification as ``ilc-pin wear`` flags (a canonical form, for run.json)."""
@@ -110,6 +129,12 @@ class WearSpec:
             out += ["--zero-offset", f"{joint}={angle!r}"]
         if self.sigma:
             out += ["--random", repr(self.sigma), "--seed", str(self.seed)]
+        for link, factor in self.mass_scale.items():
+            out += ["--mass-scale", f"{link}={factor!r}"]
+        if self.payload:
+            out += ["--payload", repr(self.payload)]
+        if self.payload_link is not None:
+            out += ["--payload-link", self.payload_link]
         return out
 
     def __str__(self) -> str:
@@ -139,6 +164,7 @@ class WornURDF:
     xml: bytes
     changes: list[JointChange]
     name: str
+    links: list[LinkChange] = field(default_factory=list)
 
 
 # ---------------------------------------------------------------------------- parsing
@@ -180,9 +206,13 @@ def make_wear_spec(
     sigma: float = 0.0,
     seed: int = 0,
     zero_offset: Sequence[str] = (),
+    *,
+    mass_scale: Sequence[str] = (),
+    payload: float = 0.0,
+    payload_link: str | None = None,
 ) -> WearSpec:
-    """A :class:`WearSpec` from ``JOINT=FACTOR``, ``JOINT=DX,DY,DZ`` and ``JOINT=RAD`` items (each
-    joint once per kind)."""
+    """A :class:`WearSpec` from ``JOINT=FACTOR``, ``JOINT=DX,DY,DZ``, ``JOINT=RAD`` and
+    ``LINK=F`` items (each joint or link once per kind), a payload [kg] and its link."""
     scales = _per_joint(
         "--scale", scale, lambda t: _parse_joint_value("--scale", t, "JOINT=FACTOR, e.g. joint3=1.02")
     )
@@ -192,29 +222,46 @@ def make_wear_spec(
         zero_offset,
         lambda t: _parse_joint_value("--zero-offset", t, "JOINT=RAD, e.g. joint2=0.002"),
     )
-    return WearSpec(scales, offsets, float(sigma), int(seed), zeros)
+    masses = _per_joint(
+        "--mass-scale",
+        mass_scale,
+        lambda t: _parse_joint_value("--mass-scale", t, "LINK=FACTOR, e.g. link7=1.5"),
+        "link",
+    )
+    return WearSpec(scales, offsets, float(sigma), int(seed), zeros, masses, float(payload), payload_link)
 
 
-def _per_joint(flag: str, items: Sequence[str], parse) -> dict:
-    """``{joint: value}`` from ``parse(item) -> (joint, value)`` of each item, each joint once."""
+def _per_joint(flag: str, items: Sequence[str], parse, what: str = "joint") -> dict:
+    """``{joint: value}`` from ``parse(item) -> (joint, value)`` of each item, each joint (or
+    link, ``what``) once."""
     out: dict = {}
     for text in items:
         joint, value = parse(text)
         if joint in out:
-            raise ConfigurationError(f"{flag}: joint {joint!r} given twice")
+            raise ConfigurationError(f"{flag}: {what} {joint!r} given twice")
         out[joint] = value
     return out
 
 
-_SPEC_FLAGS = ("--scale", "--offset", "--zero-offset", "--random", "--seed")
+_SPEC_FLAGS = (
+    "--scale",
+    "--offset",
+    "--zero-offset",
+    "--random",
+    "--seed",
+    "--mass-scale",
+    "--payload",
+    "--payload-link",
+)
 
 
 def parse_wear_spec(spec: str | Sequence[str]) -> WearSpec:
     """Parse a wear specification written with ``ilc-pin wear``'s flags.
 
     ``"--scale joint3=1.02 --offset joint6=0,0,0.003"`` (one string, split like a shell does) or
-    the same as a list of tokens; ``--scale``, ``--offset`` and ``--zero-offset`` repeat,
-    ``--random SIGMA`` and ``--seed N`` once each (the last one counts), ``--flag=value`` works too.
+    the same as a list of tokens; ``--scale``, ``--offset``, ``--zero-offset`` and ``--mass-scale``
+    repeat, ``--random SIGMA``, ``--seed N``, ``--payload KG`` and ``--payload-link LINK`` once each
+    (the last one counts), ``--flag=value`` works too.
     """
     try:
         tokens = shlex.split(spec) if isinstance(spec, str) else list(spec)
@@ -237,7 +284,17 @@ def parse_wear_spec(spec: str | Sequence[str]) -> WearSpec:
         pos += 1
     sigma = _parse_number("--random", items["--random"][-1], float) if items["--random"] else 0.0
     seed = _parse_number("--seed", items["--seed"][-1], int) if items["--seed"] else 0
-    return make_wear_spec(items["--scale"], items["--offset"], sigma, seed, items["--zero-offset"])
+    payload = _parse_number("--payload", items["--payload"][-1], float) if items["--payload"] else 0.0
+    return make_wear_spec(
+        items["--scale"],
+        items["--offset"],
+        sigma,
+        seed,
+        items["--zero-offset"],
+        mass_scale=items["--mass-scale"],
+        payload=payload,
+        payload_link=items["--payload-link"][-1] if items["--payload-link"] else None,
+    )
 
 
 # ---------------------------------------------------------------------------- wearing
@@ -276,6 +333,7 @@ def wear_urdf(
     name: str | None = None,
     out_dir: str | Path | None = None,
     absolute_meshes: bool = False,
+    tool_frame: str | None = None,
 ) -> WornURDF:
     """The worn URDF of ``nominal`` under ``spec``, in memory (nothing is written).
 
@@ -286,12 +344,18 @@ def wear_urdf(
         out_dir: the folder the result will be written to (relative mesh paths are rebased).
         absolute_meshes: make relative mesh paths absolute instead (the result can then be
             written anywhere).
+        tool_frame: the tool's frame (a link, or a joint whose child link carries the tool), where
+            ``spec.payload`` goes when ``spec.payload_link`` is not given
+            (:func:`ilc_pin.inertials.payload_link`).
 
     Raises:
-        RobotLoadError: the nominal file is missing, not XML, not a URDF, has a malformed joint,
-            or the result does not read back as intended or does not load in Pinocchio.
+        RobotLoadError: the nominal file is missing, not XML, not a URDF, has a malformed joint
+            or inertial, or the result does not read back as intended or does not load in Pinocchio.
         UnknownWearJoint: a joint of ``spec`` is not in the file (a :class:`JointNotFound` that
             lists every joint of the file, fixed ones included).
+        UnknownWearLink: a link of ``spec`` is not in the file (the line lists its links; a
+            :class:`ConfigurationError`).
+        ConfigurationError: a link to mass-scale without mass; a payload whose link is ambiguous.
     """
     path = Path(nominal)
     tree = read_urdf_tree(path)
@@ -317,7 +381,10 @@ def wear_urdf(
         after = after + noise.get(joint, np.zeros(3))
         changes[joint] = (after - before, float(spec.zero_offset.get(joint, 0.0)))
     worn_name = name or f"{tree.getroot().get('name', path.stem)}_worn"
-    return _patch(path, tree, model, changes, worn_name, out_dir, absolute_meshes)
+    links = wear_inertials(
+        tree.getroot(), model, spec.mass_scale, spec.payload, spec.payload_link, tool_frame=tool_frame
+    )
+    return _patch(path, tree, model, changes, worn_name, out_dir, absolute_meshes, links)
 
 
 def _rpy(rotation: np.ndarray) -> np.ndarray:
@@ -352,9 +419,10 @@ def patch_urdf(
 
 
 def _patch(
-    path: Path, tree, model: URDFModel, changes, name: str, out_dir, absolute_meshes: bool
+    path: Path, tree, model: URDFModel, changes, name: str, out_dir, absolute_meshes: bool, links=()
 ) -> WornURDF:
-    """:func:`patch_urdf` on the file's parsed XML ``tree`` and its ``model``."""
+    """:func:`patch_urdf` on the file's parsed XML ``tree`` and its ``model`` (whose link
+    inertials the :class:`LinkChange` ``links`` already changed)."""
     from lxml import etree
 
     joints = {j.name: j for j in model.joints}
@@ -394,7 +462,8 @@ def _patch(
         _rebase_mesh_paths(root, path.parent, Path(out_dir))
     xml = _serialise(tree)
     _check_result(xml, done, str(path), model)
-    return WornURDF(xml, done, name)
+    check_inertials(xml, links, str(path))
+    return WornURDF(xml, done, name, list(links))
 
 
 def _unit(axis: np.ndarray, joint: str, label: str) -> np.ndarray:

@@ -3,7 +3,9 @@
 ``--scale JOINT=FACTOR`` multiplies the translation of JOINT's origin (the preceding link),
 ``--offset JOINT=dx,dy,dz`` adds to it [m], ``--zero-offset JOINT=RAD`` turns a revolute joint's
 origin about its axis (an encoder offset), ``--random SIGMA --seed N`` adds Gaussian noise of
-SIGMA [m] to every joint origin. Everything else in the file is kept (see :mod:`ilc_pin.wear`).
+SIGMA [m] to every joint origin; ``--mass-scale LINK=F`` multiplies a link's mass and inertia by
+F, ``--payload KG`` adds a point mass at the origin of ``--payload-link LINK`` (default: the
+file's only leaf link). Everything else in the file is kept (see :mod:`ilc_pin.wear`).
 """
 
 from __future__ import annotations
@@ -49,22 +51,56 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="add N(0, SIGMA^2) [m] to every component of every joint origin",
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of --random (default: %(default)s)")
+    parser.add_argument(
+        "--mass-scale",
+        action="append",
+        default=[],
+        metavar="LINK=F",
+        help="multiply LINK's mass and inertia tensor by F > 0 (its centre of mass stays); repeatable",
+    )
+    parser.add_argument(
+        "--payload",
+        type=float,
+        default=0.0,
+        metavar="KG",
+        help="add a point mass of KG [kg] at the origin of the payload link's frame (a tool load)",
+    )
+    parser.add_argument(
+        "--payload-link",
+        metavar="LINK",
+        help="the link that carries --payload (default: the file's only leaf link)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from ..errors import ConfigurationError
     from ..wear import make_wear_spec, write_worn_urdf
 
-    spec = make_wear_spec(args.scale, args.offset, args.random, args.seed, args.zero_offset)
+    spec = make_wear_spec(
+        args.scale,
+        args.offset,
+        args.random,
+        args.seed,
+        args.zero_offset,
+        mass_scale=args.mass_scale,
+        payload=args.payload,
+        payload_link=args.payload_link,
+    )
     if spec.empty:
-        raise ConfigurationError("nothing to wear: give --scale, --offset, --zero-offset or --random")
+        raise ConfigurationError(
+            "nothing to wear: give --scale, --offset, --zero-offset, --random, --mass-scale or --payload"
+        )
     if Path(args.output).absolute() == Path(args.nominal).absolute():
         raise ConfigurationError(f"-o {args.output} would overwrite the nominal file; choose another name")
     worn = write_worn_urdf(args.nominal, args.output, spec, name=args.name)
-    print(f"wrote {args.output} (robot {worn.name!r}): {len(worn.changes)} joint origins changed")
+    inertials = f", {len(worn.links)} link inertials changed" if worn.links else ""
+    print(f"wrote {args.output} (robot {worn.name!r}): {len(worn.changes)} joint origins changed{inertials}")
     for c in worn.changes:
         before = " ".join(f"{v:+.6f}" for v in c.before)
         after = " ".join(f"{v:+.6f}" for v in c.after)
         turned = f", turned {1000 * c.zero:+.3f} mrad about its axis" if c.zero else ""
         print(f"  {c.joint}: xyz {before} -> {after}  (moved {1000 * c.delta:.3f} mm{turned})")
+    for link in worn.links:
+        com = " ".join(f"{v:+.6f}" for v in link.com[1])
+        print(f"  {link.link}: mass {link.mass[0]:.6g} -> {link.mass[1]:.6g} kg, centre of mass {com} m")
     return 0
