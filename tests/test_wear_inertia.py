@@ -292,3 +292,15 @@ def test_the_wear_command_refuses_bad_dynamic_flags_and_writes_nothing(tmp_path,
 def test_a_zero_payload_changes_nothing():
     assert WearSpec(payload=0.0).empty and not WearSpec(payload=1e-3).empty
     assert math.isclose(parse_wear_spec("--payload=2.5").payload, 2.5)
+
+
+def test_run_with_a_payload_wear_puts_it_at_the_tool_frame(tmp_path, capsys):
+    """``ilc-pin run --robot panda --wear '--payload 2'``: the run's actual.urdf carries 2 kg at the
+    tool frame (panda_hand_tcp), although the Panda's URDF has three leaf links."""
+    out = tmp_path / "r"
+    argv = ["run", "--robot", "panda", "--task", "position", "--wear", "--payload 2", "--max-trials", "1"]
+    assert main([*argv, "--samples", "8", "--out", str(out)]) in (0, 1)
+    nominal, worn = _model(PANDA), _model(out / "actual.urdf")
+    tcp = nominal.frames[nominal.getFrameId("panda_hand_tcp")]
+    point = pin.Inertia(2.0, tcp.placement.translation, np.zeros((3, 3)))
+    _same_inertia(worn.inertias[tcp.parentJoint], nominal.inertias[tcp.parentJoint] + point)

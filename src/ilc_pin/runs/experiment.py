@@ -199,9 +199,11 @@ def _load_models(s: dict[str, Any], profile: str, tmp: Path) -> tuple[Robot, Rob
         spec_w = parse_wear_spec(s["wear"])
         if spec_w.empty:
             raise ConfigurationError(
-                f"--wear {s['wear']!r} changes nothing; give --scale, --offset or --random"
+                f"--wear {s['wear']!r} changes nothing; give --scale, --offset, --random, --mass-scale or "
+                "--payload"
             )
-        worn = wear_urdf(nominal_path, spec_w, absolute_meshes=True)
+        # a --payload goes to the tool's link unless --payload-link names another
+        worn = wear_urdf(nominal_path, spec_w, absolute_meshes=True, tool_frame=nominal.frame_name)
         actual_xml = worn.xml
         actual_path = tmp / "actual.urdf"
         actual_path.write_bytes(worn.xml)
