@@ -63,6 +63,7 @@ nav:
   - How-to:
       - Command line: howto/cli.md
       - Conventions and file formats: howto/conventions.md
+      - The simulated servo: howto/simulated-servo.md
       - The run directory: howto/run-directory.md
       - Exit codes: howto/exit-codes.md
       - Troubleshooting: howto/troubleshooting.md

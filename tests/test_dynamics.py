@@ -505,3 +505,17 @@ def test_a_single_sample_is_the_robot_at_rest(tmp_path):
     plant = ServoPlant(robot, robot, make_task("position"), [0.0], ServoSettings(5.0))
     measured = plant.execute([[0.4]])
     np.testing.assert_allclose(measured[0], make_task("position").measure(robot, [0.4]))
+
+
+def test_the_docs_example_prints_what_its_comment_says():
+    """docs/howto/simulated-servo.md's example: 10 ms behind a command moving at most 0.314 rad/s,
+    give or take the servo's error (``2 L1 max |r''|``)."""
+    from mdpage import Page
+
+    page = Page("docs/howto/simulated-servo.md")
+    namespace, printed = page.run_python("ServoPlant(panda")
+    assert printed == page.print_comments("ServoPlant(panda")
+    assert namespace["measured"].shape == (101, 3)
+    behind = 0.01 * 0.1 * np.pi  # DELAY max |r'|
+    servo_error = 2 * _impulse_l1(0.7, 2 * np.pi * 10) * 0.1 * (2 * np.pi) ** 2 / 2
+    assert abs(namespace["lag"] - behind) <= servo_error
