@@ -402,16 +402,30 @@ class ServoPlant:
     def _run(self, theta: np.ndarray, record: bool) -> ServoTrajectory | None:
         kp, kd, mu = self.gains(theta[0] if self.tune_at is None else self.tune_at)
         grid = self._grid_for(self.step_for(mu))
-        r, dr = self._command(theta, grid)
-        feed = (r @ kp.T + dr @ kd.T) * grid.h2[:, None]  # h^2 (Kp r + Kd dr), (S, nv)
+        feed = _feed(theta, kp, kd, grid)
         out = _Loop(self, kp, kd, feed, record).run(theta[0], grid)
         self.last_q, self.last_dq = out[0], out[1]
         if not record:
             return None
         q_all, dq_all, tau = out[2], out[3], out[4]
+        r, dr = self._command(theta, grid)
         return ServoTrajectory(
             grid.s, q_all, dq_all, tau, r, dr, np.concatenate([[0], np.cumsum(grid.counts)]), kp, kd
         )
+
+
+def _feed(theta: np.ndarray, kp: np.ndarray, kd: np.ndarray, grid: _Grid) -> np.ndarray:
+    """``h^2 (Kp r + Kd dr)`` at every step start, (S, nv): with ``r = theta_i + w (theta_(i+1) -
+    theta_i)`` and ``dr = c (theta_(i+1) - theta_i)`` (segment ``i``, weight ``w``, slope ``c``),
+    from the products of the N samples with the gains (no product on the S steps)."""
+    if len(theta) == 1:
+        return np.zeros((0, theta.shape[1]))
+    stiff, damp = theta @ kp.T, theta @ kd.T  # (N, nv)
+    i = grid.segment
+    dstiff, ddamp = np.diff(stiff, axis=0), np.diff(damp, axis=0)
+    feed = stiff[i] + grid.weight[:, None] * dstiff[i] + grid.slope[:, None] * ddamp[i]
+    feed *= grid.h2[:, None]
+    return feed
 
 
 def _snap(h: np.ndarray) -> np.ndarray:
