@@ -391,6 +391,26 @@ def test_a_delay_shifts_the_response_by_the_delay(panda):
         assert np.abs(run.q[shift:] - base.q[shift:]).max() > 1e-3  # the shift matters
 
 
+def test_a_continuous_joint_without_limit_is_unlimited_and_unwrapped(tmp_path):
+    """ilc_pin loads a continuous joint as an unbounded revolute one (one angle) and gives it
+    ``effort="0"`` when it has no ``<limit>``: no effort limit, and an angle driven past pi
+    keeps going (no wrapping)."""
+    path = tmp_path / "c.urdf"
+    one_link(path, axis="0 0 1")
+    text = path.read_text().replace('type="revolute"', 'type="continuous"')
+    text = text.replace('<limit lower="-3.2" upper="3.2" effort="0.0" velocity="10"/>', "")
+    assert "<limit" not in text
+    path.write_text(text)
+    robot = load_robot(path, "tool")
+    assert robot.continuous == ("j1",)
+    t = np.linspace(0.0, 2.0, 201)
+    theta = (4.0 * t / 2.0)[:, None]  # to 4 rad, past pi
+    plant = ServoPlant(robot, robot, make_task("position"), t, ServoSettings(5.0))
+    assert np.isinf(plant.tau_max).all()
+    plant.execute(theta)
+    assert plant.last_q[-1, 0] > 3.5
+
+
 def test_torques_are_clipped_to_the_effort_limit(tmp_path):
     """A 0.5 rad step on a link limited to 2 N m (gravity along its axis): the servo asks for
     more, the link accelerates at exactly ``2 / I`` while saturated (``q_k = (E / I) h^2 k (k + 1)
