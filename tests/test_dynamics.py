@@ -117,11 +117,25 @@ def test_servo_settings_refuse_what_the_parser_refuses(hz, zeta, delay):
         ServoSettings(hz, zeta, delay)
 
 
-def test_the_integration_step_is_at_most_1_ms_and_shrinks_with_the_bandwidth():
-    assert integration_step(ServoSettings(5)) == 1e-3  # 0.1 / wn = 3.2 ms: the 1 kHz floor
-    assert integration_step(ServoSettings(50, 0.7)) == pytest.approx(0.1 / (2 * math.pi * 50))
-    assert integration_step(ServoSettings(50, 4.0)) == pytest.approx(0.1 / (2 * math.pi * 50 * 4))
-    assert integration_step(ServoSettings(50, 0.7), mu=16) == pytest.approx(0.1 / (2 * math.pi * 50 * 4))
+def _jury(w, z):
+    """Semi-implicit Euler's stability bound on ``w h`` for a mode of frequency w, damping z."""
+    return 2 * (math.sqrt(z**2 + 1) - z)
+
+
+def test_the_integration_step_is_at_most_1_ms_and_a_tenth_of_jurys_bound():
+    assert integration_step(ServoSettings(5)) == 1e-3  # 0.104 / wn = 3.3 ms: the 1 kHz floor
+    wn = 2 * math.pi * 50
+    assert integration_step(ServoSettings(50, 0.7)) == pytest.approx(0.1 * _jury(wn, 0.7) / wn)
+    assert integration_step(ServoSettings(50, 0.7)) == pytest.approx(0.104 / wn, rel=2e-3)
+    assert integration_step(ServoSettings(50, 4.0)) == pytest.approx(0.1 * _jury(wn, 4.0) / wn)
+    # an actual robot 16x lighter: its fastest mode at 4 wn with the damping ratio 4 x 0.7
+    assert integration_step(ServoSettings(50, 0.7), mu=16) == pytest.approx(
+        0.1 * _jury(4 * wn, 2.8) / (4 * wn)
+    )
+    assert integration_step(ServoSettings(50, 0.7), mu=0.5) == integration_step(ServoSettings(50, 0.7))
+    for hz, zeta, mu in ((1, 0, 1), (3, 0.7, 1000), (200, 5, 3), (1e4, 0.7, 1)):
+        w, z = 2 * math.pi * hz * math.sqrt(mu), zeta * math.sqrt(mu)
+        assert w * integration_step(ServoSettings(hz, zeta), mu) <= 0.1 * _jury(w, z) + 1e-15
 
 
 def test_the_command_is_the_samples_delayed_and_linearly_interpolated(tmp_path):

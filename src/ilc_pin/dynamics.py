@@ -36,21 +36,23 @@ The model, in SI units (joint values [rad] or [m], torques [N m] or [N]):
    the joint bounds, the simulated motion may overshoot them by the servo's overshoot.
 4. **Integration.** Semi-implicit (symplectic) Euler, ``dq += h ddq`` then ``q += h dq``, with
    every sample time on the grid: the interval ``(t_(j-1), t_j]`` is cut into
-   ``ceil((t_j - t_(j-1)) / h_max)`` equal steps, and::
+   ``ceil((t_j - t_(j-1)) / h_max)`` equal steps. Why it is stable: ``Kd`` and ``Kp`` are both
+   multiples of ``M_nom``, so the linearised closed loop splits into modes of frequency ``w =
+   wn sqrt(mu_i)`` and damping ratio ``z = ZETA sqrt(mu_i)``, ``mu_i`` the eigenvalues of
+   ``M_act(q_t)^-1 M_nom(q_t)`` (an actual robot lighter than the nominal one runs faster
+   modes), and semi-implicit Euler on ``e'' + 2 z w e' + w^2 e = 0`` has the characteristic
+   polynomial ``x^2 - (2 - 2 z w h - w^2 h^2) x + (1 - 2 z w h)``, whose roots are inside the unit
+   circle iff ``w h < 2 (sqrt(z^2 + 1) - z)`` (Jury's test): 2 for an undamped mode, 1.04 at
+   z = 0.7, about ``1 / z`` when z is large. The bound falls as ``mu_i`` grows, so the fastest
+   mode (``mu = max(1, max_i mu_i)``) sets the step, a tenth of its bound::
 
-       h_max = min(1 ms, 0.1 / (wn max(1, ZETA) sqrt(max(1, mu))))     (integration >= 1 kHz)
+       h_max = min(1 ms, 0.1 * 2 (sqrt(z^2 + 1) - z) / w),   w = wn sqrt(mu),  z = ZETA sqrt(mu)
 
-   where ``mu`` is the largest eigenvalue of ``M_act(q_t)^-1 M_nom(q_t)`` (the actual robot
-   lighter than the nominal one speeds its modes up by ``sqrt(mu)``). Why it is stable: ``Kd`` and
-   ``Kp`` are both multiples of ``M_nom``, so the linearised closed loop splits into modes of
-   frequency ``w = wn sqrt(mu_i)`` and damping ``z = ZETA sqrt(mu_i)``, and semi-implicit Euler on
-   ``e'' + 2 z w e' + w^2 e = 0`` has the characteristic polynomial
-   ``x^2 - (2 - 2 z w h - w^2 h^2) x + (1 - 2 z w h)``, whose roots are inside the unit circle iff
-   ``w h < 2 (sqrt(z^2 + 1) - z)`` (Jury's test): 2 for an undamped mode, 1.04 at z = 0.7, about
-   ``1 / z`` when z is large. The step above gives ``w h <= 0.1`` at the tuning point, a tenfold
-   margin for the modes to change along the motion. Explicit Euler needs ``w h < 2 z`` and blows up
-   on lightly damped modes (a diagonal-gain PD on the Panda, whose small wrist inertias couple
-   through ``M``, did at 1 kHz). The integration error is first order in ``h``.
+   (integration at >= 1 kHz; for ``mu = 1``, ZETA = 0.7: ``0.104 / wn``): stable for any
+   bandwidth, with a tenfold margin for the modes to change along the motion. Explicit Euler
+   needs ``w h < 2 z`` and blows up on lightly damped modes (a diagonal-gain PD on the Panda,
+   whose small wrist inertias couple through ``M``, did at 1 kHz). The integration error is first
+   order in ``h``.
 
 The loop itself runs in step units (joint velocities in [rad/step] ``w = h dq``, torques ``h^2
 tau``, the models' gravity ``h^2 g``): the same semi-implicit Euler with two additions per step and
@@ -97,7 +99,7 @@ except ImportError:  # pragma: no cover - numpy < 2
 DIVERGED_SPEED = 1e6
 """A joint speed [rad/s or m/s] above which a simulation has diverged (no arm gets near it)."""
 
-_STEP_MARGIN = 0.1  # w h at the tuning point, against a stability bound >= 0.83 for ZETA <= 1
+_STEP_MARGIN = 0.1  # the step's fraction of Jury's bound on the fastest mode
 
 _SERVO_FORM = "HZ[,ZETA[,DELAY]] (bandwidth [Hz] > 0, damping ratio >= 0, delay [s] >= 0), e.g. 10,0.7,0.004"
 
@@ -170,11 +172,13 @@ def parse_servo(text: str) -> ServoSettings:
 
 
 def integration_step(servo: ServoSettings, mu: float = 1.0) -> float:
-    """The largest integration step [s]: ``min(1 / MIN_RATE_HZ, 0.1 / (wn max(1, ZETA) sqrt(max(1,
-    mu))))``, ``mu`` the largest eigenvalue of ``M_act^-1 M_nom`` at the tuning configuration (see
-    the module's docstring for why this is stable)."""
-    scale = servo.wn * max(1.0, float(servo.damping)) * math.sqrt(max(1.0, float(mu)))
-    return min(1.0 / MIN_RATE_HZ, _STEP_MARGIN / scale)
+    """The largest integration step [s]: a tenth of Jury's bound for semi-implicit Euler on the
+    fastest closed-loop mode, ``min(1 / MIN_RATE_HZ, 0.1 * 2 (sqrt(z^2 + 1) - z) / w)`` with ``w =
+    wn sqrt(m)``, ``z = ZETA sqrt(m)``, ``m = max(1, mu)``, ``mu`` the largest eigenvalue of
+    ``M_act^-1 M_nom`` at the tuning configuration (the module's docstring says why)."""
+    m = max(1.0, float(mu))
+    w, z = servo.wn * math.sqrt(m), float(servo.damping) * math.sqrt(m)
+    return min(1.0 / MIN_RATE_HZ, _STEP_MARGIN * 2 * (math.sqrt(z * z + 1) - z) / w)
 
 
 @dataclass(frozen=True)
