@@ -553,3 +553,25 @@ def test_the_docs_example_prints_what_its_comment_says():
     behind = 0.01 * 0.1 * np.pi  # DELAY max |r'|
     servo_error = 2 * _impulse_l1(0.7, 2 * np.pi * 10) * 0.1 * (2 * np.pi) ** 2 / 2
     assert abs(namespace["lag"] - behind) <= servo_error
+
+
+def test_the_gains_are_the_nominal_inertia_at_the_tuning_point(panda, heavy_panda):
+    """``Kp = M_nom(q_t) wn^2`` and ``Kd = M_nom(q_t) 2 zeta wn`` (Pinocchio's CRBA, its upper
+    triangle mirrored), at the first command or at ``tune_at``; ``mu`` the largest eigenvalue of
+    ``M_act^-1 M_nom`` there."""
+    servo = ServoSettings(8.0, 0.6)
+    t = np.linspace(0.0, 0.1, 11)
+    theta = _joint_motion(t, 0.1, 2.0) + 0.2
+    for tune_at in (None, HOME):
+        plant = ServoPlant(panda, heavy_panda, make_task("position"), t, servo, tune_at=tune_at)
+        run = plant.simulate(theta)
+        q_t = theta[0] if tune_at is None else HOME
+        m = pin.crba(panda.model, panda.model.createData(), q_t)
+        m = np.triu(m) + np.triu(m, 1).T
+        np.testing.assert_allclose(run.kp, m * servo.wn**2, rtol=1e-12)
+        np.testing.assert_allclose(run.kd, m * 2 * 0.6 * servo.wn, rtol=1e-12)
+        m_act = pin.crba(heavy_panda.model, heavy_panda.model.createData(), q_t)
+        m_act = np.triu(m_act) + np.triu(m_act, 1).T
+        mu = max(np.linalg.eigvals(np.linalg.solve(m_act, m)).real)
+        assert plant.gains(q_t)[2] == pytest.approx(mu, rel=1e-12)
+        assert 1.0 < mu < 1.2  # the lighter link 6 speeds a mode up (mu = 1.08 at HOME)
