@@ -7,52 +7,55 @@ measures the actual tool's task coordinates at the sample times.
 
 The model, in SI units (joint values [rad] or [m], torques [N m] or [N]):
 
-1. **Command.** The command delayed by ``DELAY`` [s] and interpolated *linearly* between samples::
+**1. Command.** The command delayed by ``DELAY`` [s] and interpolated *linearly* between samples::
 
-       r(s) = theta_j + (u - t_j) / (t_(j+1) - t_j) (theta_(j+1) - theta_j),   u = s - DELAY in [t_j, t_(j+1))
-       dr(s) = (theta_(j+1) - theta_j) / (t_(j+1) - t_j)                       (the velocity feed-forward)
+    r(s) = theta_j + (u - t_j) / (t_(j+1) - t_j) (theta_(j+1) - theta_j),   u = s - DELAY in [t_j, t_(j+1))
+    dr(s) = (theta_(j+1) - theta_j) / (t_(j+1) - t_j)                       (the velocity feed-forward)
 
-   with ``r = theta_0``, ``dr = 0`` for ``u < 0`` (before the first sample the first command) and
-   ``r = theta_(N-1)``, ``dr = 0`` for ``u >= t_(N-1)`` (the last command held). Linear, not cubic:
-   the interpolated command is a convex combination of two commands, so it never leaves the joint
-   box they are in, and its velocity is the difference quotient that the velocity limits bound.
-2. **Servo.** A PD law with a gain *matrix* tuned on the nominal model's joint-space inertia at
-   the tuning configuration ``q_t`` (each trial's first command ``theta_0`` by default), with
-   velocity feed-forward and the nominal model's gravity at the measured ``q``::
+with ``r = theta_0``, ``dr = 0`` for ``u < 0`` (before the first sample the first command) and
+``r = theta_(N-1)``, ``dr = 0`` for ``u >= t_(N-1)`` (the last command held). Linear, not cubic:
+the interpolated command is a convex combination of two commands, so it never leaves the joint
+box they are in, and its velocity is the difference quotient that the velocity limits bound.
 
-       wn = 2 pi HZ  [rad/s],   Kp = M_nom(q_t) wn^2,   Kd = M_nom(q_t) 2 ZETA wn
-       tau = clip(Kp (r - q) + Kd (dr - dq) + g_nom(q), -tau_max, tau_max)
+**2. Servo.** A PD law with a gain *matrix* tuned on the nominal model's joint-space inertia at
+the tuning configuration ``q_t`` (each trial's first command ``theta_0`` by default), with
+velocity feed-forward and the nominal model's gravity at the measured ``q``::
 
-   ``g_nom`` is Pinocchio's ``computeGeneralizedGravity`` of the nominal model, ``tau_max`` the
-   actual URDF's ``<limit effort>`` (a zero or missing effort limit is unlimited: ilc_pin's loader
-   writes ``effort="0"`` for a continuous joint without ``<limit>``). Where ``M_act(q) =
-   M_nom(q_t)``, the gravity model is right and the Coriolis terms are small, the joint error
-   ``e = r - q`` obeys ``e'' + 2 ZETA wn e' + wn^2 e = r''``: HZ is the closed loop's natural
-   frequency [Hz], ZETA its damping ratio, and the feed-forward leaves only the command's
-   acceleration to be tracked (a gravity mismatch ``d`` gives the static error ``Kp^-1 d``).
-3. **Robot.** The actual model's forward dynamics, Pinocchio's ABA,
-   ``ddq = M_act(q)^-1 (tau - C_act(q, dq) dq - g_act(q))``, from rest at the first command
-   (``q(0) = theta_0``, ``dq(0) = 0``). No joint friction and no joint stops: the commands stay in
-   the joint bounds, the simulated motion may overshoot them by the servo's overshoot.
-4. **Integration.** Semi-implicit (symplectic) Euler, ``dq += h ddq`` then ``q += h dq``, with
-   every sample time on the grid: the interval ``(t_(j-1), t_j]`` is cut into
-   ``ceil((t_j - t_(j-1)) / h_max)`` equal steps. Why it is stable: ``Kd`` and ``Kp`` are both
-   multiples of ``M_nom``, so the linearised closed loop splits into modes of frequency ``w =
-   wn sqrt(mu_i)`` and damping ratio ``z = ZETA sqrt(mu_i)``, ``mu_i`` the eigenvalues of
-   ``M_act(q_t)^-1 M_nom(q_t)`` (an actual robot lighter than the nominal one runs faster
-   modes), and semi-implicit Euler on ``e'' + 2 z w e' + w^2 e = 0`` has the characteristic
-   polynomial ``x^2 - (2 - 2 z w h - w^2 h^2) x + (1 - 2 z w h)``, whose roots are inside the unit
-   circle iff ``w h < 2 (sqrt(z^2 + 1) - z)`` (Jury's test): 2 for an undamped mode, 1.04 at
-   z = 0.7, about ``1 / z`` when z is large. The bound falls as ``mu_i`` grows, so the fastest
-   mode (``mu = max(1, max_i mu_i)``) sets the step, a tenth of its bound::
+    wn = 2 pi HZ  [rad/s],   Kp = M_nom(q_t) wn^2,   Kd = M_nom(q_t) 2 ZETA wn
+    tau = clip(Kp (r - q) + Kd (dr - dq) + g_nom(q), -tau_max, tau_max)
 
-       h_max = min(1 ms, 0.1 * 2 (sqrt(z^2 + 1) - z) / w),   w = wn sqrt(mu),  z = ZETA sqrt(mu)
+``g_nom`` is Pinocchio's ``computeGeneralizedGravity`` of the nominal model, ``tau_max`` the
+actual URDF's ``<limit effort>`` (a zero or missing effort limit is unlimited: ilc_pin's loader
+writes ``effort="0"`` for a continuous joint without ``<limit>``). Where ``M_act(q) =
+M_nom(q_t)``, the gravity model is right and the Coriolis terms are small, the joint error
+``e = r - q`` obeys ``e'' + 2 ZETA wn e' + wn^2 e = r''``: HZ is the closed loop's natural
+frequency [Hz], ZETA its damping ratio, and the feed-forward leaves only the command's
+acceleration to be tracked (a gravity mismatch ``d`` gives the static error ``Kp^-1 d``).
 
-   (integration at >= 1 kHz; for ``mu = 1``, ZETA = 0.7: ``0.104 / wn``): stable for any
-   bandwidth, with a tenfold margin for the modes to change along the motion. Explicit Euler
-   needs ``w h < 2 z`` and blows up on lightly damped modes (a diagonal-gain PD on the Panda,
-   whose small wrist inertias couple through ``M``, did at 1 kHz). The integration error is first
-   order in ``h``.
+**3. Robot.** The actual model's forward dynamics, Pinocchio's ABA,
+``ddq = M_act(q)^-1 (tau - C_act(q, dq) dq - g_act(q))``, from rest at the first command
+(``q(0) = theta_0``, ``dq(0) = 0``). No joint friction and no joint stops: the commands stay in
+the joint bounds, the simulated motion may overshoot them by the servo's overshoot.
+
+**4. Integration.** Semi-implicit (symplectic) Euler, ``dq += h ddq`` then ``q += h dq``, with
+every sample time on the grid: the interval ``(t_(j-1), t_j]`` is cut into
+``ceil((t_j - t_(j-1)) / h_max)`` equal steps. Why it is stable: ``Kd`` and ``Kp`` are both
+multiples of ``M_nom``, so the linearised closed loop splits into modes of frequency ``w =
+wn sqrt(mu_i)`` and damping ratio ``z = ZETA sqrt(mu_i)``, ``mu_i`` the eigenvalues of
+``M_act(q_t)^-1 M_nom(q_t)`` (an actual robot lighter than the nominal one runs faster
+modes), and semi-implicit Euler on ``e'' + 2 z w e' + w^2 e = 0`` has the characteristic
+polynomial ``x^2 - (2 - 2 z w h - w^2 h^2) x + (1 - 2 z w h)``, whose roots are inside the unit
+circle iff ``w h < 2 (sqrt(z^2 + 1) - z)`` (Jury's test): 2 for an undamped mode, 1.04 at
+z = 0.7, about ``1 / z`` when z is large. The bound falls as ``mu_i`` grows, so the fastest
+mode (``mu = max(1, max_i mu_i)``) sets the step, a tenth of its bound::
+
+    h_max = min(1 ms, 0.1 * 2 (sqrt(z^2 + 1) - z) / w),   w = wn sqrt(mu),  z = ZETA sqrt(mu)
+
+(integration at >= 1 kHz; for ``mu = 1``, ZETA = 0.7: ``0.104 / wn``): stable for any
+bandwidth, with a tenfold margin for the modes to change along the motion. Explicit Euler
+needs ``w h < 2 z`` and blows up on lightly damped modes (a diagonal-gain PD on the Panda,
+whose small wrist inertias couple through ``M``, did at 1 kHz). The integration error is first
+order in ``h``.
 
 The loop itself runs in step units (joint velocities in [rad/step] ``w = h dq``, torques ``h^2
 tau``, the models' gravity ``h^2 g``): the same semi-implicit Euler with two additions per step and
