@@ -30,6 +30,13 @@ def add_robot_arguments(parser: argparse.ArgumentParser, *, worn: bool = True) -
             help="actual = nominal worn by SPEC, written like 'ilc-pin wear' flags, in quotes: "
             "--wear '--scale joint3=1.02 --offset joint6=0,0,0.003'",
         )
+
+    g.add_argument(
+        "--servo",
+        metavar="HZ[,ZETA[,DELAY]]",
+        help="timed runs: simulate the actual robot's dynamics under a joint servo of bandwidth HZ "
+        "[Hz], damping ZETA (0.7) and command delay DELAY [s] (0)",
+    )
     g.add_argument(
         "--ee", metavar="FRAME", help="end-effector frame (see 'ilc-pin info'); default: the last frame"
     )

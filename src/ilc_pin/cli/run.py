@@ -227,6 +227,13 @@ def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
         f"learn:   {law}gamma {exp.resolved['gamma']}; stop when the {metric} < {exp.tol:g} or after "
         f"{exp.max_trials} trials"
     )
+    if exp.servo is not None:
+        servo = exp.servo
+        print(
+            f"servo:   the actual robot's dynamics (Pinocchio ABA) under a joint servo of "
+            f"{servo.bandwidth_hz:g} Hz, damping {servo.damping:g}, command delay {servo.delay:g} s, "
+            "tuned on the nominal inertia"
+        )
     if exp.noise:
         print(f"noise:   {exp.noise:g} [m per coordinate, rad for orientation], seed {exp.seed}")
     print(f"{'resume' if resuming else 'run dir'}: {out}", flush=True)

@@ -5,7 +5,9 @@ Implements the ``--plant-cmd`` protocol (``ilc-pin run --plant-cmd 'ilc-pin sim-
 the chain's joints, one row per sample; a timed trial's ``t`` [s] first, which the measurement file
 then carries too), adds each ``--zero-offset JOINT=RAD`` (an encoder
 offset: the joint turns to the command plus the offset), measures the tool frame of ``--urdf``
-in the task's coordinates, adds Gaussian tracker noise (``--noise`` [m per coordinate, rad for
+in the task's coordinates (with ``--servo HZ[,ZETA[,DELAY]]``, a timed command executed on the
+robot's rigid-body dynamics under a joint servo: :class:`~ilc_pin.dynamics.ServoPlant`, its gains
+tuned on ``--servo-model``'s inertia), adds Gaussian tracker noise (``--noise`` [m per coordinate, rad for
 orientation]), leaves samples out as occluded with probability ``--drop`` (empty rows), and writes
 the measurement file atomically. Seeded: trial ``k`` (read from the command file's name
 ``trial_k.csv``) draws from ``(--seed, k)``.
@@ -20,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
+from ..dynamics import ServoPlant, parse_servo
 from ..errors import ConfigurationError
 from ..files import write_text_atomic
 from ..robot import load_robot
@@ -46,6 +49,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--noise", type=float, default=0.0, metavar="SIGMA", help="tracker noise [m, rad]")
     parser.add_argument("--drop", type=float, default=0.0, metavar="P", help="share of samples not measured")
     parser.add_argument("--seed", type=int, default=0, help="seed of the noise and the drops")
+    parser.add_argument(
+        "--servo",
+        metavar="HZ[,ZETA[,DELAY]]",
+        help="a timed command: simulate the robot's dynamics under a joint servo (bandwidth [Hz], damping, "
+        "delay [s]) instead of reaching every command",
+    )
+    parser.add_argument(
+        "--servo-model",
+        metavar="NOMINAL.urdf",
+        help="the model whose inertia and masses tune the servo (default: --urdf itself)",
+    )
 
 
 def _pairs(items, flag: str) -> dict[str, float]:
@@ -77,7 +91,18 @@ def run(args: argparse.Namespace) -> int:
         theta[:, robot.joint_names.index(joint)] += value
     found = re.search(r"(\d+)", Path(args.command).stem)
     rng = np.random.default_rng((args.seed, int(found.group(1)) if found else 0))
-    y = np.array([task.measure(robot, q) for q in theta])
+    if args.servo is not None:
+        servo = parse_servo(args.servo)
+        if times is None:
+            raise ConfigurationError(
+                f"--servo: {args.command} is not timed (no t column): nothing to run on a clock"
+            )
+        model = (
+            robot if args.servo_model is None else load_robot(args.servo_model, args.ee, lock=robot.locked)
+        )
+        y = ServoPlant(model, robot, task, times, servo).execute(theta)
+    else:
+        y = np.array([task.measure(robot, q) for q in theta])
     if args.noise:
         if isinstance(task, PoseTask):
             y = np.array([se3_to_pose(pose_to_se3(s) * pin.exp6(rng.normal(0, args.noise, 6))) for s in y])

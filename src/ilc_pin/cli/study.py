@@ -56,6 +56,12 @@ _RUN_KEYS = (
     "max_trials",
     "tol",
     "metric",
+    "duration",
+    "rate",
+    "velocity_limits",
+    "velocity_scale",
+    "acceleration_limits",
+    "servo",
 )
 
 

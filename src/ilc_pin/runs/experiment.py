@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from ..bundled import bundled_urdf
+from ..dynamics import ServoSettings, parse_servo
 from ..errors import ConfigurationError
 from ..files import to_jsonable
 from ..gains import Gain, make_gain, make_schedule
@@ -98,6 +99,7 @@ class Experiment:
     plant: str = "sim"  # "sim" (the actual URDF), "cmd" (--plant-cmd) or "manual" (ilc-pin record)
     times: np.ndarray | None = None  # (N,) [s]: a timed reference's sample times (None: untimed)
     rates: RateLimits | None = None  # the joint velocity / acceleration limits of a timed run
+    servo: ServoSettings | None = None  # the simulated robot's joint servo (--servo), or quasi-static
     retimer: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
 
     def retime(self, duration: float) -> tuple[np.ndarray, np.ndarray]:
@@ -148,6 +150,7 @@ class Experiment:
                 # only when not the default, so that runs made before these settings resume
                 **({"law": self.law} if self.law != "paper" else {}),
                 **({"noise": self.noise, "seed": self.seed} if self.noise else {}),
+                **({"servo": self.servo.to_text()} if self.servo is not None else {}),
                 **(
                     {"gamma_schedule": self.resolved["gamma_schedule"]}
                     if self.resolved.get("gamma_schedule")
@@ -389,6 +392,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         "gamma_schedule": s["gamma_schedule"],
     }
     reference, label, times, rates, retimer = timed_reference(s, defaults, profile, task, ik_robot, start, r)
+    servo = _servo(s, plant, times)
     gain.value(reference[:1], reference[:1], task.dim)  # a per-component gain of the wrong size fails now
     _check_task_fits(task, ik_robot, start, reference)
     max_trials = s["max_trials"] if s["max_trials"] is not None else defaults["max_trials"]
@@ -414,6 +418,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         noise=noise,
         seed=s["seed"] or 0,
         plant=plant,
+        servo=None if servo is None else servo.to_text(),
     )
     return Experiment(
         settings=s,
@@ -439,4 +444,22 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         times=times,
         rates=rates,
         retimer=retimer,
+        servo=servo,
     )
+
+
+def _servo(s: dict[str, Any], plant: str, times) -> ServoSettings | None:
+    """``--servo`` parsed, for a timed run on the simulated robot; ``None`` without it."""
+    if s["servo"] is None:
+        return None
+    servo = parse_servo(s["servo"])
+    if plant != "sim":
+        raise ConfigurationError(
+            "--servo simulates the actual robot's dynamics; your robot has its own (drop it)"
+        )
+    if times is None:
+        raise ConfigurationError(
+            "--servo needs a timed reference (--duration, or a reference CSV with a t column): "
+            "the servo runs on the reference's clock"
+        )
+    return servo

@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from ..dynamics import ServoPlant
 from ..errors import ConfigurationError
 from ..files import to_jsonable
 from ..ik import IKSolver
@@ -263,11 +264,17 @@ class RunSession:
         return self.finish()
 
     def simulated_plant(self) -> Plant:
-        """The experiment's actual (worn) robot as a simulated plant, with the ``noise`` setting's
-        measurement noise (seeded per trial: a resumed run measures what an uninterrupted one
-        would have)."""
+        """The experiment's actual (worn) robot as a simulated plant (its kinematics, or with
+        ``servo`` its dynamics under the joint servo: :class:`~ilc_pin.dynamics.ServoPlant`), with
+        the ``noise`` setting's measurement noise (seeded per trial: a resumed run measures what an
+        uninterrupted one would have)."""
         exp = self.experiment
-        plant = KinematicPlant(exp.actual, exp.task)
+        if (
+            exp.servo is not None
+        ):  # the actual URDF's dynamics under the joint servo, on the reference's clock
+            plant = ServoPlant(exp.nominal, exp.actual, exp.task, exp.times, exp.servo)
+        else:
+            plant = KinematicPlant(exp.actual, exp.task)
         if exp.noise:
             return NoisyPlant(plant, exp.task, exp.noise, exp.seed, first_trial=len(self.trials) + 1)
         return plant

@@ -81,6 +81,7 @@ KEYS: dict[str, Key] = {
     "velocity_limits": Key("joints"),
     "velocity_scale": Key("float"),
     "acceleration_limits": Key("joints"),
+    "servo": Key("str"),
     "plant": Key("str", choices=("sim", "manual")),
     "plant_cmd": Key("str", identity=False),
     "plant_timeout": Key("float", identity=False),

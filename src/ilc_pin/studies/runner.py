@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from ..calibration import Parameter, chain_parameters
+from ..dynamics import ServoPlant
 from ..files import to_jsonable
 from ..gains import FixedGain
 from ..ik import IKSolver
@@ -133,7 +134,9 @@ def run_row(ctx: StudyContext, row: Row, twin: Robot | None = None) -> dict[str,
     exp, design = ctx.experiment, ctx.design
     twin = twin if twin is not None else design.twin(ctx.wear_model, ctx.parameters, row.robot)
     task = exp.task
-    plant = KinematicPlant(twin, task)
+    plant = (
+        ServoPlant(exp.nominal, twin, task, exp.times, exp.servo) if exp.servo else KinematicPlant(twin, task)
+    )
     measure = plant if row.noise == 0 else NoisyPlant(plant, task, row.noise, design.noise_seed(row.robot))
     learner = Learner(
         IKSolver(exp.nominal, task, theta_rest=exp.start),
@@ -146,6 +149,7 @@ def run_row(ctx: StudyContext, row: Row, twin: Robot | None = None) -> dict[str,
         law=row.law,
         noisy=row.noise > 0,
         batched=True,
+        timing=exp.timing,
     )
     while learner.stop is None:
         learner.learn(measure.execute(learner.plan()))
