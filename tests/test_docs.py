@@ -166,7 +166,7 @@ def test_the_bench_options_are_the_bench_flags():
 
 
 def test_the_toml_example_is_a_config_file_that_runs(checkout, capsys, monkeypatch):
-    ((_, toml),) = CLI_PAGE.blocks("toml")
+    (_, toml), _ = CLI_PAGE.blocks("toml")
     (checkout / "exp.toml").write_text(toml)
     (checkout / "elsewhere").mkdir()
     monkeypatch.chdir(checkout / "elsewhere")  # its paths are relative to the file, not to here
@@ -213,3 +213,17 @@ def test_the_paper_page_states_what_reproduce_computes(reproduced):
     literal = data["literal_eq24"]
     assert len(literal["unreachable_samples"]) == literal["n_samples"] and literal["violations"] == 0
     assert "every sample is out of reach under Eq. 23's limits" in text
+
+
+def test_the_timed_toml_example_is_a_config_file_that_runs(checkout, capsys):
+    _, (_, toml) = CLI_PAGE.blocks("toml")
+    (checkout / "timed.toml").write_text(toml)
+    code, printed = cli(
+        f"ilc-pin run --config {checkout / 'timed.toml'} --out {checkout / 'runs' / 'timed'}", capsys
+    )
+    assert code == 1  # three trials of Eq. 14 on a lagging robot do not converge
+    resolved = json.loads((checkout / "runs" / "timed" / "run.json").read_text())["resolved"]
+    assert resolved["duration"] == 0.8 and resolved["servo"] == "5.0,0.7,0.01" and resolved["max_trials"] == 3
+    assert resolved["velocity_limits"] == pytest.approx([0.9 * v for v in (2.175,) * 4 + (2.61,) * 3])
+    assert resolved["acceleration_limits"][:2] == [15.0, 40.0]
+    assert "timed:   0.8 s, 81 samples" in printed and "joint servo of 5 Hz, damping 0.7" in printed

@@ -205,7 +205,8 @@ class RateBoxes:
 
     Args:
         t: the sample times (N,) [s], checked (:func:`~ilc_pin.timing.check_times`).
-        lower, upper: the position limits (nq,) [rad or m] (``-inf``/``inf`` where unbounded).
+        lower: the lower position limits (nq,) [rad or m] (``-inf`` where unbounded).
+        upper: the upper position limits (nq,) [rad or m] (``inf`` where unbounded).
         limits: the velocity and acceleration limits.
     """
 
