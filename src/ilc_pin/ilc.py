@@ -18,6 +18,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -78,6 +79,9 @@ class TrialRecord:
     law: str = "paper"  # how y_des was made: "paper" (Eq. 14), "model", or the fallback's reason
     model: dict[str, float] | None = None  # the identified parameter changes the IK used ("joint.kind")
     unmeasured: int = 0  # samples without a measurement (occluded): NaN rows of y and e
+    # what the law that planned this trial expected of it (the dynamic law: "predicted", its max
+    # error if the model were exact [task units], "contraction", "servo"), or None
+    forecast: dict[str, Any] | None = None
 
     @property
     def e_norm(self) -> float:
@@ -325,7 +329,7 @@ class Learner:
             raise ValueError("max_trials must be >= 1")
         self.tol, self.max_trials, self.metric, self.patience = tol, max_trials, metric, patience
         self.theta0 = theta0
-        self.law = make_law(law)
+        self.law = make_law(law, None if timing is None else timing.t)
         self.trials: list[TrialRecord] = list(history)
         self.stop: tuple[str, str] | None = None
         self._planned: tuple[np.ndarray, dict[str, int], float] | None = None
@@ -359,22 +363,31 @@ class Learner:
             if progress is not None:
                 progress(len(self.y_des), len(self.y_des))
             return self._planned[0]  # planned already (a timed run's first trial, checked when opened)
-        solver = self._plan.solver
-        theta, status, residual = solve_samples(
-            solver, self.y_des, self.warm, self.theta0, progress, self.batched
-        )
+        if self._plan.solved is not None and self._plan.y_des is self.y_des:
+            theta, status, residual = self._plan.solved  # the law planned these joints (its line search)
+            if progress is not None:
+                progress(len(self.y_des), len(self.y_des))
+        else:
+            theta, status, residual = self.joints(self._plan.solver, self.y_des, self.warm, progress)
+        self.plan_status = status
+        self._planned = (theta, dict(Counter(status)), float(residual.max(initial=0.0)))
+        self._planned_for = self.y_des
+        return theta
+
+    def joints(self, solver: IKSolver, y_des: np.ndarray, warm: np.ndarray | None, progress=None):
+        """The IK of ``y_des`` as :meth:`plan` solves it: ``(theta (N, nq), statuses, residuals)``,
+        unwrapped, inside the rate limits of a timed run (:attr:`untimed` keeps the solution
+        before them)."""
+        theta, status, residual = solve_samples(solver, y_des, warm, self.theta0, progress, self.batched)
         robot = self.solver.robot
         if robot.continuous:  # no 2 pi jump between neighbouring samples
             theta = robot.unwrap(theta)
         if self._boxes is not None:  # a timed trial: inside the velocity and acceleration limits too
             self.untimed = (theta, status)
             theta, status, residual, _ = solve_within_rates(
-                solver, self.y_des, theta, status, residual, self._boxes
+                solver, y_des, theta, status, residual, self._boxes
             )
-        self.plan_status = status
-        self._planned = (theta, dict(Counter(status)), float(residual.max(initial=0.0)))
-        self._planned_for = self.y_des
-        return theta
+        return theta, status, residual
 
     def replace_planned(self, theta: np.ndarray) -> None:
         """Record the planned trial with ``theta`` (N, nq), the joints a robot executed from the
@@ -400,6 +413,13 @@ class Learner:
             self.timing,
         )  # fmt: skip
         record.law, record.model = self._plan.label, self._plan.model
+        if self._plan.predicted is not None:
+            record.forecast = {
+                "predicted": self._plan.predicted,
+                "contraction": self._plan.contraction,
+                "servo": self._plan.servo,
+                "step": self._plan.step,
+            }
         self._planned = None
         self.trials.append(record)
         self.stop = self._stop()
@@ -440,7 +460,10 @@ class Learner:
             )
             self.stop = (TRIAL_CAP, reason)
             return
-        # the learning law (Eq. 14, on the task's group; or on the identified model)
+        # the learning law (Eq. 14, on the task's group; or on the identified model); a law that
+        # checks its candidates plans their joints with this learner's IK
+        if hasattr(self.law, "planner"):
+            self.law.planner = lambda solver, y_des: self.joints(solver, y_des, last.theta)
         self._plan = self.law.next(self.solver, self._plan, self.trials, self.gamma)
         self.y_des = self._plan.y_des
         self.warm = last.theta

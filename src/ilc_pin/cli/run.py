@@ -68,9 +68,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_stopping_arguments(g)
     g.add_argument(
         "--law",
-        choices=("paper", "model"),
-        help="paper: Eq. 14 (default); model: identify the robot from the trials so far and run the IK "
-        "on the calibrated model, Eq. 14 on top (default gamma 1)",
+        choices=("paper", "model", "dynamic"),
+        help="paper: Eq. 14 (the default of an untimed run); model: identify the robot from the trials so "
+        "far and run the IK on the calibrated model, Eq. 14 on top (default gamma 1); dynamic (the default "
+        "of a timed run): norm-optimal ILC on the lifted model of a servo identified from the trials",
     )
     g.add_argument(
         "--noise", metavar="SIGMA", help="simulated measurement noise [m per coordinate, rad for orientation]"

@@ -148,6 +148,7 @@ def _scalars(record: TrialRecord) -> dict[str, Any]:
         "unmeasured": record.unmeasured,
         "law": record.law,
         "model": record.model,
+        **({"forecast": record.forecast} if record.forecast is not None else {}),
     }
 
 
@@ -249,6 +250,7 @@ def trial_from_json(obj: Mapping[str, Any]) -> TrialRecord:
         law=str(obj.get("law", "paper")),  # files written before the laws: Eq. 14
         model={str(k): float(v) for k, v in obj["model"].items()} if obj.get("model") else None,
         unmeasured=int(np.count_nonzero(np.isnan(y).any(axis=1))) if y.ndim == 2 else 0,  # NaN rows
+        forecast=dict(obj["forecast"]) if obj.get("forecast") else None,
     )
     n = len(theta)
     if theta.ndim != 2 or len(record.y_des) != n or len(record.y) != n or len(record.e) != n:

@@ -350,12 +350,6 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     task = make_task(s["task"] or robot_task or defaults["task"])
     s_start = {**s, "start": s["start"] or defaults["start"]}
     start, start_label = _start(s_start, task, ik_robot, limited)
-    law = s["law"] or "paper"
-    # an identified model removes what it explains at once: the model law's default gain is 1
-    gamma = s["gamma"] or ("1" if law == "model" else defaults["gamma"])
-    if s["gamma_schedule"] and s["gamma"]:
-        raise ConfigurationError("give either --gamma or --gamma-schedule, not both")
-    gain = make_schedule(s["gamma_schedule"]) if s["gamma_schedule"] else make_gain(gamma)
     plant = "cmd" if s["plant_cmd"] else (s["plant"] or "sim")
     if plant != "sim" and (s["actual"] or s["wear"]):
         raise ConfigurationError(
@@ -384,14 +378,20 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     noise = s["noise"] if s["noise"] is not None else 0.0
     if not (math.isfinite(noise) and noise >= 0):
         raise ConfigurationError(f"--noise must be a finite number >= 0 [m, rad], got {noise}")
-    r: dict[str, Any] = {
-        "task": task.name,
-        "start": to_jsonable(start),
-        "start_from": start_label,
-        "gamma": gamma if not s["gamma_schedule"] else s["gamma_schedule"],
-        "gamma_schedule": s["gamma_schedule"],
-    }
+    r: dict[str, Any] = {"task": task.name, "start": to_jsonable(start), "start_from": start_label}
     reference, label, times, rates, retimer = timed_reference(s, defaults, profile, task, ik_robot, start, r)
+    # a timed run learns with the servo's lifted model (the dynamic law), an untimed one by Eq. 14
+    law = s["law"] or ("dynamic" if times is not None else "paper")
+    if law == "dynamic" and times is None:
+        raise ConfigurationError("--law dynamic is for a timed reference (--duration, or a reference with t)")
+    # an identified model removes what it explains at once: those laws' default gain is 1
+    gamma = s["gamma"] or ("1" if law in ("model", "dynamic") else defaults["gamma"])
+    if s["gamma_schedule"] and s["gamma"]:
+        raise ConfigurationError("give either --gamma or --gamma-schedule, not both")
+    gain = make_schedule(s["gamma_schedule"]) if s["gamma_schedule"] else make_gain(gamma)
+    r.update(
+        gamma=gamma if not s["gamma_schedule"] else s["gamma_schedule"], gamma_schedule=s["gamma_schedule"]
+    )
     servo = _servo(s, plant, times)
     gain.value(reference[:1], reference[:1], task.dim)  # a per-component gain of the wrong size fails now
     _check_task_fits(task, ik_robot, start, reference)

@@ -72,7 +72,7 @@ KEYS: dict[str, Key] = {
     "max_trials": Key("int", identity=False),
     "tol": Key("float", identity=False),
     "metric": Key("str", identity=False, choices=("eq15", "table1", "max", "rms")),
-    "law": Key("str", choices=("paper", "model")),
+    "law": Key("str", choices=("paper", "model", "dynamic")),
     "noise": Key("float"),
     "seed": Key("int"),
     "gamma_schedule": Key("str"),

@@ -1,5 +1,5 @@
-"""Learning laws: how the next trial's desired poses (and the model its IK runs on) follow from
-the trials so far.
+"""The kinematic learning laws: how the next trial's desired poses (and the model its IK runs on)
+follow from the trials so far, for a robot that reaches its commands.
 
 * ``paper`` (Eq. 14): ``y_des^{i+1} = y_des^i (+) gamma e^i`` on the nominal model's IK.
 * ``model``: after each trial, identify the robot from every trial so far
@@ -21,24 +21,31 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .calibration import CalibrationError, calibrate
-from .ik import IKSolver
+from ..calibration import CalibrationError, calibrate
+from ..ik import IKSolver
 
-__all__ = ["LAWS", "ModelLaw", "PaperLaw", "Plan", "make_law"]
-
-LAWS = ("paper", "model")
+__all__ = ["ModelLaw", "PaperLaw", "Plan"]
 
 
 @dataclass(frozen=True)
 class Plan:
     """What the next trial does: its desired poses (N, size), the IK solver (the model it runs
     on), a label for the table and the trial file, and the identified parameter changes of the
-    model (``{"joint.kind": change}`` [m or rad]) or ``None`` for the nominal."""
+    model (``{"joint.kind": change}`` [m or rad]) or ``None`` for the nominal. A law with a model
+    of the robot's response also says what it expects (:class:`~ilc_pin.laws.dynamic.DynamicLaw`):
+    ``predicted``, the next trial's max error ``max_j ||e(j)||`` if its model were exact [task
+    units], ``contraction``, the lifted bound ``||Q (I - G L)||_2`` of its update, and ``servo``,
+    the identified servo ``"HZ,ZETA,DELAY"``, and ``step``, the share of its step it took."""
 
     y_des: np.ndarray
     solver: IKSolver
     label: str
     model: dict[str, float] | None = None
+    predicted: float | None = None
+    contraction: float | None = None
+    servo: str | None = None
+    step: float = 1.0
+    solved: tuple | None = None  # (theta, statuses, residuals) of y_des, when the law planned them
 
 
 def _eq14(y_des: np.ndarray, task, gamma: np.ndarray, e: np.ndarray, keep: np.ndarray) -> np.ndarray:
@@ -86,12 +93,3 @@ class ModelLaw:
         predicted = np.array([task.measure(cal.robot, q) for q in last.theta])
         model = {f"{p.joint}.{p.kind}": c for p, c, _, _ in cal.estimates() if abs(c) > 1e-12}
         return Plan(_eq14(predicted, task, gamma, last.e, last.y_des), solver, "model", model)
-
-
-def make_law(name: str) -> PaperLaw | ModelLaw:
-    """``"paper"`` or ``"model"``."""
-    if name == "paper":
-        return PaperLaw()
-    if name == "model":
-        return ModelLaw()
-    raise ValueError(f"unknown learning law {name!r}; choose one of {', '.join(LAWS)}")
