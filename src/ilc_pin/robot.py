@@ -22,17 +22,27 @@ Any URDF a user brings, as measured on example-robot-data's arms:
   bounds (Pinocchio's neutral configuration for joints of more coordinates) and listed in
   :attr:`Robot.off_chain`.
 * **mimic joints** are honoured through Pinocchio (``mimic=True``: a follower has no coordinate
-  of its own and moves with its leader); a floating or planar joint on the tool's chain is
-  refused with one line.
+  of its own and moves with its leader). When Pinocchio cannot build them (4.1 refuses a leader
+  that comes after its follower in the tree, or one the file does not have: romeo, talos_full_v2,
+  alex_psyonic_hands), only those with both joints on the tool's chain are kept: a follower off
+  the chain is an ordinary joint, locked with the others, and one on the chain whose leader is
+  off it is locked at ``multiplier * leader + offset``, the leader at its lock (see
+  :func:`load_robot`). A floating or planar joint on the tool's chain is refused with one line.
+* **the default tool** is the last frame of the tree (an arm's tool, as URDFs are written) when a
+  joint moves it, else the end of the longest chain of movable joints (a legged robot whose last
+  frame is a sensor on its base): :func:`default_tool`; :attr:`Robot.tools` lists every chain's
+  end with the joints that move it (what ``ilc-pin info`` offers for ``--ee``).
 """
 
 from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
+from copy import deepcopy
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -45,7 +55,7 @@ from .errors import (
     UnsupportedRobot,
 )
 
-__all__ = ["Robot", "find_frame", "load_robot", "parse_limit_overrides"]
+__all__ = ["Robot", "chain_ends", "default_tool", "find_frame", "load_robot", "parse_limit_overrides"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,6 +74,8 @@ class Robot:
         continuous: names of the URDF's continuous joints kept in the model (one unbounded angle
             each, [rad]; a ``--limits`` override may bound them).
         off_chain: joints removed because they do not move the end-effector frame.
+        tools: the frames at the end of a chain of movable joints in the URDF, each with the
+            number of joints that move it (:func:`chain_ends`: the candidates for the tool).
     """
 
     model: pin.Model
@@ -76,6 +88,7 @@ class Robot:
     name: str = "robot"
     continuous: tuple[str, ...] = ()
     off_chain: tuple[str, ...] = ()
+    tools: tuple[tuple[str, int], ...] = ()
 
     def __post_init__(self) -> None:
         frame_id = find_frame(self.model, self.frame_name)
@@ -116,6 +129,12 @@ class Robot:
     def frame_names(self) -> list[str]:
         """Names of every frame in the model (the candidates for the end-effector)."""
         return [f.name for f in self.model.frames]
+
+    @property
+    def frozen(self) -> list[str]:
+        """Joints whose bounds are equal (``lower = upper``: a URDF ``<limit>`` without ``lower``
+        and ``upper`` reads as 0 and 0): they cannot move."""
+        return [n for n, lo, hi in zip(self.joint_names, self.lower, self.upper, strict=True) if lo == hi]
 
     @property
     def data(self) -> pin.Data:
@@ -224,6 +243,49 @@ def _coordinate_joints(model: pin.Model) -> list[str]:
     return [model.names[j] for j in sorted(joints, key=lambda j: model.joints[j].idx_q)]
 
 
+def _chain(model: pin.Model, frame_id: int) -> list[int]:
+    """The joints (ids > 0) from the root link to frame ``frame_id``, root first."""
+    return [j for j in model.supports[model.frames[frame_id].parentJoint] if j > 0]
+
+
+def _chain_ends(model: pin.Model, passive: Collection[str] = ()) -> list[tuple[int, int]]:
+    """``(frame id, joints)`` of :func:`chain_ends`, in frame order."""
+    parents = {frame.parentFrame for frame in model.frames}
+    out = []
+    for i in range(1, len(model.frames)):
+        if i in parents:
+            continue
+        chain = _chain(model, i)
+        if any(model.joints[j].nq > 1 for j in chain):
+            continue
+        count = sum(1 for j in chain if model.joints[j].nq == 1 and model.names[j] not in passive)
+        if count:
+            out.append((i, count))
+    return out
+
+
+def chain_ends(model: pin.Model, passive: Collection[str] = ()) -> list[tuple[str, int]]:
+    """The frames at the end of a chain of movable joints, in the model's frame order, each with
+    the number of one-coordinate joints (revolute, prismatic, continuous) that move it: the frames
+    no other frame hangs from whose chain has such a joint and no floating or planar one. Mimic
+    followers (no coordinate) and the joints named in ``passive`` are not counted."""
+    return [(model.frames[i].name, count) for i, count in _chain_ends(model, passive)]
+
+
+def default_tool(model: pin.Model, passive: Collection[str] = ()) -> str | None:
+    """The end-effector frame :func:`load_robot` uses when none is given: the model's last frame
+    when a joint moves it (an arm's tool, as URDFs are usually written), else the end of the
+    longest chain of :func:`chain_ends` (the last of the longest in frame order: a legged robot's
+    last foot, when its last frame is a sensor on the base); ``None`` when no frame moves."""
+    ends = _chain_ends(model, passive)
+    if not ends:
+        return None
+    if ends[-1][0] == len(model.frames) - 1:
+        return model.frames[ends[-1][0]].name
+    longest = max(count for _, count in ends)
+    return model.frames[[i for i, count in ends if count == longest][-1]].name
+
+
 def _check_urdf_file(path: Path) -> ET.Element:
     if not path.exists():
         raise RobotLoadError(str(path), "no such file")
@@ -237,6 +299,20 @@ def _check_urdf_file(path: Path) -> ET.Element:
         raise RobotLoadError(str(path), exc.strerror or str(exc)) from None
     if root.tag != "robot":
         raise RobotLoadError(str(path), f"not a URDF (root element <{root.tag}>, expected <robot>)")
+    if not root.get("name"):  # what urdfdom checks first, printing to stderr before it fails
+        raise RobotLoadError(str(path), "the <robot> element has no name (a URDF needs one)")
+    if root.find("link") is None:
+        raise RobotLoadError(str(path), "no <link> element (a URDF needs at least one)")
+    links = {link.get("name") for link in root.findall("link")}
+    for joint in root.findall("joint"):
+        for end in ("parent", "child"):
+            element = joint.find(end)
+            link = element.get("link") if element is not None else None
+            if link not in links:
+                what = (
+                    f"{end} link {link!r} is not a <link> of the file" if link else f"has no <{end} link=...>"
+                )
+                raise RobotLoadError(str(path), f"joint {joint.get('name')!r}: {what}")
     return root
 
 
@@ -251,9 +327,19 @@ def load_robot(
 ) -> Robot:
     """Load a URDF into a :class:`Robot`.
 
+    Mimic joints are Pinocchio's (``mimic=True``). When Pinocchio cannot build them (a leader
+    after its follower in the tree, a leader the file does not have), the file is read as
+    Pinocchio reads it by default (mimic joints as plain joints) to find the tool's chain, and
+    only the mimic joints whose follower and leader are both on that chain are kept: a follower
+    off the chain is locked like any joint off it, a follower on the chain whose leader is off it
+    is locked (:attr:`Robot.locked`) at ``multiplier * leader + offset``, the leader at its lock
+    value or at 0 projected onto its bounds. A follower on the chain whose leader is not in the
+    file is refused, naming both.
+
     Args:
         urdf: path of the URDF file.
-        ee: end-effector frame; default: the last frame of the kinematic tree.
+        ee: end-effector frame; default: :func:`default_tool` (the last frame when a joint moves
+            it, else the end of the longest chain of movable joints).
         package_dirs: folders that contain the packages of ``package://`` mesh URIs.
         lock: joints to remove from the model, with the value each is locked at.
         limits: per-joint ``(lower, upper)`` overrides of the URDF limits.
@@ -261,37 +347,116 @@ def load_robot(
 
     Raises:
         RobotLoadError: missing file, invalid XML, not a URDF, or Pinocchio cannot parse it.
-        UnsupportedRobot: no movable joint, or a joint with more than one coordinate.
+        UnsupportedRobot: no movable joint, no joint moving ``ee``, or a joint with more than one
+            coordinate on its chain.
         FrameNotFound / JointNotFound / InvalidLimits: bad ``ee``, ``lock`` or ``limits``.
     """
     path = Path(urdf)
     root = _check_urdf_file(path)
     continuous = _continuous_as_revolute(root)
+    lock = dict(lock or {})
     try:
-        full = pin.buildModelFromXML(ET.tostring(root, encoding="unicode"), mimic=True)
+        built = _build(root, path, ee, lock, continuous)
+    except _PinocchioRefused as refused:
+        if root.find("joint/mimic") is None:
+            raise refused.error from None
+        root, ee, followers, kept = _mimics_on_chain(root, path, ee, lock)
+        lock = {**lock, **followers}
+        try:
+            built = _build(root, path, ee, lock, continuous)
+        except _PinocchioRefused as again:
+            if not kept:
+                raise again.error from None
+            pairs = ", ".join(f"{f} follows {leader}" for f, leader in kept)
+            raise RobotLoadError(
+                str(path),
+                f"Pinocchio could not build the mimic joints on the chain to {ee!r} ({pairs}): {again.error}",
+            ) from None
+    kept_joints = set(_coordinate_joints(built.model))
+    movable = set(_coordinate_joints(built.full))
+    robot = Robot(
+        model=built.model,
+        frame_name=built.ee,
+        lower=built.lower,
+        upper=built.upper,
+        urdf_path=path,
+        package_dirs=tuple(str(p) for p in package_dirs),
+        locked=lock,
+        name=name or root.get("name", path.stem),
+        continuous=tuple(j for j in continuous if j in kept_joints),
+        off_chain=tuple(j for j in built.off_chain if j in movable),
+        tools=tuple(chain_ends(built.full)),
+    )
+    return robot.with_limits(limits) if limits else robot
+
+
+class _PinocchioRefused(Exception):
+    """Pinocchio could not build or reduce the model; ``error`` is what the user is told."""
+
+    def __init__(self, error: Exception):
+        super().__init__(str(error))
+        self.error = error
+
+
+class _Built(NamedTuple):
+    full: pin.Model  # the whole file
+    model: pin.Model  # the tool's chain, the rest locked
+    lower: np.ndarray
+    upper: np.ndarray
+    ee: str
+    off_chain: list[str]
+
+
+def _first_line(exc: Exception) -> str:
+    return str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
+def _parse(root: ET.Element, path: Path, mimic: bool) -> pin.Model:
+    try:
+        return pin.buildModelFromXML(ET.tostring(root, encoding="unicode"), mimic=mimic)
     except Exception as exc:  # noqa: BLE001 - pinocchio raises bare RuntimeError/ValueError
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise RobotLoadError(str(path), f"Pinocchio could not parse it ({first})") from None
+        error = RobotLoadError(str(path), f"Pinocchio could not parse it ({_first_line(exc)})")
+        raise _PinocchioRefused(error) from None
+
+
+def _tools_text(ends: Sequence[tuple[str, int]], most: int = 12) -> str:
+    """``'RR_foot (3 joints), ...'``: the chain ends with the most joints first."""
+    ranked = sorted(ends, key=lambda end: -end[1])
+    text = ", ".join(f"{frame} ({count} joint{'s' * (count != 1)})" for frame, count in ranked[:most])
+    return text + (f", and {len(ranked) - most} more (ilc-pin info)" if len(ranked) > most else "")
+
+
+def _build(root: ET.Element, path: Path, ee: str | None, lock: Mapping[str, float], continuous) -> _Built:
+    """The whole model of ``root`` and the tool's chain (Pinocchio's refusals as
+    :class:`_PinocchioRefused`, the user's mistakes as their errors)."""
+    full = _parse(root, path, mimic=True)
     if full.nq == 0:
         raise UnsupportedRobot(f"{path}: the URDF has no movable joint")
     movable = _coordinate_joints(full)
-    ee = ee or full.frames[len(full.frames) - 1].name
-    chain = [j for j in full.supports[full.frames[find_frame(full, ee)].parentJoint] if j > 0]
-    multi = [full.names[j] for j in chain if full.joints[j].nq > 1]
-    if multi:
-        kinds = ", ".join(
-            f"{full.names[j]} ({full.joints[j].shortname()})" for j in chain if full.joints[j].nq > 1
+    ee = ee or default_tool(full)
+    if ee is None:
+        raise UnsupportedRobot(
+            f"{path}: no frame is moved by a revolute, prismatic or continuous joint (its movable joints, "
+            f"{', '.join(movable)}, are floating or planar)"
         )
+    chain = _chain(full, find_frame(full, ee))
+    multi = [j for j in chain if full.joints[j].nq > 1]
+    if multi:
+        kinds = ", ".join(f"{full.names[j]} ({full.joints[j].shortname()})" for j in multi)
         raise UnsupportedRobot(
             f"{path}: joints {kinds} on the chain to {ee!r} have more than one coordinate (floating or "
             "planar); ilc_pin handles revolute, prismatic, continuous and mimic joints"
+        )
+    if not any(full.joints[j].nq == 1 for j in chain):
+        where = f" (it is fixed to the root link {full.frames[1].name!r})" if not chain else ""
+        raise UnsupportedRobot(
+            f"{path}: no joint moves {ee!r}{where}; frames that joints move: {_tools_text(chain_ends(full))}"
         )
     lower = np.array(full.lowerPositionLimit, dtype=float)
     upper = np.array(full.upperPositionLimit, dtype=float)
     for joint in continuous:
         k = full.joints[full.getJointId(joint)].idx_q
         lower[k], upper[k] = -np.inf, np.inf
-    lock = dict(lock or {})
     for joint in lock:  # a mimic follower may be named too (it has no value of its own)
         if joint not in list(full.names)[1:]:
             raise JointNotFound(joint, movable)
@@ -300,21 +465,55 @@ def load_robot(
     ]
     model, lower, upper = _reduce(full, path, lower, upper, lock, off_chain)
     if model.nq == 0:
-        raise UnsupportedRobot(f"{path}: every movable joint of the chain to {ee!r} is locked")
-    kept = set(_coordinate_joints(model))
-    robot = Robot(
-        model=model,
-        frame_name=ee,
-        lower=lower,
-        upper=upper,
-        urdf_path=path,
-        package_dirs=tuple(str(p) for p in package_dirs),
-        locked=lock,
-        name=name or root.get("name", path.stem),
-        continuous=tuple(j for j in continuous if j in kept),
-        off_chain=tuple(j for j in off_chain if j in movable),
-    )
-    return robot.with_limits(limits) if limits else robot
+        locked = [full.names[j] for j in chain if full.names[j] in lock]
+        raise UnsupportedRobot(
+            f"{path}: every movable joint of the chain to {ee!r} is locked ({', '.join(locked)})"
+        )
+    return _Built(full, model, lower, upper, ee, off_chain)
+
+
+def _mimics_on_chain(
+    root: ET.Element, path: Path, ee: str | None, lock: Mapping[str, float]
+) -> tuple[ET.Element, str | None, dict[str, float], list[tuple[str, str]]]:
+    """For a file whose mimic joints Pinocchio cannot build: ``(a copy of root keeping only the
+    mimic joints with both joints on the tool's chain, the tool, {follower on the chain whose
+    leader is off it: its value}, [(follower, leader) kept])``. The chain is found on the file
+    read as Pinocchio does by default (mimic joints as plain joints); the default tool does not
+    count followers. A follower's value is ``multiplier * leader + offset`` [rad or m], the leader
+    at its ``lock`` value or at 0 projected onto its bounds (as :func:`_reduce` locks it)."""
+    plain = _parse(root, path, mimic=False)
+    mimics = {
+        j.get("name", ""): j.find("mimic") for j in root.findall("joint") if j.find("mimic") is not None
+    }
+    ee = ee or default_tool(plain, passive=set(mimics))
+    if ee is None:
+        return root, ee, {}, []
+    chain = {plain.names[j] for j in _chain(plain, find_frame(plain, ee))}
+    joints = {j.get("name") for j in root.findall("joint")}
+    copy = deepcopy(root)
+    followers: dict[str, float] = {}
+    kept = []
+    for joint in copy.findall("joint"):
+        mimic = joint.find("mimic")
+        if mimic is None:
+            continue
+        follower, leader = joint.get("name", ""), mimic.get("joint", "")
+        if follower in chain and leader in chain:
+            kept.append((follower, leader))
+            continue
+        joint.remove(mimic)
+        if follower not in chain:
+            continue
+        if leader not in joints:
+            raise RobotLoadError(
+                str(path),
+                f"the mimic joint {follower!r} on the chain to {ee!r} follows {leader!r}, which is "
+                "not a joint of the file",
+            )
+        k = plain.joints[plain.getJointId(leader)].idx_q
+        value = lock.get(leader, min(max(0.0, plain.lowerPositionLimit[k]), plain.upperPositionLimit[k]))
+        followers[follower] = float(mimic.get("multiplier", 1)) * float(value) + float(mimic.get("offset", 0))
+    return copy, ee, followers, kept
 
 
 def _continuous_as_revolute(root: ET.Element) -> list[str]:
@@ -351,10 +550,10 @@ def _reduce(full: pin.Model, path: Path, lower, upper, lock: Mapping[str, float]
     try:
         model = pin.buildReducedModel(unique, sorted(ids), q_ref)
     except Exception as exc:  # noqa: BLE001 - pinocchio raises bare RuntimeError/ValueError
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise UnsupportedRobot(
-            f"{path}: cannot lock {', '.join(lock) or 'the joints off the tool chain'} ({first})"
-        ) from None
+        error = UnsupportedRobot(
+            f"{path}: cannot lock {', '.join(lock) or 'the joints off the tool chain'} ({_first_line(exc)})"
+        )
+        raise _PinocchioRefused(error) from None
     for frame in model.frames:  # the names users see: the URDF's, not the temporary ones
         frame.name = original_names.get(frame.name, frame.name)
     keep = [full.joints[full.getJointId(j)].idx_q for j in _coordinate_joints(model)]

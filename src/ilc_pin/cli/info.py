@@ -3,8 +3,10 @@
 Prints the degrees of freedom, every movable joint with its type, axis and limits, the fixed
 joints, the kinematic chain from the root link to the end-effector frame with each joint
 origin's translation and its length ``||xyz||`` [m] (the preceding link's length, what
-``ilc-pin wear --scale`` changes), and every frame (the candidates for ``--ee``). ``--json``
-prints the same as one JSON object.
+``ilc-pin wear --scale`` changes), the tools (the frames at the end of a chain of movable joints,
+each with the number of joints that move it: what ``--ee`` is usually given) and every frame.
+Without ``--ee`` the chain is the default tool's (:func:`~ilc_pin.robot.default_tool`).
+``--json`` prints the same as one JSON object.
 """
 
 from __future__ import annotations
@@ -29,7 +31,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--robot", metavar="NAME", help=f"an example-robot-data arm instead: {', '.join(EXAMPLE_ROBOTS)}"
     )
     parser.add_argument(
-        "--ee", metavar="FRAME", help="end-effector frame for the chain (default: the last frame)"
+        "--ee",
+        metavar="FRAME",
+        help="end-effector frame for the chain (default: the last frame when a joint moves it, else the "
+        "end of the longest chain of movable joints)",
     )
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of text")
 
@@ -97,6 +102,7 @@ def describe(robot: Robot, urdf_path: Path, urdf: URDFModel | None = None) -> di
         "fixed_joints": [j.name for j in urdf.joints if j.type == "fixed"],
         "chain": chain,
         "reach": float(sum(c["length"] for c in chain)),
+        "tools": [{"frame": frame, "joints": count} for frame, count in robot.tools],
         "frames": frames,
     }
 
@@ -131,6 +137,8 @@ def _print_text(info: dict[str, Any]) -> None:
             f"length {c['length']:.4f} m  (sum {cum:.4f} m)"
         )
     print(f"sum of link lengths to the end-effector: {info['reach']:.4f} m")
+    tools = ", ".join(f"{t['frame']} ({t['joints']})" for t in info["tools"])
+    print(f"tools (frames at the end of a chain of movable joints, with the joints that move each): {tools}")
     print("frames (--ee candidates): " + ", ".join(f["name"] for f in info["frames"]))
 
 
