@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from .task import fitting_task, generic_rank
+from .task import chain_text, fitting_task, generic_rank
 
 __all__ = [
     "CONVERGED",
@@ -128,9 +128,11 @@ def underactuated_reason(robot, task, trials: Sequence) -> tuple[str, str] | Non
     if rank >= task.dim:
         return None
     fit = fitting_task(task, robot)
+    if fit is not None and fit.task == task.name:  # another plane for the same task: the run knows its own
+        fit = None
     return UNDERACTUATED, (
         f"{unreachable} of {len(record.theta)} samples unreachable in trial {record.index} and the error "
         f"no longer falls ({before:.3g} -> {now:.3g}): the {task.name} task asks for {task.dim} "
         f"independent tool motions and the chain to {robot.frame_name!r} gives only {rank} "
-        f"({robot.nq} joints)" + (f"; the {fit} task fits it" if fit else "")
+        f"({chain_text(robot)})" + (f"; {fit} fits it" if fit else "")
     )

@@ -17,6 +17,7 @@ The learning correction is ``y_des (+) gamma e``: a plain sum for the vector tas
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -25,14 +26,19 @@ from .errors import InvalidTask
 from .robot import Robot
 
 __all__ = [
+    "PLANE_AXES",
     "PlanarTask",
     "PoseTask",
     "PositionTask",
+    "RANK_TOL",
     "SINGULAR",
     "TASK_NAMES",
     "Task",
+    "TaskFit",
     "WELL_CONDITIONED",
+    "chain_text",
     "conditioning",
+    "fitting_advice",
     "fitting_task",
     "generic_rank",
     "make_task",
@@ -42,6 +48,17 @@ __all__ = [
 ]
 
 TASK_NAMES = ("xy", "position", "pose")
+
+PLANE_AXES = {"z": (0, 1), "y": (2, 0), "x": (1, 2)}
+"""The world axes ``(u, v)`` of the plane normal to each ``--normal`` (a circle runs
+``u`` then ``v``)."""
+
+RANK_TOL = 1e-4
+"""Singular values below ``RANK_TOL * sigma_max`` are not motions (:func:`generic_rank`,
+:func:`motion_deficit`): a URDF's rounded ``rpy`` (borinot_flying_arm_2's axes are 7e-6 rad off
+world y) tilts a planar chain's plane by that much, which is no third direction. Every chain of
+example-robot-data keeps its ranks with 1e-6 except that one; 1e-3 would drop iCub's chest
+frame's third direction (1e-4 < sigma_3 / sigma_1 < 1e-3)."""
 
 
 class Task(ABC):
@@ -193,13 +210,15 @@ def motion_deficit(task: Task, robot: Robot, q: np.ndarray, targets: np.ndarray)
     """What the arm at ``q`` cannot do of what ``targets`` (N, size) ask, to first order:
     ``(rank of the task Jacobian J at q, max_j ||(I - J J^+) r_j|| / ||r_j||)`` with ``r_j`` the
     task residual of target ``j`` at ``q`` (the share of each displacement outside the motions the
-    joints give; 0 when every target is reachable by a first-order step). Rank tolerance
-    ``1e-6 sigma_max``."""
+    joints give; 0 when every target is reachable by a first-order step). ``J`` has the columns of
+    the joints that can move (not :attr:`Robot.frozen`); rank tolerance :data:`RANK_TOL`
+    ``sigma_max``."""
     q = np.asarray(q, dtype=float)
     _, jac = task.residual(robot, q, targets[0])
-    sigma = np.linalg.svd(jac, compute_uv=False)
-    rank = int(np.count_nonzero(sigma > 1e-6 * max(float(sigma[0]), 1e-300))) if sigma.size else 0
-    proj = jac @ np.linalg.pinv(jac, rcond=1e-6)
+    jac = np.asarray(jac, dtype=float)[:, robot.lower < robot.upper]
+    sigma = np.linalg.svd(jac, compute_uv=False) if jac.size else np.zeros(0)
+    rank = _rank(sigma)
+    proj = jac @ np.linalg.pinv(jac, rcond=RANK_TOL) if jac.size else np.zeros((task.dim, task.dim))
     worst = 0.0
     for target in targets:
         r = task.residual(robot, q, target)[0]
@@ -209,16 +228,91 @@ def motion_deficit(task: Task, robot: Robot, q: np.ndarray, targets: np.ndarray)
     return rank, worst
 
 
-def fitting_task(task: Task, robot: Robot) -> str | None:
-    """The largest built-in task smaller than ``task`` whose every direction ``robot``'s chain can
-    move the tool in (its :func:`generic_rank` equals its dimension): ``position`` or ``xy`` for a
-    pose (``xy`` for a planar arm, whose position task lacks z), ``xy`` for a position; ``None``
-    when there is none."""
+class TaskFit(NamedTuple):
+    """A built-in task a chain can do (:func:`fitting_task`), with the plane of its circle when
+    that is not the default (``normal``: ``--normal``)."""
+
+    task: str
+    normal: str | None = None
+
+    @property
+    def flags(self) -> str:
+        """The command-line flags: ``--task position --normal y``."""
+        return f"--task {self.task}" + (f" --normal {self.normal}" if self.normal else "")
+
+    def __str__(self) -> str:
+        where = f" in the plane normal to {self.normal} (--normal {self.normal})" if self.normal else ""
+        return f"the {self.task} task{where}"
+
+
+PLANE_TOL = 1e-3
+"""A chain moves the tool in a plane when both of its axes are inside the span of the position
+Jacobian to this (relative) at every generic posture: rounding tilts it by far less."""
+
+
+def fitting_task(task: Task, robot: Robot, normal: str | None = None) -> TaskFit | None:
+    """A built-in task ``robot``'s chain can do instead of ``task``: the largest smaller one whose
+    every direction the chain moves the tool in (its :func:`generic_rank` equals its dimension:
+    ``position`` or ``xy`` for a pose, ``xy`` for a position), else the ``position`` task with a
+    circle in a plane the chain moves the tool in at every posture (a planar chain whose plane
+    is not xy: ``--normal y`` for one moving in xz; ``normal``, the one asked for, excluded);
+    ``None`` when there is none (a single joint, or a chain whose motions turn with its posture,
+    like a pan-tilt)."""
     for name in ("position", "xy"):
         candidate = make_task(name)
         if candidate.dim < task.dim and generic_rank(candidate, robot) >= candidate.dim:
-            return name
+            return TaskFit(name)
+    if task.dim < 3:
+        return None
+    position = make_task("position")
+    moving = robot.lower < robot.upper
+    jacobians = []
+    for q in _generic_postures(robot):
+        jac = np.asarray(position.residual(robot, q, position.measure(robot, q))[1], dtype=float)[:, moving]
+        jacobians.append(jac)
+    for axis in ("z", "y", "x"):
+        if axis == normal and task.name == "position":
+            continue
+        plane = np.eye(3)[:, list(PLANE_AXES[axis])]  # (3, 2)
+        if all(_spans(jac, plane) for jac in jacobians):
+            return TaskFit("position", axis)
     return None
+
+
+def chain_text(robot: Robot) -> str:
+    """``'4 joints'``, or ``'2 joints, joint1, joint2 frozen by lower = upper limits'``: the
+    chain's joints as the refusals of a task that does not fit name them."""
+    frozen = robot.frozen
+    text = f"{robot.nq} joint{'s' * (robot.nq != 1)}"
+    if frozen:
+        text += f", {', '.join(frozen)} frozen by lower = upper limits"
+    return text
+
+
+def fitting_advice(task: Task, robot: Robot, normal: str | None = None) -> str:
+    """What to do when ``task`` asks for motions the chain does not give: ``'use --task xy'`` (the
+    :func:`fitting_task`), and for :attr:`Robot.frozen` joints ``'widen ... with --limits'``; else
+    a reference of one's own or another tool."""
+    fit = fitting_task(task, robot, normal)
+    advice = [f"use {fit.flags}"] if fit else []
+    frozen = robot.frozen
+    if frozen:
+        whose = "its" if len(frozen) == 1 else "their"
+        advice.append(f"widen {whose} limits with --limits {frozen[0]}=LO:HI")
+    if not advice:
+        advice.append(
+            "no built-in task fits it: give --reference FILE with samples along its motions, or another --ee"
+        )
+    return "; or ".join(advice)
+
+
+def _spans(jac: np.ndarray, directions: np.ndarray) -> bool:
+    """Whether every column of ``directions`` (unit vectors) is in the column space of ``jac`` to
+    :data:`PLANE_TOL`."""
+    if not jac.size:
+        return False
+    proj = jac @ np.linalg.pinv(jac, rcond=RANK_TOL)
+    return bool(np.all(np.linalg.norm(directions - proj @ directions, axis=0) <= PLANE_TOL))
 
 
 SINGULAR = 1e-4
@@ -244,15 +338,19 @@ def _reach(robot: Robot) -> float:
     return length if length > 1e-9 else 1.0
 
 
-def _scaled_singular_values(task: Task, robot: Robot, q: np.ndarray, reach: float) -> np.ndarray:
+def _scaled_singular_values(
+    task: Task, robot: Robot, q: np.ndarray, reach: float, moving: np.ndarray | None = None
+) -> np.ndarray:
     _, jac = task.residual(robot, q, task.measure(robot, q))
     jac = np.array(jac, dtype=float)
     jac[: min(task.dim, 3)] /= reach  # translation rows [m/rad] -> per unit of reach; rotation: rad/rad
-    return np.linalg.svd(jac, compute_uv=False)
+    if moving is not None:
+        jac = jac[:, moving]
+    return np.linalg.svd(jac, compute_uv=False) if jac.size else np.zeros(0)
 
 
 def _rank(sigma: np.ndarray) -> int:
-    return int(np.count_nonzero(sigma > 1e-6 * max(float(sigma[0]), 1e-12))) if sigma.size else 0
+    return int(np.count_nonzero(sigma > RANK_TOL * max(float(sigma[0]), 1e-12))) if sigma.size else 0
 
 
 def conditioning(task: Task, robot: Robot, q: np.ndarray) -> float:
@@ -272,12 +370,9 @@ def conditioning(task: Task, robot: Robot, q: np.ndarray) -> float:
     return float(sigma[rank - 1]) if rank else 0.0
 
 
-def generic_rank(task: Task, robot: Robot) -> int:
-    """How many independent tool motions of ``task`` the chain gives at all: the largest rank of
-    the task Jacobian (tolerance ``1e-6 sigma_max``, translation rows per unit of reach) at 8
-    postures drawn inside the bounds with a fixed seed (continuous joints in [-pi, pi]). Below
-    ``task.dim`` for a 6-D pose on a 5-joint chain, or for a planar arm's position (no z)."""
-    reach = _reach(robot)
+def _generic_postures(robot: Robot) -> list[np.ndarray]:
+    """8 postures drawn uniformly inside the bounds with a fixed seed (continuous joints in
+    [-pi, pi]; a joint bounded on one side only: 2 pi from that bound)."""
     lo = np.where(
         np.isfinite(robot.lower),
         robot.lower,
@@ -285,4 +380,17 @@ def generic_rank(task: Task, robot: Robot) -> int:
     )
     hi = np.where(np.isfinite(robot.upper), robot.upper, lo + 2 * np.pi)
     rng = np.random.default_rng(0)
-    return max(_rank(_scaled_singular_values(task, robot, rng.uniform(lo, hi), reach)) for _ in range(8))
+    return [rng.uniform(lo, hi) for _ in range(8)]
+
+
+def generic_rank(task: Task, robot: Robot) -> int:
+    """How many independent tool motions of ``task`` the chain gives at all: the largest rank of
+    the task Jacobian (tolerance :data:`RANK_TOL` ``sigma_max``, translation rows per unit of
+    reach, the columns of the joints that can move: not :attr:`Robot.frozen`) at the 8 postures of
+    :func:`_generic_postures`. Below ``task.dim`` for a 6-D pose on a 5-joint chain, or for a
+    planar arm's position (no z)."""
+    reach = _reach(robot)
+    moving = robot.lower < robot.upper
+    return max(
+        _rank(_scaled_singular_values(task, robot, q, reach, moving)) for q in _generic_postures(robot)
+    )

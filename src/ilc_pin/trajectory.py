@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InvalidReference
-from .task import Task
+from .task import PLANE_AXES, Task
 
 __all__ = [
     "DEFAULT_FIGURE8_CENTER",
@@ -79,7 +79,7 @@ def circle(
     """
     c = np.asarray(center, dtype=float).reshape(3)
     phi = 2 * math.pi * np.arange(n) / n
-    u, v = {"z": (0, 1), "y": (2, 0), "x": (1, 2)}[normal]
+    u, v = PLANE_AXES[normal]
     pts = np.tile(c, (n, 1))
     pts[:, u] += radius * np.cos(phi)
     pts[:, v] += radius * np.sin(phi)

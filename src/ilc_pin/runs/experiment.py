@@ -37,20 +37,22 @@ from ..bundled import bundled_urdf
 from ..errors import ConfigurationError
 from ..files import to_jsonable
 from ..gains import Gain, make_gain, make_schedule
+from ..reach import check_reach, reaches_every_sample
 from ..robot import Robot, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
 from ..task import (
     WELL_CONDITIONED,
     Task,
+    chain_text,
     conditioning,
-    fitting_task,
+    fitting_advice,
     generic_rank,
     make_task,
     motion_deficit,
 )
 from ..wear import parse_wear_spec, wear_urdf
 from .directory import sha256_bytes, sha256_file
-from .reference import reference_from_settings
+from .reference import centre_setting, reference_from_settings
 
 __all__ = [
     "DEFAULTS_COMMON",
@@ -59,6 +61,7 @@ __all__ = [
     "Experiment",
     "PAPER_START",
     "build_experiment",
+    "fit_defaults_to_reach",
 ]
 
 PAPER_START = 1e-3
@@ -230,37 +233,48 @@ BEND_FRACTIONS = (0.125, 0.25, 0.5)
 """How far ``--start auto`` bends a singular middle: these fractions of each half-range."""
 
 
-def _middle_start(task: Task, robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
-    """The middle of each joint range (continuous joints: 0; one bound only: that bound); when
-    its :func:`~ilc_pin.task.conditioning` is below :data:`~ilc_pin.task.WELL_CONDITIONED`, the
-    best conditioned of the middle bent by ``f`` of each half-range (``f`` in
+def _bent_starts(robot: Robot, limited: Robot) -> tuple[np.ndarray, list[tuple[np.ndarray, float]]]:
+    """The middle of each joint range (continuous joints: 0; one bound only: that bound) and its
+    bent variants ``(q, f)``: the middle moved by ``f`` of each half-range (``f`` in
     :data:`BEND_FRACTIONS`; continuous joints: of pi) with the signs ``+ + + ...``, ``- - - ...``,
-    ``+ - + ...`` or ``- + - ...`` joint by joint (the first best in that order; the middle unless
-    one is better): at least a quarter of each range from its bounds."""
+    ``+ - + ...`` and ``- + - ...`` joint by joint, in that order, projected onto the bounds."""
     lo, hi = limited.lower, limited.upper
     bounded = np.isfinite(lo) & np.isfinite(hi)
     mid = np.where(np.isfinite(lo), lo, 0.0)
     mid[bounded] = (lo[bounded] + hi[bounded]) / 2  # continuous joints (unbounded): 0
     mid = np.where(~np.isfinite(lo) & np.isfinite(hi), hi, mid)
     mid = robot.clip(mid)
+    half = np.where(bounded, (hi - lo) / 2, np.where(np.isinf(lo) & np.isinf(hi), np.pi, 0.0))
+    alternate = (-1.0) ** np.arange(robot.nq)
+    bent = [
+        (robot.clip(mid + f * signs * half), f)
+        for f in BEND_FRACTIONS
+        for signs in (np.ones(robot.nq), -np.ones(robot.nq), alternate, -alternate)
+    ]
+    return mid, bent
+
+
+def _bent_label(fraction: float, why: str = "away from a singularity") -> str:
+    return f"middle of each joint range, bent {why} (by {50 * fraction:g} % of each range)"
+
+
+def _middle_start(task: Task, robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
+    """The middle of each joint range (:func:`_bent_starts`); when its
+    :func:`~ilc_pin.task.conditioning` is below :data:`~ilc_pin.task.WELL_CONDITIONED`, the best
+    conditioned of its bent variants (the first best in their order; the middle unless one is
+    better): at least a quarter of each range from its bounds."""
+    mid, bent = _bent_starts(robot, limited)
     best = conditioning(task, limited, mid)
     if best >= WELL_CONDITIONED:
         return mid, "middle of each joint range"
-    half = np.where(bounded, (hi - lo) / 2, np.where(np.isinf(lo) & np.isinf(hi), np.pi, 0.0))
-    alternate = (-1.0) ** np.arange(robot.nq)
     chosen, fraction = mid, None
-    for f in BEND_FRACTIONS:
-        for signs in (np.ones(robot.nq), -np.ones(robot.nq), alternate, -alternate):
-            q = robot.clip(mid + f * signs * half)
-            value = conditioning(task, limited, q)
-            if value > best:
-                chosen, best, fraction = q, value, f
+    for q, f in bent:
+        value = conditioning(task, limited, q)
+        if value > best:
+            chosen, best, fraction = q, value, f
     if fraction is None:
         return mid, "middle of each joint range"
-    return (
-        chosen,
-        f"middle of each joint range, bent away from a singularity (by {50 * fraction:g} % of each range)",
-    )
+    return chosen, _bent_label(fraction)
 
 
 def _start(s: dict[str, Any], task: Task, robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
@@ -284,23 +298,101 @@ def _start(s: dict[str, Any], task: Task, robot: Robot, limited: Robot) -> tuple
     return q, "given"
 
 
-def _check_task_fits(task: Task, robot: Robot, start: np.ndarray, reference: np.ndarray) -> None:
+def _check_task_fits(
+    task: Task, robot: Robot, start: np.ndarray, reference: np.ndarray, normal: str | None = None
+) -> None:
     """Refuse a task with more dimensions than the chain gives tool motions
     (:func:`~ilc_pin.task.generic_rank`) when the reference asks, from a non-singular start, for
     motions the joints do not give (to first order, more than 5 % of a sample's displacement); a
-    degenerate but consistent task (the planar arm's pose) passes."""
+    degenerate but consistent task (the planar arm's pose, a position circle in the plane of a
+    planar chain) passes. The refusal names the chain's frozen joints and what fits
+    (:func:`~ilc_pin.task.fitting_advice`; ``normal``: the circle's plane asked for)."""
     generic = generic_rank(task, robot)
     if generic >= task.dim:
         return
     rank, outside = motion_deficit(task, robot, start, reference)
     if rank < generic or outside <= 0.05:  # a singular start says nothing; the trials will tell
         return
-    fit = fitting_task(task, robot)
     raise ConfigurationError(
         f"the {task.name} task asks for {task.dim} independent tool motions and the chain to "
-        f"{robot.frame_name!r} gives only {generic} ({robot.nq} joints): the reference asks for motions "
-        "they do not give "
-        f"({outside:.0%} of a sample's displacement)" + (f"; use --task {fit}" if fit else "")
+        f"{robot.frame_name!r} gives only {generic} ({chain_text(robot)}): the reference asks for motions "
+        f"they do not give ({outside:.0%} of a sample's displacement); {fitting_advice(task, robot, normal)}"
+    )
+
+
+RADIUS_HALVINGS = 3
+"""How often a default radius is halved to fit a chain's reach: 0.05 m down to 6.25 mm."""
+
+
+def fit_defaults_to_reach(
+    s: dict[str, Any],
+    defaults: dict[str, Any],
+    profile: str,
+    task: Task,
+    robot: Robot,
+    limited: Robot,
+    chosen: tuple[np.ndarray, str, np.ndarray, str],
+    r: dict[str, Any],
+    tol: float,
+) -> tuple[np.ndarray, str, np.ndarray, str]:
+    """``chosen = (start, how it was chosen, reference, its description)``, or, when a default
+    decided them and the nominal cannot reach every sample from that start
+    (:func:`~ilc_pin.reach.check_reach`, residual above ``tol``), the first pair that it can
+    reach: the default radius (a circle, figure-eight or pointing target around the start tool
+    position without ``--radius``) halved up to :data:`RADIUS_HALVINGS` times, and for each radius
+    the start (``--start auto``) then the middle of the ranges and its bent variants
+    (:func:`_bent_starts`) from the best conditioned. A chain of a few centimetres (a finger),
+    a straight leg at the edge of its reach or an arm bent against its limits gets a reference
+    it can follow; when none fits, one line says what to give. Given ``--radius`` or ``--start``,
+    only the other one is fitted, and when that is not enough both stand as given; with
+    ``--center``, a CSV reference or the paper's profile nothing is changed (``r``, the resolved
+    settings, follows the changes).
+
+    The test of reach is the one function a check before trial 1 of any reference can share:
+    :func:`~ilc_pin.reach.check_reach`."""
+    start, start_label, reference, label = chosen
+    kind = r["reference"]
+    around_start = (
+        profile == "robot"  # the paper's runs keep the paper's settings
+        and kind in ("circle", "figure8", "pointing")
+        and centre_setting(s, profile, task, kind) == "start"
+    )
+    adjust_radius = around_start and s["radius"] is None
+    adjust_start = around_start and s["start"] == "auto"
+    if not (adjust_radius or adjust_start):
+        return chosen
+    reach = check_reach(robot, task, reference, start, tol)
+    if reach.ok:
+        return chosen
+    radius = float(r["radius"])
+    radii = [radius / 2**k for k in range(RADIUS_HALVINGS + 1)] if adjust_radius else [radius]
+    starts = [(start, start_label)]
+    if adjust_start:
+        mid, bent = _bent_starts(robot, limited)
+        others = [(mid, "middle of each joint range")]
+        others += [(q, _bent_label(f, "to keep the reference within reach")) for q, f in bent]
+        others = [(q, text) for q, text in others if not np.allclose(q, start)]
+        others.sort(key=lambda item: -conditioning(task, limited, item[0]))  # stable: ties keep their order
+        starts += others
+    for value in radii:
+        for q, text in starts:
+            trial = {**s, "radius": value}
+            candidate, _ = reference_from_settings(trial, defaults, profile, task, robot, q, {})
+            if not reaches_every_sample(robot, task, candidate[::4], q, tol):  # a quick look first
+                continue
+            if not check_reach(robot, task, candidate, q, tol).ok:
+                continue
+            candidate, label = reference_from_settings(trial, defaults, profile, task, robot, q, r)
+            if value != radius:
+                label += f" (the default {radius:g} m is beyond the chain's reach)"
+            return q, text, candidate, label
+    if not (adjust_radius and adjust_start):  # the user chose the start or the radius: it stands
+        return chosen
+    raise ConfigurationError(
+        f"the {kind} of radius {radius:g} m around the start tool position: {reach.unreachable.size} of "
+        f"{len(reference)} samples are out of the reach of the chain to {robot.frame_name!r} from the start, "
+        f"{start_label} (IK residual above --tol {tol:g}), and some from every other start --start auto "
+        f"tries, at every radius down to {radii[-1]:g} m; give --radius, --start or --reference FILE"
     )
 
 
@@ -359,7 +451,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     }
     reference, label = reference_from_settings(s, defaults, profile, task, ik_robot, start, r)
     gain.value(reference[:1], reference[:1], task.dim)  # a per-component gain of the wrong size fails now
-    _check_task_fits(task, ik_robot, start, reference)
+    _check_task_fits(task, ik_robot, start, reference, r.get("normal"))
     max_trials = s["max_trials"] if s["max_trials"] is not None else defaults["max_trials"]
     tol = s["tol"] if s["tol"] is not None else defaults["tol"]
     metric = s["metric"] or defaults["metric"]
@@ -367,6 +459,12 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         raise ConfigurationError(f"--max-trials must be >= 1, got {max_trials}")
     if not (math.isfinite(tol) and tol > 0):
         raise ConfigurationError(f"--tol must be a finite number > 0, got {tol}")
+    chosen = (start, start_label, reference, label)
+    fitted = fit_defaults_to_reach(s_start, defaults, profile, task, ik_robot, limited, chosen, r, tol)
+    if fitted is not chosen:
+        start, start_label, reference, label = fitted
+        r.update(start=to_jsonable(start), start_from=start_label)
+        _check_task_fits(task, ik_robot, start, reference, r.get("normal"))
     r.update(
         profile=profile,
         nominal=str(nominal_path),

@@ -13,7 +13,7 @@ import numpy as np
 from ..errors import ConfigurationError, InvalidReference
 from ..files import to_jsonable
 from ..robot import Robot
-from ..task import Task, se3_to_pose
+from ..task import PLANE_AXES, Task, se3_to_pose
 from ..trajectory import (
     DEFAULT_FIGURE8_CENTER,
     DEFAULT_FIGURE8_SCALE,
@@ -26,15 +26,18 @@ from ..trajectory import (
 )
 from .settings import REFERENCE_NAMES
 
-__all__ = ["RADIUS_3D", "SAMPLES", "reference_from_settings"]
+__all__ = ["RADIUS_3D", "SAMPLES", "centre_setting", "reference_from_settings"]
 
 SAMPLES = {"figure8": 61, "circle": 100, "pointing": 1, "sweep": 200}
 RADIUS_3D = 0.05
 """Default size [m] of the circle / figure-eight around the start tool position."""
 
 
-def _plane_axes(normal: str) -> tuple[int, int]:
-    return {"z": (0, 1), "y": (2, 0), "x": (1, 2)}[normal]
+def centre_setting(s: dict[str, Any], profile: str, task: Task, kind: str) -> Any:
+    """The centre a reference of ``kind`` is drawn around: ``s["center"]``, else ``"paper"`` for
+    the paper profile's xy figure-eight and ``"start"`` (the start tool position) otherwise."""
+    paper_default = profile == "paper" and task.name == "xy" and kind == "figure8"
+    return s["center"] or ("paper" if paper_default else "start")
 
 
 def reference_from_settings(
@@ -70,8 +73,7 @@ def reference_from_settings(
             "a fifth of its range: for ilc-pin calibrate)"
         )
     normal = s["normal"] or defaults["normal"]
-    paper_default = profile == "paper" and task.name == "xy" and kind == "figure8"
-    center = s["center"] or ("paper" if paper_default else "start")
+    center = centre_setting(s, profile, task, kind)
     if center == "paper":
         if task.name != "xy" or kind != "figure8":
             raise ConfigurationError(
@@ -124,7 +126,7 @@ def reference_from_settings(
     if n < 2:
         raise InvalidReference(f"--samples must be >= 2 for {kind}, got {n}")
     r["samples"] = n
-    u, v = _plane_axes(normal)
+    u, v = PLANE_AXES[normal]
     if kind == "circle":
         pts = circle(c, radius, n, normal)
         label = f"circle of {n} samples, radius {radius:g} m {where}, normal {normal}"
