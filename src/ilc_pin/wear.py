@@ -292,6 +292,8 @@ def wear_urdf(
             or the result does not read back as intended or does not load in Pinocchio.
         UnknownWearJoint: a joint of ``spec`` is not in the file (a :class:`JointNotFound` that
             lists every joint of the file, fixed ones included).
+        ConfigurationError: a ``--scale`` joint whose origin has no translation (scaling it would
+            change nothing), naming the joints of its branch that have one.
     """
     path = Path(nominal)
     tree = read_urdf_tree(path)
@@ -301,6 +303,13 @@ def wear_urdf(
     for joint in list(spec.scale) + list(spec.offset) + list(spec.zero_offset):
         if joint not in joints:
             raise UnknownWearJoint(joint, names, str(path))
+    for joint, factor in spec.scale.items():
+        if not np.any(joints[joint].xyz):
+            raise ConfigurationError(
+                f"--scale {joint}={factor:g}: the origin of {joint!r} is at its parent link's frame (xyz 0 0 "
+                "0), so scaling it changes nothing; joints of its branch with a link to scale: "
+                f"{', '.join(_branch_links(model, joint)) or 'none'}"
+            )
     rng = np.random.default_rng(spec.seed)
     noise = {j: rng.normal(0.0, spec.sigma, 3) for j in names} if spec.sigma > 0 else {}
     changes: dict[str, tuple[np.ndarray, float]] = {}
@@ -318,6 +327,26 @@ def wear_urdf(
         changes[joint] = (after - before, float(spec.zero_offset.get(joint, 0.0)))
     worn_name = name or f"{tree.getroot().get('name', path.stem)}_worn"
     return _patch(path, tree, model, changes, worn_name, out_dir, absolute_meshes)
+
+
+def _branch_links(model: URDFModel, joint: str, most: int = 6) -> list[str]:
+    """Up to ``most`` joints above and below ``joint`` in the tree whose origin has a translation
+    (what ``--scale`` can lengthen), nearest first: ``'LF_KFE (0.285 m)'``."""
+    by_child = {j.child: j for j in model.joints}
+    below: dict[str, list] = {}
+    for j in model.joints:
+        below.setdefault(j.parent, []).append(j)
+    start = next(j for j in model.joints if j.name == joint)
+    found = []
+    up = by_child.get(start.parent)
+    frontier = list(below.get(start.child, []))
+    while (up is not None or frontier) and len(found) < most:
+        for j in ([up] if up is not None else []) + frontier:
+            if np.any(j.xyz) and len(found) < most:
+                found.append(f"{j.name} ({float(np.linalg.norm(j.xyz)):.3g} m)")
+        up = by_child.get(up.parent) if up is not None else None
+        frontier = [k for j in frontier for k in below.get(j.child, [])]
+    return found
 
 
 def _rpy(rotation: np.ndarray) -> np.ndarray:
