@@ -348,18 +348,17 @@ def test_a_pose_task_the_chain_cannot_perform_is_refused_before_trial_1(tmp_path
 
 
 def test_the_motions_a_chain_gives_are_its_generic_rank_not_its_joint_count(tmp_path, capsys):
-    from ilc_pin.task import fitting_task, generic_rank, make_task
+    from ilc_pin.task import TaskFit, fitting_task, generic_rank, make_task
 
     planar = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
     arm6 = load_robot(URDF / "arm6_nominal.urdf", "tool")
     ranks = {name: generic_rank(make_task(name), planar) for name in ("xy", "position", "pose")}
     assert ranks == {"xy": 2, "position": 2, "pose": 3}  # x, y (and yaw): 4 joints, no z
     assert generic_rank(make_task("pose"), arm6) == 6
-    assert (
-        fitting_task(make_task("pose"), planar) == "xy"
-        and fitting_task(make_task("position"), planar) == "xy"
-    )
-    assert fitting_task(make_task("pose"), arm6) == "position"
+    assert fitting_task(make_task("pose"), planar) == TaskFit("xy") and fitting_task(
+        make_task("position"), planar
+    ) == TaskFit("xy")
+    assert fitting_task(make_task("pose"), arm6) == TaskFit("position")
     # 4 joints >= 3 position coordinates, yet no z: a circle across z is refused before trial 1
     out = tmp_path / "run"
     code = main(["run", "--task", "position", "--normal", "x", "--out", str(out)])

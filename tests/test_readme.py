@@ -10,10 +10,13 @@ tests/test_calibration.py; the performance table holds recorded benchmark runs (
 
 from __future__ import annotations
 
+import importlib.metadata
 import math
 import re
+import xml.etree.ElementTree as ET
 
 import numpy as np
+import pytest
 from conftest import ROOT
 from mdpage import Page, commands, options
 
@@ -137,3 +140,38 @@ def test_the_performance_table_is_the_recorded_run_its_ratios_computed_from_its_
         computed = theirs / ours if row["ratio"].endswith("faster") else ours / theirs
         assert abs(computed - ratio) <= 0.051 * max(1.0, ratio / 10), (row, computed)
     assert "2026-12-16" in README.section("Performance")  # dated
+
+
+@pytest.mark.slow
+def test_the_robot_table_counts_what_the_collection_does():
+    """Every count of the example-robot-data table, from tests/zoo.py's pass over the installed
+    collection (one per process, shared with tests/test_zoo.py)."""
+    import zoo
+    from test_zoo import check
+
+    version = importlib.metadata.version("example-robot-data")
+    table = README.table("| example-robot-data")
+    rows = {r[f"example-robot-data {version}"].replace("`", ""): int(r["URDF files"]) for r in table}
+    files = zoo.urdf_files()
+    outcomes = {rel: check(rel) for rel in files}
+    refused = [rel for rel, cause in outcomes.items() if cause == "task"]
+    hinted = [zoo.hinted(rel) for rel in refused]
+    assert rows == {
+        "in the collection": len(files),
+        "ilc-pin info FILE exits 0": sum(zoo.outcome(rel).info_code == 0 for rel in files),
+        "the worn twin converges; its learnt joints put the worn tool on the reference": sum(
+            cause == "converged" for cause in outcomes.values()
+        ),
+        "refused before trial 1 in one line: the chain cannot do the task": len(refused),
+        "of these, the --task position --normal y the refusal suggests converges": sum(
+            run is not None and run.converged and "--normal" in run.flags for run in hinted
+        ),
+        "refused in one line: no movable joint, or no robot name (ur3.urdf is empty)": sum(
+            cause in ("no movable joint", "not a URDF") for cause in outcomes.values()
+        ),
+        "stopped without converging": sum(
+            zoo.outcome(rel).run is not None and zoo.outcome(rel).run.code == 1 for rel in files
+        ),
+    }
+    empty = ET.parse(zoo.ROBOTS / "ur_description" / "urdf" / "ur3.urdf").getroot()
+    assert empty.tag == "robot" and len(empty) == 0  # "ur3.urdf is empty": no link, no joint

@@ -15,8 +15,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ilc_pin.cli import main
+from ilc_pin.errors import ConfigurationError
 from ilc_pin.robot import load_robot
-from ilc_pin.runs.experiment import build_experiment
+from ilc_pin.runs.experiment import _middle_start, build_experiment
 from ilc_pin.runs.settings import merge, normalise
 from ilc_pin.task import SINGULAR, WELL_CONDITIONED, conditioning, make_task
 
@@ -122,12 +123,19 @@ def test_continuous_joints_are_bent_too(tmp_path):
     assert np.all(np.abs(exp.start) <= math.pi / 2 + 1e-12)  # at most half of pi from 0
 
 
-def test_a_tool_that_cannot_move_keeps_the_middle(tmp_path):
-    """Nothing to gain by bending (every joint pinned): the middle, labelled as today."""
-    pins = [f"joint{k}=0.1:0.1" for k in range(1, 5)]
-    exp = _experiment(nominal=str(PLANAR), task="xy", limits=pins)
-    assert exp.resolved["start_from"] == "middle of each joint range"
-    np.testing.assert_allclose(exp.start, 0.1)
+def test_a_tool_that_cannot_move_keeps_the_middle_and_its_circle_is_refused(tmp_path):
+    """Nothing to gain by bending (every joint pinned): the middle, labelled as today; and a
+    circle the pinned chain cannot draw is refused before trial 1, naming the pinned joints."""
+    pins = {f"joint{k}": (0.1, 0.1) for k in range(1, 5)}
+    robot = load_robot(PLANAR, "tool", limits=pins)
+    start, label = _middle_start(make_task("xy"), robot, robot)
+    assert label == "middle of each joint range"
+    np.testing.assert_allclose(start, 0.1)
+    with pytest.raises(ConfigurationError) as refused:
+        _experiment(nominal=str(PLANAR), task="xy", limits=[f"{j}=0.1:0.1" for j in pins])
+    assert "gives only 0 (4 joints, joint1, joint2, joint3, joint4 frozen by lower = upper limits)" in str(
+        refused.value
+    )
 
 
 joint_bounds = st.tuples(
@@ -140,7 +148,8 @@ joint_bounds = st.tuples(
 @given(bounds=st.lists(joint_bounds, min_size=4, max_size=4))
 def test_the_start_is_inside_any_bounds_and_no_worse_than_the_middle(bounds):
     limits = [f"joint{k + 1}={c - w!r}:{c + w!r}" for k, (c, w) in enumerate(bounds)]
-    exp = _experiment(nominal=str(PLANAR), task="xy", limits=limits)
+    # a circle at a given centre: the start is the conditioning's alone (none is fitted to its reach)
+    exp = _experiment(nominal=str(PLANAR), task="xy", limits=limits, center=[1.0, 1.0])
     lower, upper = exp.nominal.lower, exp.nominal.upper
     np.testing.assert_allclose(lower, [c - w for c, w in bounds])
     start = np.asarray(exp.start)
