@@ -354,6 +354,7 @@ def load_robot(
     path = Path(urdf)
     root = _check_urdf_file(path)
     continuous = _continuous_as_revolute(root)
+    passive = {j.get("name", "") for j in root.findall("joint") if j.find("mimic") is not None}
     lock = dict(lock or {})
     try:
         built = _build(root, path, ee, lock, continuous)
@@ -385,7 +386,7 @@ def load_robot(
         name=name or root.get("name", path.stem),
         continuous=tuple(j for j in continuous if j in kept_joints),
         off_chain=tuple(j for j in built.off_chain if j in movable),
-        tools=tuple(chain_ends(built.full)),
+        tools=tuple(chain_ends(built.full, passive)),  # mimic followers never count
     )
     return robot.with_limits(limits) if limits else robot
 
