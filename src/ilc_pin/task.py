@@ -56,9 +56,10 @@ PLANE_AXES = {"z": (0, 1), "y": (2, 0), "x": (1, 2)}
 RANK_TOL = 1e-4
 """Singular values below ``RANK_TOL * sigma_max`` are not motions (:func:`generic_rank`,
 :func:`motion_deficit`): a URDF's rounded ``rpy`` (borinot_flying_arm_2's axes are 7e-6 rad off
-world y) tilts a planar chain's plane by that much, which is no third direction. Every chain of
-example-robot-data keeps its ranks with 1e-6 except that one; 1e-3 would drop iCub's chest
-frame's third direction (1e-4 < sigma_3 / sigma_1 < 1e-3)."""
+world y) tilts a planar chain's plane by that much, which is no third direction. Of the 577
+chain ends of example-robot-data 6.0.0 (:func:`~ilc_pin.robot.chain_ends` of its 66 loadable
+files), that one alone ranks otherwise than with 1e-6; 1e-3 would take a real direction from five
+iCub frames near the torso (chest, torso, imu: 1e-4 < sigma_3 / sigma_1 < 1e-3)."""
 
 
 class Task(ABC):
@@ -256,8 +257,8 @@ def fitting_task(task: Task, robot: Robot, normal: str | None = None) -> TaskFit
     ``position`` or ``xy`` for a pose, ``xy`` for a position), else the ``position`` task with a
     circle in a plane the chain moves the tool in at every posture (a planar chain whose plane
     is not xy: ``--normal y`` for one moving in xz; ``normal``, the one asked for, excluded);
-    ``None`` when there is none (a single joint, or a chain whose motions turn with its posture,
-    like a pan-tilt)."""
+    ``None`` when there is none (a single joint, a tool on its joint's axis, or a chain whose
+    plane of motion turns with its posture and has no x-y motions: a turn about z, then a lift)."""
     for name in ("position", "xy"):
         candidate = make_task(name)
         if candidate.dim < task.dim and generic_rank(candidate, robot) >= candidate.dim:

@@ -18,7 +18,9 @@ gamma             0.9                              1
 ================  ===============================  ========================================
 
 Always: stop when ``max_j ||e(j)||`` (``metric = "max"``) is below 1e-6 or after 20 trials. The
-start configuration seeds trial 1's IK and is the rest posture of the IK's cost (Eq. 9).
+start configuration seeds trial 1's IK and is the rest posture of the IK's cost (Eq. 9). With a
+robot, a default circle the nominal cannot reach from the default start gets another start, then
+a smaller radius, or a refusal (:func:`fit_defaults_to_reach`).
 :func:`build_experiment` checks everything before anything is written; bad input raises an
 :class:`~ilc_pin.errors.IlcPinError` naming the problem.
 """
