@@ -1,17 +1,21 @@
 """Shared test settings: deterministic hypothesis runs, the repository's paths, one
 ``ilc-pin reproduce --fast`` run for the tests of its JSON, figures and report, and no skips in CI.
 
-Under ``CI=true`` (``.ci/run`` sets it) a skipped test is reported as failed: CI installs every
-dependency of the suite, so a skip there means a broken set-up, never a pass.
+Under ``CI=true`` (``.ci/run`` sets it) a skipped test is reported as failed, a module skipped while
+it is collected (a module-level ``pytest.importorskip``) as a collection error, and an xfail
+(xfailed or xpassed) as failed: CI installs every dependency of the suite, so a skip there means a
+broken set-up, and an expected failure is a known bug that must not pass as green.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import math
 import os
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
@@ -26,6 +30,20 @@ settings.load_profile("ilc_pin")
 
 ROOT = Path(__file__).resolve().parents[1]
 URDF = ROOT / "urdf"
+EQ23 = (math.pi / 2, math.pi / 2, math.pi / 5, math.pi / 10)
+"""The paper's Eq. 23: ``|theta_k| <= EQ23[k]`` [rad] on the planar 4-link arm's joints 1..4."""
+
+
+def urdf_limits(path: Path, joints) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)`` [rad or m] of ``joints`` as the URDF's text writes them (the ``<limit>``
+    of each ``<joint>``), read with ElementTree: independent of Pinocchio and of ilc_pin's loader,
+    so a test that compares commanded joints with them catches a wrong source of limits."""
+    import xml.etree.ElementTree as ET
+
+    found = {j.get("name"): j.find("limit") for j in ET.parse(path).getroot().iter("joint")}
+    lower = [float(found[name].get("lower")) for name in joints]
+    upper = [float(found[name].get("upper")) for name in joints]
+    return np.array(lower), np.array(upper)
 
 
 def in_ci() -> bool:
@@ -33,14 +51,40 @@ def in_ci() -> bool:
     return os.environ.get("CI", "").strip().lower() in ("true", "1")
 
 
+def _reason(longrepr) -> str:
+    return longrepr[2] if isinstance(longrepr, tuple) else str(longrepr)
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_makereport(item, call):
+    """Under CI: a skip (in the body, at set-up by a marker) and an xfail (xfailed, or xpassed)
+    fail the test."""
     outcome = yield
     report = outcome.get_result()
-    if report.skipped and in_ci() and not hasattr(report, "wasxfail"):
-        reason = report.longrepr[2] if isinstance(report.longrepr, tuple) else str(report.longrepr)
+    if not in_ci():
+        return
+    if hasattr(report, "wasxfail"):
+        reason = report.wasxfail
+        del report.wasxfail  # else the terminal still counts it as xfailed / xpassed
         report.outcome = "failed"
-        report.longrepr = f"skipped under CI=true, where nothing may skip: {reason}"
+        report.longrepr = f"an xfail under CI=true, where every test must pass: {reason}"
+    elif report.skipped:
+        report.outcome = "failed"
+        report.longrepr = f"skipped under CI=true, where nothing may skip: {_reason(report.longrepr)}"
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_make_collect_report(collector):
+    """Under CI: a module that skips while it is imported (a module-level ``importorskip``) is a
+    collection error, not a skipped module."""
+    outcome = yield
+    report = outcome.get_result()
+    if in_ci() and report.skipped:
+        report.outcome = "failed"
+        report.longrepr = (
+            f"{collector.nodeid} skipped at collection under CI=true, where nothing may skip: "
+            f"{_reason(report.longrepr)}"
+        )
 
 
 @pytest.fixture(scope="session")

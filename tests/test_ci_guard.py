@@ -1,5 +1,6 @@
-"""Under ``CI=true`` nothing skips: ``conftest.py`` turns a skip into a failure, and ``.ci/run``
-sets ``CI=true``."""
+"""Under ``CI=true`` nothing skips and nothing is an expected failure: ``conftest.py`` turns a skip
+(in a test, by a marker, or of a whole module at collection) and an xfail (xfailed or xpassed) into
+a failure, and ``.ci/run`` sets ``CI=true``."""
 
 from __future__ import annotations
 
@@ -25,14 +26,86 @@ def test_passes():
     assert True
 """
 
+MODULE_SKIP = """
+import pytest
 
+nonesuch = pytest.importorskip("ilc_pin_a_module_that_is_not_installed")
+
+def test_never_collected():
+    pass
+"""
+
+XFAIL = """
+import pytest
+
+@pytest.mark.xfail(reason="a known bug, marked")
+def test_marked_xfail_that_fails():
+    assert False
+
+def test_xfail_in_its_body():
+    pytest.xfail("a known bug, in the body")
+
+@pytest.mark.xfail(reason="a known bug that passes")
+def test_marked_xfail_that_passes():
+    assert True
+
+def test_passes():
+    assert True
+"""
+
+# file -> (summary under CI=true, what its output must hold; summary outside CI)
+CASES = {
+    "test_skipping.py": (
+        "1 failed, 1 passed, 1 error",  # the marker skips at set-up: an error
+        ["skipped under CI=true", "a dependency is missing", "a marker says so"],
+        "1 passed, 2 skipped",
+    ),
+    "test_module_skip.py": (
+        "1 error",
+        ["skipped at collection under CI=true", "ilc_pin_a_module_that_is_not_installed"],
+        "1 passed, 1 skipped",  # test_other.py's test passes beside it
+    ),
+    "test_xfail.py": (
+        "3 failed, 1 passed",
+        [
+            "an xfail under CI=true",
+            "a known bug, marked",
+            "a known bug, in the body",
+            "a known bug that passes",
+        ],
+        "1 passed, 2 xfailed, 1 xpassed",
+    ),
+}
+SOURCES = {
+    "test_skipping.py": {"test_skipping.py": SKIPPING},
+    "test_module_skip.py": {
+        "test_module_skip.py": MODULE_SKIP,
+        "test_other.py": "def test_passes():\n    pass\n",
+    },
+    "test_xfail.py": {"test_xfail.py": XFAIL},
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
 @pytest.mark.parametrize("ci", ["true", ""])
-def test_a_skip_fails_under_ci_and_stays_a_skip_outside(ci, tmp_path):
+def test_a_skip_or_an_xfail_fails_under_ci_and_stays_what_it_is_outside(ci, name, tmp_path):
     shutil.copy(ROOT / "tests" / "conftest.py", tmp_path / "conftest.py")
-    (tmp_path / "test_skipping.py").write_text(SKIPPING)
+    for file, text in SOURCES[name].items():
+        (tmp_path / file).write_text(text)
     env = {**os.environ, "CI": ci}
     proc = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-rA", str(tmp_path)],
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-p",
+            "no:cacheprovider",
+            "-p",
+            "no:xdist",
+            "-rA",
+            str(tmp_path),
+        ],
         cwd=tmp_path,
         env=env,
         capture_output=True,
@@ -40,14 +113,15 @@ def test_a_skip_fails_under_ci_and_stays_a_skip_outside(ci, tmp_path):
         timeout=120,
     )
     summary = proc.stdout.strip().splitlines()[-1]
+    in_ci, needles, outside = CASES[name]
     if ci:
-        assert proc.returncode == 1, proc.stdout
-        assert "1 failed, 1 passed, 1 error" in summary, proc.stdout  # the marker skips at set-up
-        assert proc.stdout.count("skipped under CI=true") >= 2
-        assert "a dependency is missing" in proc.stdout and "a marker says so" in proc.stdout
+        assert proc.returncode != 0, proc.stdout
+        assert in_ci in summary and "skipped" not in summary and "xfail" not in summary, proc.stdout
+        for needle in needles:
+            assert needle in proc.stdout, (needle, proc.stdout)
     else:
         assert proc.returncode == 0, proc.stdout
-        assert "1 passed, 2 skipped" in summary, proc.stdout
+        assert outside in summary, proc.stdout
 
 
 def test_ci_run_sets_ci_true_before_the_tests():
