@@ -5,8 +5,6 @@ from __future__ import annotations
 import importlib
 import pkgutil
 
-import pytest
-
 import ilc_pin
 
 MODULES = sorted(
@@ -27,14 +25,22 @@ def test_every_library_module_is_checked():
     )
 
 
-@pytest.mark.parametrize("name", MODULES)
-def test_all_is_sorted_and_resolves(name):
-    module = importlib.import_module(name)
-    names = getattr(module, "__all__", None)
-    assert names is not None, f"{name} has no __all__"
-    assert names == sorted(names), f"{name}.__all__ is not sorted"
-    missing = [n for n in names if not hasattr(module, n)]
-    assert not missing, f"{name}.__all__ names missing attributes: {missing}"
+def test_every_modules_all_is_sorted_and_resolves():
+    """One test over every module (it was one test per module: 91 one-line cases); every
+    problem of every module is listed in the failure."""
+    problems = []
+    for name in MODULES:
+        module = importlib.import_module(name)
+        names = getattr(module, "__all__", None)
+        if names is None:
+            problems.append(f"{name} has no __all__")
+            continue
+        if names != sorted(names):
+            problems.append(f"{name}.__all__ is not sorted")
+        missing = [n for n in names if not hasattr(module, n)]
+        if missing:
+            problems.append(f"{name}.__all__ names missing attributes: {missing}")
+    assert len(MODULES) > 80 and not problems, problems
 
 
 def test_version_is_the_distribution_version():

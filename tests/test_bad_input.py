@@ -3,13 +3,14 @@ run directory left behind."""
 
 from __future__ import annotations
 
-import hashlib
 import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import URDF
+from snapshot import one_error_line
+from snapshot import snapshot as _snapshot
 
 from ilc_pin.cli import main
 from ilc_pin.runs.directory import RUN_FILE
@@ -39,19 +40,6 @@ def _in_tmp(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # a default runs/<date-time> would land in tmp_path
 
 
-def _snapshot(root: Path) -> dict[str, str] | None:
-    """``None`` when ``root`` is absent, else relative path -> SHA-256 of every file below it
-    (folders map to ``"dir"``), so that added, removed and changed files all show."""
-    if not root.exists():
-        return None
-    if root.is_file():
-        return {".": hashlib.sha256(root.read_bytes()).hexdigest()}
-    return {
-        str(p.relative_to(root)): "dir" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(root.rglob("*"))
-    }
-
-
 def _target(argv: list[str], default: Path) -> Path:
     """The run directory the command was given: ``--resume DIR``, else ``--out DIR``, else ours."""
     for flag in ("--resume", "--out"):
@@ -70,10 +58,7 @@ def _fails(argv, capsys, tmp_path, *needles: str) -> str:
     code = main(["run", *argv, "--out", str(default)] if given == default else ["run", *argv])
     err = capsys.readouterr().err
     assert code == 2, err
-    assert err.count("\n") == 1 and err.startswith("ilc-pin: error: "), err
-    assert "Traceback" not in err
-    for needle in needles:
-        assert needle in err, err
+    one_error_line(err, *needles, start="ilc-pin: error: ")
     after = _snapshot(given)
     if before is None:
         assert after is None, f"{given} was created: {after}"

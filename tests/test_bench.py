@@ -9,7 +9,7 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import URDF
+from conftest import EQ23, URDF, urdf_limits
 
 from ilc_pin import bench
 from ilc_pin.cli import main
@@ -23,9 +23,11 @@ from ilc_pin.trajectory import figure_eight
 TINY = ["bench", "--repeats", "1", "--samples-a", "6", "--samples-b", "5", "--scaling", "6,9"]
 
 
-def _slsqp_planar(robot, samples, start):
+def _slsqp_planar(robot, samples, start, ftol=1e-12):
     """Eqs. 9-13 on the planar arm by SciPy's SLSQP with the analytic Jacobian, written here
-    independently of the benchmark: (N, nq) joints, warm-started sample to sample."""
+    independently of the benchmark: (N, nq) joints, warm-started sample to sample. ``ftol`` is
+    also SLSQP's accuracy on the constraint: 1e-12 (the benchmark's) leaves residuals up to ~1e-8
+    on some samples, 1e-14 meets them to ~1e-14."""
     from scipy.optimize import Bounds, minimize
 
     model, data, frame = robot.model, robot.model.createData(), robot.frame_id
@@ -42,7 +44,7 @@ def _slsqp_planar(robot, samples, start):
         res = minimize(
             lambda q: float((q - 1e-3) @ (q - 1e-3)), prev, jac=lambda q: 2 * (q - 1e-3), method="SLSQP",
             bounds=Bounds(robot.lower, robot.upper), constraints=[{"type": "eq", "fun": fun, "jac": jac}],
-            options={"ftol": 1e-12, "maxiter": 200},
+            options={"ftol": ftol, "maxiter": 500},
         )  # fmt: skip
         out.append(res.x)
         prev = res.x
@@ -67,8 +69,74 @@ def _check_problem_a(rows):
     assert ours["objective_sum"] == pytest.approx(g_ours.sum(), rel=1e-12)
     assert rows["slsqp"]["objective_sum"] == pytest.approx(g_slsqp.sum(), abs=1e-9)
     assert ours["objective_gap_max"] == pytest.approx((g_ours - g_slsqp).max(), abs=1e-9)
-    outside = (theta < robot.lower) | (theta > robot.upper)
+    outside = np.abs(theta) > np.array(EQ23)  # the paper's limits, not the solver's robot's
     assert ours["violations"] == int(outside.sum()) == 0
+
+
+def _objective(theta: np.ndarray) -> np.ndarray:
+    """Eq. 9 per sample with the benchmark's rest posture: sum_i (theta_i - 1e-3)^2 [rad^2]."""
+    return ((np.asarray(theta) - 1e-3) ** 2).sum(axis=-1)
+
+
+def test_the_ik_matches_slsqp_within_the_readme_gap_on_all_61_samples_of_problem_a():
+    """The README: "ilc_pin's optima match SLSQP's (objective within 1.5e-11 on A), every residual
+    is below 1e-9 and no joint leaves its limits" (problem A: Eq. 24's 61 samples under Eq. 23).
+    The SLSQP here meets each pose to 1e-12 (so its objective is not bought with slack in the
+    constraint); 1.5e-11 is the benchmark's ``+.1e`` print, so a gap that prints as it holds the
+    claim (measured: 1.52e-11 at sample 19)."""
+    robot = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
+    samples = figure_eight(n_intervals=60)
+    start = IKSolver(robot, PlanarTask()).solve(samples[0]).theta  # sample 0's optimum
+    theta = IKSolver(robot, PlanarTask()).solve_path(samples, start).theta
+    slsqp = _slsqp_planar(robot, samples, start, ftol=1e-14)
+    data = robot.model.createData()
+
+    def residual(q, y):
+        pin.framesForwardKinematics(robot.model, data, q)
+        return np.linalg.norm(data.oMf[robot.frame_id].translation[:2] - y)
+
+    assert max(residual(q, y) for q, y in zip(slsqp, samples, strict=True)) < 1e-12
+    assert max(residual(q, y) for q, y in zip(theta, samples, strict=True)) < 1e-9
+    gap = _objective(theta) - _objective(slsqp)
+    assert len(gap) == 61 and gap.max() < 1.55e-11, (int(gap.argmax()), gap.max())  # prints as <= 1.5e-11
+    assert np.all(np.abs(theta) <= np.array(EQ23))
+
+
+PANDA_LOWER = (-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973)  # [rad] panda.urdf's text
+PANDA_UPPER = (2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973)
+
+
+def test_the_ik_reaches_a_kkt_point_on_every_sample_of_the_panda_pose_problem():
+    """Problem B (the Panda, SE(3) pose on a 5 cm circle): each solution meets its pose to 1e-9 and
+    is stationary for Eq. 9 (min sum (theta - 1e-3)^2 s.t. pose(theta) = T_des and the box): the
+    cost's gradient on the free joints lies in the row space of the pose Jacobian (Pinocchio's,
+    in the tool frame), with bound multipliers of the right sign; and inside panda.urdf's limits."""
+    from ilc_pin.bench.problems import problem_b
+    from ilc_pin.robots import example_robot_dir
+    from ilc_pin.task import pose_to_se3
+
+    problem = problem_b(100)
+    robot = problem.robot
+    urdf = example_robot_dir() / "panda_description" / "urdf" / "panda.urdf"
+    lower, upper = urdf_limits(urdf, robot.joint_names)
+    assert lower.tolist() == list(PANDA_LOWER) and upper.tolist() == list(PANDA_UPPER)
+    theta = IKSolver(robot, problem.task).solve_path(problem.samples, problem.start).theta
+    model, data, frame = robot.model, robot.model.createData(), robot.frame_id
+    worst = 0.0
+    for q, y in zip(theta, problem.samples, strict=True):
+        assert np.all(q >= lower) and np.all(q <= upper)
+        pin.framesForwardKinematics(model, data, q)
+        assert np.linalg.norm(pin.log6(data.oMf[frame].inverse() * pose_to_se3(y)).vector) < 1e-9
+        jac = pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL)  # (6, 7)
+        grad = 2 * (q - 1e-3)
+        at_lower, at_upper = q - lower <= 1e-9, upper - q <= 1e-9
+        free = ~(at_lower | at_upper)
+        lam, *_ = np.linalg.lstsq(jac[:, free].T, -grad[free], rcond=None)
+        stationarity = np.linalg.norm(jac[:, free].T @ lam + grad[free]) / np.linalg.norm(grad)
+        full = grad + jac.T @ lam  # on a joint at a bound, what the bound's multiplier must take
+        assert np.all(full[at_lower] >= -1e-6) and np.all(full[at_upper] <= 1e-6)
+        worst = max(worst, stationarity)
+    assert worst < 1e-9, worst  # measured: 1.7e-14
 
 
 def test_bench_runs_on_a_tiny_size_and_reports_what_it_measured(tmp_path, capsys):
@@ -183,30 +251,57 @@ def test_bench_json_to_an_unwritable_place_is_an_output_error(tmp_path, capsys):
 
 
 def test_product_bench_times_whole_processes_and_judges_each_goal(monkeypatch, capsys, tmp_path):
-    """``bench --product`` with stand-in commands: every process runs (each once untimed, then
-    ``repeats`` times), the medians, ratios and goals are what the times say, the JSON is written."""
+    """``bench --product`` on a fake clock: every process runs (each once untimed, then ``repeats``
+    times, in a rotating order), each taking the time its command names; the medians, ratios and
+    goals are what those times say (a goal met exactly is met), the JSON is written. Nothing here
+    depends on this machine's speed: the times are binary fractions, exact in any sum."""
+    import subprocess
+
     from ilc_pin.bench import product
 
-    slow = ["-c", "import time; time.sleep(0.3)"]
-    fast = ["-c", "pass"]
-    rows = (
-        ("fast vs slow floor", fast, slow, "sleep 0.3", ("<=", 1.0)),  # met: faster than the floor
-        ("slow vs fast floor", slow, fast, "pass", ("<=", 1.0)),  # not met
-        ("fast vs slow peer", fast, slow, "sleep 0.3", (">=", 2.0)),  # met: several times faster
+    now = [0.0]
+    calls: list[list[str]] = []
+
+    def run(argv, **kwargs):  # the n-th run of a command takes the n-th of the seconds it names
+        calls.append(argv)
+        now[0] += [float(v) for v in argv[-1].split(",")][calls.count(argv) - 1]
+        return subprocess.CompletedProcess(argv, 0, b"", b"")
+
+    monkeypatch.setattr(product.time, "perf_counter", lambda: now[0])
+    monkeypatch.setattr(product.subprocess, "run", run)
+    monkeypatch.setattr(product, "_ilc_pin", lambda: ["ilc-pin"])
+
+    def cmd(name, untimed, *timed):
+        return [name, ",".join(str(t) for t in (untimed, *timed))]
+
+    # medians of the 3 timed runs: ours 0.125, the others 0.5, 0.0625, 0.5 and 0.25 [s]
+    rows = tuple(
+        (label, cmd(f"ours-{k}", 1, 0.125, 0.25, 0.0625), other, "peer", goal)
+        for k, (label, other, goal) in enumerate(
+            (
+                ("a slower floor", cmd("slow", 1, 0.5, 0.75, 0.25), ("<=", 1.0)),  # 0.25: met
+                ("a faster floor", cmd("quick", 1, 0.0625, 0.03125, 0.125), ("<=", 1.0)),  # 2: not met
+                ("a peer 4x slower", cmd("slower", 1, 0.5, 0.25, 0.75), (">=", 4.0)),  # 4: met, exactly
+                ("a peer 2x slower", cmd("fast", 1, 0.25, 0.125, 0.5), (">=", 2.5)),  # 2: not met
+            )
+        )
     )
     monkeypatch.setattr(product, "ROWS", rows)
-    monkeypatch.setattr(product, "_ilc_pin", lambda: [sys.executable])
     out = tmp_path / "product.json"
-    assert main(["bench", "--product", "--repeats", "2", "--json", str(out)]) == 0
+    assert main(["bench", "--product", "--repeats", "3", "--json", str(out)]) == 0
     report = json.loads(out.read_text())
-    assert report["repeats"] == 2 and [r["met"] for r in report["rows"]] == [True, False, True]
-    for row in report["rows"]:
-        assert len(row["ours_all_s"]) == len(row["peer_all_s"]) == 2
-        assert row["ours_s"] == pytest.approx(float(np.median(row["ours_all_s"])))
-    first = report["rows"][0]
-    assert first["peer_s"] > 0.3 and first["value"] == pytest.approx(first["ours_s"] / first["peer_s"])
+    assert report["repeats"] == 3 and [r["met"] for r in report["rows"]] == [True, False, True, False]
+    for row, peer_s, value in zip(
+        report["rows"], (0.5, 0.0625, 0.5, 0.25), (0.25, 2.0, 4.0, 2.0), strict=True
+    ):
+        assert row["ours_s"] == 0.125 and row["peer_s"] == peer_s and row["value"] == value
+        assert sorted(row["ours_all_s"]) == [0.0625, 0.125, 0.25] and len(row["peer_all_s"]) == 3
+    # 8 commands, each once untimed (in the rows' order), then 3 rounds in a rotating order
+    jobs = [c for _, ours, peer, _, _ in rows for c in (["ilc-pin", *ours], [sys.executable, *peer])]
+    assert calls[:8] == jobs
+    assert calls[8:] == jobs + jobs[1:] + jobs[:1] + jobs[2:] + jobs[:2]
     text = capsys.readouterr().out
-    assert "medians of 2 interleaved repeats" in text and "NO" in text
+    assert "medians of 3 interleaved repeats" in text and "NO" in text
 
 
 def test_the_slsqp_ilc_is_the_same_learning_run(tmp_path, capsys):

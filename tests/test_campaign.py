@@ -12,6 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import URDF
+from snapshot import refused, snapshot
 
 from ilc_pin.calibration import CalibrationError, differences
 from ilc_pin.campaign import (
@@ -189,13 +190,12 @@ def test_a_narrow_campaign_gives_no_worse_a_model_than_the_nominal(worn):
     middle = NOMINAL.neutral() + np.array([0.3, 0.4, 0.8, 0.2, 0.6, 0.1])
     theta = middle + rng.uniform(-0.03, 0.03, size=(30, 6))  # +- 1.7 degrees around one posture
     cal = calibrate_campaign(NOMINAL, theta, _campaign(worn, theta, 11), folds=5)
-    v = cal.validation
-    assert v.rms_calibrated <= v.rms_nominal
     assert cal.determined < 12 and sum(cal.identified) < 7  # the wide campaign: 12 and 7 (below)
+    # away from the campaign, against the true robot: no worse than the nominal, no slack
     far = random_postures(NOMINAL, 100, np.random.default_rng(12))
     calibrated = _model_error(cal.robot, cal.base, cal.markers, worn, far)
     nominal = _model_error(NOMINAL, cal.base_nominal, cal.markers_nominal, worn, far)
-    assert calibrated <= 1.02 * nominal
+    assert calibrated <= nominal
     near = middle + rng.uniform(-0.03, 0.03, size=(50, 6))
     assert _model_error(cal.robot, cal.base, cal.markers, worn, near) <= _model_error(
         NOMINAL, cal.base_nominal, cal.markers_nominal, worn, near
@@ -214,7 +214,11 @@ def test_held_out_worse_than_nominal_drops_directions_until_it_is_not():
         y = y + rng.normal(0.0, SIGMA, y.shape) + rng.normal(0.0, 3e-4, (10, 1, 3))
         cal = calibrate_campaign(NOMINAL, theta, y, folds=5)
         v = cal.validation
-        assert v.rms_calibrated <= v.rms_nominal  # never worse held out
+        # never worse than the nominal away from the campaign, against the true robot (the
+        # nominal here), no slack
+        far = random_postures(NOMINAL, 100, np.random.default_rng(100 + seed))
+        calibrated = _model_error(cal.robot, cal.base, cal.markers, NOMINAL, far)
+        assert calibrated <= _model_error(NOMINAL, cal.base_nominal, cal.markers_nominal, NOMINAL, far)
         assert cal.determined == v.kept <= v.available
         if v.dropped:
             assert v.first_calibrated > v.rms_nominal
@@ -402,9 +406,35 @@ def test_every_bad_input_is_one_line_exit_2_and_writes_nothing(files, case, mess
         argv[argv.index(LINK)] = "link9"
     elif case == "nominal-out":
         argv[argv.index(str(out))] = str(ARM6)
-    code = main(argv)
-    err = capsys.readouterr().err.strip()
-    assert code == 2, err
-    assert err.startswith("ilc-pin: error:") and "\n" not in err and "Traceback" not in err
-    assert message in err
-    assert not out.exists() and not (tmp_path / "out.json").exists()
+    nominal = snapshot(ARM6)
+    refused(argv, capsys, tmp_path, message, start="ilc-pin: error:")  # out.urdf, out.json not written
+    assert snapshot(ARM6) == nominal
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--postures", "2"], "--postures 2: a campaign needs at least 3 postures"),
+        (["--postures", "x"], "argument --postures: invalid int value: 'x'"),
+        (["--noise", "-1"], "--noise -1.0: SIGMA must be a finite number >= 0 [m]"),
+        (["--noise", "nan"], "--noise nan: SIGMA must be a finite number >= 0 [m]"),
+        (["--base", "1,2,3"], "--base X,Y,Z,ROLL,PITCH,YAW '1,2,3': expected 6 finite numbers"),
+        (["--marker", "1,2"], "--marker X,Y,Z '1,2': expected 3 finite numbers"),
+        (["--markers-on", "link9"], "unknown frame 'link9'; frames in the model: universe, base"),
+        (["--actual", "missing.urdf"], "cannot load robot from missing.urdf: no such file"),
+        (["-o", "file.txt/c.csv"], "cannot write file.txt/c.csv: Not a directory"),
+    ],
+)
+def test_sim_campaign_bad_input_is_one_line_exit_2_and_writes_nothing(
+    extra, message, tmp_path, capsys, monkeypatch
+):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "file.txt").write_text("a regular file")
+    (tmp_path / "c.csv").write_text("x1,y1,z1\n")  # an earlier campaign there: left as it was
+    argv = ["sim-campaign", "--actual", str(ARM6), "--markers-on", LINK, "-o", "c.csv"]
+    for flag, value in zip(extra[::2], extra[1::2], strict=True):
+        if flag in argv:
+            argv[argv.index(flag) + 1] = value
+        else:
+            argv += [flag, value]
+    refused(argv, capsys, tmp_path, message)

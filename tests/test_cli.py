@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 import pytest
+from snapshot import one_error_line, refused
 
 from ilc_pin import __version__
 from ilc_pin.cli import COMMANDS, build_parser, main
@@ -23,19 +24,20 @@ def test_version(capsys):
     assert __version__ in capsys.readouterr().out
 
 
-def test_no_command_and_unknown_command_exit_2(capsys):
-    assert main([]) == 2
-    assert main(["fly"]) == 2
-    err = capsys.readouterr().err
-    assert "Traceback" not in err and "invalid choice" in err
+def test_no_command_and_unknown_command_exit_2_with_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    refused([], capsys, tmp_path, "the following arguments are required: COMMAND", start="ilc-pin: error:")
+    err = refused(["fly"], capsys, tmp_path, "invalid choice: 'fly'", start="ilc-pin: error:")
+    one_error_line(err, *(f"'{name}'" for name in COMMANDS))  # the valid names listed
 
 
-def test_unwritable_out_is_one_line_and_exit_2(tmp_path, capsys):
+def test_unwritable_out_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     blocker = tmp_path / "file.txt"
     blocker.write_text("x")
-    assert main(["reproduce", "--out", str(blocker / "out")]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.startswith("ilc-pin: error:") and "\n" not in err and "Traceback" not in err
+    refused(
+        ["reproduce", "--out", str(blocker / "out")], capsys, tmp_path, "file.txt", start="ilc-pin: error:"
+    )
 
 
 def test_console_script_module_runs():
@@ -45,8 +47,14 @@ def test_console_script_module_runs():
     assert out.returncode == 0 and "reproduce" in out.stdout
 
 
-@pytest.mark.parametrize("argv", [["demo", "--max-trials", "x"], ["demo", "--gamma", "-1"]])
-def test_bad_demo_arguments(argv, capsys):
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert "Traceback" not in err and err.count("\n") == 1
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["demo", "--max-trials", "x"], "argument --max-trials: invalid int value: 'x'"),
+        (["demo", "--gamma", "-1"], "invalid learning gain -1.0"),
+    ],
+)
+def test_bad_demo_arguments_are_one_line_and_write_nothing(argv, needle, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the demo's default --out is out/demo, here
+    refused(argv, capsys, tmp_path, needle)
+    assert not (tmp_path / "out").exists()

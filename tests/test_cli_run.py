@@ -10,11 +10,13 @@ import shutil
 import numpy as np
 import pytest
 from conftest import URDF
+from run_outputs import PLOTS, capture_plots, check_plots, check_replay
 
 from ilc_pin.cli import main
 from ilc_pin.robot import load_robot
 from ilc_pin.robots import load_example_robot
 from ilc_pin.runs.directory import RUN_FILE, THETA_FILE, RunDirectory, sha256_file
+from ilc_pin.task import PlanarTask
 from ilc_pin.trajectory import figure_eight
 
 ARM6 = str(URDF / "arm6_nominal.urdf")
@@ -350,16 +352,17 @@ def test_viewer_is_closed_when_the_run_is_interrupted(tmp_path, capsys, monkeypa
     assert closed == [True] and len(RunDirectory.open(tmp_path / "r").trials()) == 1
 
 
-def test_html_and_plots_are_written(tmp_path, capsys):
-    argv = [
-        "run",
-        "--reference",
-        "pointing",
-        "--html",
-        str(tmp_path / "replay.html"),
-        "--plots",
-        str(tmp_path / "p"),
-    ]
-    assert main([*argv, "--out", str(tmp_path / "r")]) == 0
-    assert (tmp_path / "replay.html").stat().st_size > 10_000
-    assert sorted(p.suffix for p in (tmp_path / "p").iterdir()) == [".png"] * 3
+def test_html_and_plots_of_a_one_sample_run_hold_its_trials(tmp_path, capsys, monkeypatch):
+    """The pointing task (one sample): the replay animates each trial's joints at Pinocchio's
+    poses and the plots draw each trial's values (``run_outputs``), as stored in the run."""
+    drawn = capture_plots(monkeypatch)
+    html, plot_dir, run = tmp_path / "replay.html", tmp_path / "p", tmp_path / "r"
+    argv = ["run", "--reference", "pointing", "--html", str(html), "--plots", str(plot_dir)]
+    assert main([*argv, "--out", str(run)]) == 0
+    trials = RunDirectory.open(run).trials()
+    reference = np.loadtxt(run / "reference.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert reference.shape == (1, 2) and len(trials) > 1
+    worn = load_robot(URDF / "planar_4link_worn.urdf", "tool")
+    check_replay(html, worn, PlanarTask(), reference, trials, nominal=PLANAR)
+    check_plots(drawn, plot_dir, trials, reference, PlanarTask(), worn)
+    assert sorted(p.name for p in plot_dir.iterdir()) == sorted(PLOTS)

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import URDF
+from conftest import EQ23, URDF, urdf_limits
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
@@ -21,6 +21,17 @@ from ilc_pin.trajectory import circle, figure_eight
 NOMINAL4 = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
 TASK = PlanarTask()
 SOLVER4 = IKSolver(NOMINAL4, TASK)
+LOWER4, UPPER4 = urdf_limits(URDF / "planar_4link_nominal.urdf", ["joint1", "joint2", "joint3", "joint4"])
+
+
+def test_the_4link_urdf_writes_eq23():
+    """The limits the bound checks below use: the URDF's text is the paper's Eq. 23."""
+    assert np.array_equal(UPPER4, EQ23) and np.array_equal(LOWER4, -UPPER4)
+
+
+def _in_eq23(theta: np.ndarray) -> bool:
+    """Every joint within Eq. 23's bounds as written in the paper (not the solver's robot's)."""
+    return bool(np.all(np.abs(theta) <= np.array(EQ23)))
 
 
 def _kkt_residual(solver: IKSolver, theta: np.ndarray, y_des: np.ndarray) -> float:
@@ -54,7 +65,7 @@ def test_ik_never_returns_joints_outside_bounds(target, start):
     """Any target, reachable or not, any start (even outside the box): theta stays in the box."""
     theta0 = np.array(start) * 3.0  # up to 3 rad: often outside Eq. 23's box
     res = SOLVER4.solve(np.array(target), theta0)
-    assert np.all(res.theta >= NOMINAL4.lower) and np.all(res.theta <= NOMINAL4.upper)
+    assert _in_eq23(res.theta)
     assert res.status in (CONVERGED, UNREACHABLE, "iteration_cap")
     assert np.isfinite(res.residual)
     achieved = TASK.measure(NOMINAL4, res.theta)
@@ -108,7 +119,7 @@ def test_unreachable_target_gives_nearest_feasible_pose(target):
     ]
     for res in results:
         assert res.status == UNREACHABLE
-        assert NOMINAL4.within_bounds(res.theta)
+        assert _in_eq23(res.theta)
         assert _is_local_ls_minimum(NOMINAL4, target, res.theta, res.residual)
     best = min(r.residual for r in results)
     assert best > 1e-3
@@ -243,7 +254,7 @@ def test_batch_mixes_far_unreachable_and_reachable_samples():
     batch = SOLVER4.solve_batch(targets, starts)
     for y, t0, res in zip(targets, starts, batch, strict=True):
         one = SOLVER4.solve(y, t0)
-        assert NOMINAL4.within_bounds(res.theta)
+        assert _in_eq23(res.theta)
         assert res.status == one.status
         assert res.residual == pytest.approx(one.residual, abs=1e-9)
 
@@ -345,7 +356,7 @@ def test_batch_with_trial_sized_corrections_gives_the_one_by_one_solutions():
     converged = 0
     for y, t0, res in zip(moved, starts, batch, strict=True):
         one = SOLVER4.solve(y, t0)
-        assert NOMINAL4.within_bounds(res.theta)
+        assert _in_eq23(res.theta)
         assert res.status == one.status
         if one.status == CONVERGED:
             converged += 1

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import URDF
+from conftest import EQ23, URDF, urdf_limits
 
 from ilc_pin.errors import InvalidGain
 from ilc_pin.ik import IKSolver
@@ -39,8 +39,10 @@ def test_first_trial_uses_the_reference_and_the_law_is_eq14():
             cur.y_des, prev.y_des + 0.7 * (np.array([[1.414, 0.0]]) - prev.y), atol=1e-12
         )
         np.testing.assert_allclose(cur.gamma, [0.7, 0.7])
-    for t in trials:  # executed on the worn robot, measured with its FK
-        np.testing.assert_allclose(t.y, [TASK.measure(WORN2, t.theta[0])], atol=1e-12)
+    for t in trials:  # executed on the worn robot (links 0.9 and 1.25 m in its URDF): its closed form
+        q1, q2 = t.theta[0]
+        tool = [0.9 * np.cos(q1) + 1.25 * np.cos(q1 + q2), 0.9 * np.sin(q1) + 1.25 * np.sin(q1 + q2)]
+        np.testing.assert_allclose(t.y, [tool], atol=1e-12)
         np.testing.assert_allclose(t.e, np.array([[1.414, 0.0]]) - t.y, atol=1e-15)
 
 
@@ -51,6 +53,10 @@ def test_error_decreases_strictly_for_a_stable_gain_and_converges():
     assert all(b < a for a, b in zip(errs, errs[1:], strict=False))
     assert errs[-1] < 1e-8
     assert result.violations == 0
+    lower, upper = urdf_limits(URDF / "planar_2link_nominal.urdf", ["joint1", "joint2"])
+    assert np.array_equal(upper, [np.pi, np.pi]) and np.array_equal(lower, -upper)  # the URDF's text
+    for t in result.trials:
+        assert np.all(t.theta >= lower) and np.all(t.theta <= upper)
 
 
 def test_a_huge_gain_diverges_with_a_clear_status():
@@ -135,7 +141,7 @@ def test_records_hold_everything_and_the_observer_sees_each_trial():
         assert set(t.norms) >= {"eq15", "table1", "max", "rms", "metric"}
         assert sum(t.ik_status.values()) == 61
         assert t.violations == 0
-        assert np.all(t.theta >= NOM4.lower) and np.all(t.theta <= NOM4.upper)
+        assert np.all(np.abs(t.theta) <= np.array(EQ23))  # the paper's limits, not the solver's robot's
         assert t.active_bounds == int(t.active_mask.sum())
     assert result.converged
     assert result.trials[-1].active_bounds > 0  # the limits really bind on this task

@@ -9,20 +9,22 @@ of Gaussian tracker noise, seeded per trial, tracking the default 100-sample cir
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import io
 import json
+import os
 import shlex
 import shutil
 import signal
 import subprocess
 import sys
 import time
+import types
 from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import URDF
+from conftest import URDF, urdf_limits
+from snapshot import snapshot as _snapshot
 
 from ilc_pin.cli import main
 from ilc_pin.robot import load_robot
@@ -65,9 +67,9 @@ if trial == 2 and not (here / "healed").exists():
         sys.exit(3)
     if mode == "nofile":
         sys.exit(0)
-    if mode == "hang":
+    if mode == "hang":  # far longer than any wait of the tests: only a kill ends it
         (here / "hang.pid").write_text(str(os.getpid()))
-        time.sleep(60)
+        time.sleep(3600)
 sys.exit(main(["sim-robot", command, measured, *sys.argv[4:]]) or 0)
 """
 
@@ -77,13 +79,6 @@ def _quiet(argv: list[str]) -> tuple[int, str, str]:
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main(argv)
     return code, out.getvalue(), err.getvalue()
-
-
-def _snapshot(root: Path) -> dict[str, str]:
-    return {
-        str(p.relative_to(root)): "dir" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(root.rglob("*"))
-    }
 
 
 def _gone(pid: int, wait: float = 10.0) -> bool:
@@ -155,10 +150,11 @@ def test_plant_cmd_converges_to_0_2_mm_and_the_replay_is_within_0_15_mm(cmd_run)
     manifest = json.loads((run / RUN_FILE).read_text())
     assert manifest["status"] == "converged" and "pending" not in manifest
     robot = load_robot(NOMINAL, "tool")
+    lower, upper = urdf_limits(NOMINAL, robot.joint_names)  # as the URDF's text writes them
     for k in range(1, 4):  # every command the robot got: the chain's joints, inside the URDF's limits
         theta = read_command(run / "commands" / f"trial_{k:04d}.csv", robot.joint_names)
         assert theta.shape == (100, 6)
-        assert np.all(theta >= robot.lower) and np.all(theta <= robot.upper)
+        assert np.all(theta >= lower) and np.all(theta <= upper)
         np.testing.assert_array_equal(theta, trials[k - 1].theta)
         assert (run / "measured" / f"trial_{k:04d}.csv").is_file()
     error = _replayed_error(run)
@@ -418,9 +414,19 @@ def test_a_t_column_must_agree_with_the_reference(tmp_path, capsys):
     ],
 )
 def test_a_failing_plant_stops_the_run_and_resume_retries_the_trial(
-    cmd_run, plant, tmp_path, mode, extra, code, needles
+    cmd_run, plant, tmp_path, mode, extra, code, needles, monkeypatch
 ):
     run = tmp_path / "run"
+    if mode == "hang":
+        # the plant's clock, faked: it stands still (every call of the plant, however slow this
+        # machine, is within its 3 s) until trial 2's command hangs, then jumps an hour ahead
+        from ilc_pin.runs import external
+
+        def monotonic() -> float:
+            hanging = (tmp_path / "hang.pid").exists() and not (tmp_path / "healed").exists()
+            return 3600.0 if hanging else 0.0
+
+        monkeypatch.setattr(external, "time", types.SimpleNamespace(monotonic=monotonic))
     got, out, err = _quiet([*RUN, "--out", str(run), "--plant-cmd", plant(mode), *extra])
     assert got == code, err
     assert "ilc-pin: the plant failed: " in err
@@ -484,11 +490,14 @@ def test_a_signal_during_a_plant_call_stops_it_and_resume_continues(cmd_run, pla
         assert time.monotonic() < deadline, "the plant call never started"
         time.sleep(0.05)
     pid = int((tmp_path / "hang.pid").read_text())
-    sent = time.monotonic()
     proc.send_signal(signum)
-    _, err = proc.communicate(timeout=TIMEOUT)
+    try:  # the command sleeps an hour: only stopping it lets the run end within TIMEOUT
+        _, err = proc.communicate(timeout=TIMEOUT)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(pid, signal.SIGKILL)
+        proc.kill()
     assert proc.returncode == 130, err.decode()
-    assert time.monotonic() - sent < 30  # not the 60 s the command would have slept
     assert f"stopped; 1 finished trials kept in {run}" in err.decode()
     assert _gone(pid)  # the command went with it
     assert json.loads((run / RUN_FILE).read_text())["status"] == "interrupted"

@@ -148,9 +148,12 @@ def fast_data(reproduced):
     return json.loads((out / "reproduce.json").read_text())
 
 
-@pytest.fixture(scope="module", params=["fast run", "distinct values"])
-def case(request, fast_data):
-    """``(JSON, its rendered report)``."""
+@pytest.fixture(scope="module", params=["fast run", "distinct values", "written file"])
+def case(request, fast_data, reproduced):
+    """``(JSON, its report)``: rendered here from the run's JSON, from the JSON with every value
+    made distinct, and the REPORT.md the run wrote (its numbers parsed back against its JSON)."""
+    if request.param == "written file":
+        return fast_data, (reproduced[0] / "REPORT.md").read_text()
     data = fast_data if request.param == "fast run" else distinct(fast_data)
     return data, report.render(data, fast=True)
 

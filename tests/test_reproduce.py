@@ -96,6 +96,9 @@ def test_the_report_has_every_section_and_explains_the_differences(run):
 
 
 def test_report_is_rebuilt_from_the_json_alone(run, data):
+    """docs/paper.md's promise (render is a pure function of the JSON); what the written report
+    says is checked against an oracle elsewhere: its numbers, parsed back, against the JSON's
+    (tests/test_report.py, case "written file"), and those against the experiments here."""
     out, _, _ = run
     text = (out / "REPORT.md").read_text()
     rebuilt = report.render(data, fast=True, figures=list(report.FIGURES))

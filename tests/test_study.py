@@ -11,7 +11,6 @@ converge (in 4-5 trials), the noisy ones cannot (a max over 61 samples of 1 mm n
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import io
 import json
 import os
@@ -26,19 +25,22 @@ import numpy as np
 import pinocchio as pin
 import pyarrow.parquet as pq
 import pytest
+from snapshot import refused, snapshot
 
 from ilc_pin.calibration import chain_parameters, differences
 from ilc_pin.cli import main
-from ilc_pin.robot import load_robot
+from ilc_pin.robot import Robot, load_robot
 from ilc_pin.runs.settings import merge
 from ilc_pin.studies import COLUMNS, StudyDesign, make_spec, run_batch, twin_changes
 from ilc_pin.studies.design import parse_list
 from ilc_pin.studies.store import PARTS, RESULTS_FILE, STUDY_FILE
 from ilc_pin.studies.summary import groups
+from ilc_pin.trajectory import figure_eight
 
 STUDY = ["study", "--robots", "3", "--wear-random", "0.005", "--seed", "7", "--gamma", "0.8,1",
          "--noise", "0,1e-3", "--max-trials", "6", "--tol", "1e-3"]  # fmt: skip
 TIMEOUT = 180.0  # [s] only a hung process takes that long
+EQ23 = np.array([np.pi / 2, np.pi / 2, np.pi / 5, np.pi / 10])  # [rad] the paper's |theta_k| bounds
 VOLATILE = ("wall_s",)  # the only column that may differ between identical studies
 
 
@@ -57,14 +59,6 @@ def _rows(directory: Path) -> list[dict]:
 
 def _stable(rows: list[dict]) -> list[dict]:
     return [{k: v for k, v in r.items() if k not in VOLATILE} for r in rows]
-
-
-def _hashes(directory: Path) -> dict[str, str]:
-    return {
-        str(p.relative_to(directory)): hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(directory.rglob("*"))
-        if p.is_file()
-    }
 
 
 def _design() -> StudyDesign:
@@ -137,7 +131,43 @@ def test_value_lists_are_checked():
 
 
 # ---------------------------------------------------------------------------- one row, wherever it runs
-def test_local_clusters_of_1_and_2_workers_and_this_process_give_the_same_rows(two_workers, tmp_path):
+def _last_commands(monkeypatch) -> dict[int, tuple[Robot, np.ndarray]]:
+    """Row index -> (its twin, its last trial's joints), filled by the rows run in this process."""
+    from ilc_pin.studies import runner
+
+    seen: dict[int, tuple[Robot, np.ndarray]] = {}
+    run_row, learner = runner.run_row, runner.Learner
+    current: list = []
+
+    class Spy(learner):
+        def result(self):
+            result = super().result()
+            seen[current[0].index] = (current[1], result.trials[-1].theta.copy())
+            return result
+
+    def spied(ctx, row, twin=None):
+        twin = twin if twin is not None else ctx.design.twin(ctx.wear_model, ctx.parameters, row.robot)
+        current[:] = [row, twin]
+        return run_row(ctx, row, twin)
+
+    monkeypatch.setattr(runner, "Learner", Spy)
+    monkeypatch.setattr(runner, "run_row", spied)
+    return seen
+
+
+def _fk_xy(robot: Robot, theta: np.ndarray) -> np.ndarray:
+    """(N, 2) tool positions [m] by Pinocchio's forward kinematics, sample by sample."""
+    data = robot.model.createData()
+    out = []
+    for q in theta:
+        pin.framesForwardKinematics(robot.model, data, q)
+        out.append(data.oMf[robot.model.getFrameId("tool")].translation[:2].copy())
+    return np.array(out)
+
+
+def test_local_clusters_of_1_and_2_workers_and_this_process_give_the_same_rows(
+    two_workers, tmp_path, monkeypatch
+):
     out2, stdout = two_workers
     rows2 = _rows(out2)
     assert [r["row"] for r in rows2] == list(range(12))
@@ -147,30 +177,35 @@ def test_local_clusters_of_1_and_2_workers_and_this_process_give_the_same_rows(t
     # in this process, in another batching
     design = _design()
     spec = make_spec(merge({"max_trials": 6, "tol": 1e-3}), design)
+    last = _last_commands(monkeypatch)
     local = []
     for chunk in (design.rows()[:5], design.rows()[5:]):
         local += run_batch(spec, [(r.index, r.robot, r.gamma, r.law, r.noise) for r in chunk])["rows"]
-    assert _stable(rows1) == _stable(rows2)
-    for a, b in zip(_stable(local), _stable(rows2), strict=True):
-        for key in a:
-            if isinstance(a[key], float):
-                assert a[key] == pytest.approx(b[key], rel=1e-9, abs=1e-15), (a["row"], key)
-            else:
-                assert a[key] == b[key], (a["row"], key)
+    # the same rows, to the bit (the docs' promise), wherever and however batched
+    assert _stable(rows1) == _stable(rows2) == _stable(local)
     # the rows say what happened: noise-free runs converge below tol, noisy ones stop on the
     # plateau or the cap at the noise; no violation anywhere
+    reference = figure_eight()  # the study's default reference: Eq. 24, 61 samples
+    assert sorted(last) == list(range(12))
     for r in rows2:
+        twin, theta = last[r["row"]]
+        assert theta.shape == (61, 4)
+        # the last commands inside Eq. 23's limits, and their error on the twin by its own FK
+        assert np.all(np.abs(theta) <= EQ23), r["row"]
+        true_max = np.linalg.norm(reference - _fk_xy(twin, theta), axis=1).max()
+        assert r["true_max"] == pytest.approx(true_max, rel=1e-12, abs=1e-15), r["row"]
         assert r["violations"] == 0 and r["trials"] <= 6 and r["wall_s"] > 0
         if r["noise"] == 0:
             assert r["converged"] and r["error_max"] == r["true_max"] < 1e-3 < r["error_first"]
-        else:
+        else:  # the measured error is the noise's, well above where the tool is
             assert not r["converged"] and r["error_max"] > 1e-3 and r["status"] in ("plateau", "trial_cap")
+            assert r["true_max"] < r["error_max"]
         assert r["ik_converged"] + r["ik_unreachable"] + r["ik_iteration_cap"] == 61 * r["trials"]
     # models are built once per worker, not per task
     manifest = json.loads((out2 / STUDY_FILE).read_text())
-    last = manifest["invocations"][-1]
-    assert last["status"] == "complete" and last["tasks"] > 2
-    assert len(last["builds"]) == 2 and set(last["builds"].values()) == {1}
+    last_call = manifest["invocations"][-1]
+    assert last_call["status"] == "complete" and last_call["tasks"] > 2
+    assert len(last_call["builds"]) == 2 and set(last_call["builds"].values()) == {1}
     assert manifest["identity"]["experiment"]["nominal_sha256"]
     assert not (out2 / PARTS).exists()  # merged into results.parquet
 
@@ -198,14 +233,13 @@ def test_summary_holds_the_groups_of_the_rows(two_workers):
 
 
 # ---------------------------------------------------------------------------- resumption
-def test_rerun_computes_nothing_and_a_changed_setting_is_refused(two_workers):
+def test_rerun_computes_nothing_and_a_changed_setting_is_refused(two_workers, capsys):
     out, _ = two_workers
-    before = _hashes(out)
+    before = snapshot(out)
     code, stdout, stderr = _cli(*STUDY, "--workers", "2", "--out", str(out))
     assert code == 0, stderr
     assert "every row is stored: nothing to compute" in stdout
-    assert _hashes(out)["results.parquet"] == before["results.parquet"]
-    snapshot = _hashes(out)
+    assert snapshot(out)["results.parquet"] == before["results.parquet"]
     for change, named in (
         (["--gamma", "0.8"], "design.gammas"),
         (["--seed", "8"], "design.seed"),
@@ -218,9 +252,7 @@ def test_rerun_computes_nothing_and_a_changed_setting_is_refused(two_workers):
                 argv[argv.index(flag) + 1] = value
             else:
                 argv += [flag, value]
-        code, _, stderr = _cli(*argv)
-        assert code == 2 and named in stderr and stderr.count("\n") == 1, stderr
-        assert _hashes(out) == snapshot
+        refused(argv, capsys, out, named)
 
 
 def _wait(predicate, proc: subprocess.Popen, what: str) -> None:
@@ -244,19 +276,69 @@ def _stored_rows(out: Path) -> dict[int, dict]:
     return rows
 
 
+# a Dask worker preload (``dask worker --preload FILE``, or the config key distributed.worker.preload
+# for a local cluster's workers): a task whose first row is >= 2 waits, once it has said so in a file
+# ``waiting-<row>-<pid>`` beside the gate, until the gate file exists. Rows 0 and 1 are then stored
+# while the rest are held, so a kill lands in the middle of the study whatever the machine's speed.
+GATE = """
+import os, time
+from pathlib import Path
+
+GATE = Path({gate!r})
+
+
+def dask_setup(worker):
+    from ilc_pin.studies import runner
+
+    run_batch = runner.run_batch
+
+    def gated(spec, rows):
+        if rows[0][0] >= 2:
+            (GATE.parent / f"waiting-{{rows[0][0]}}-{{os.getpid()}}").touch()
+            deadline = time.monotonic() + {timeout}
+            while not GATE.exists() and time.monotonic() < deadline:
+                time.sleep(0.02)
+        return run_batch(spec, rows)
+
+    runner.run_batch = gated  # the task's function is sent by reference: the worker finds this one
+"""
+
+
+def _gate(directory: Path) -> tuple[Path, Path]:
+    """``(preload file, gate file)`` in ``directory``; the gate is closed until it is created."""
+    directory.mkdir(parents=True, exist_ok=True)
+    gate = directory / "open"
+    preload = directory / "gate.py"
+    preload.write_text(GATE.format(gate=str(gate), timeout=TIMEOUT))
+    return preload, gate
+
+
+def _waiting(directory: Path) -> list[tuple[int, int]]:
+    """``(row, worker pid)`` of the tasks held at the gate."""
+    return [tuple(int(v) for v in p.name.split("-")[1:]) for p in directory.glob("waiting-*")]
+
+
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGINT])
 def test_a_killed_study_keeps_its_rows_and_the_rerun_computes_only_the_missing(tmp_path, two_workers, signum):
     out = tmp_path / "killed"
+    preload, _ = _gate(tmp_path / "gate")  # never opened: rows 0 and 1 only, then the kill
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__PRELOAD": json.dumps([str(preload)])}
     argv = [sys.executable, "-m", "ilc_pin.cli", *STUDY, "--workers", "1", "--batch", "1", "--out", str(out)]
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True)
+    proc = subprocess.Popen(
+        argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True, env=env
+    )
     try:
-        _wait(lambda: len(list((out / PARTS).glob("*.parquet"))) >= 2, proc, "two stored rows")
+        _wait(
+            lambda: len(list((out / PARTS).glob("*.parquet"))) >= 2 and _waiting(tmp_path / "gate"),
+            proc,
+            "two stored rows and a third held",
+        )
         if signum == signal.SIGKILL:
             os.killpg(proc.pid, signal.SIGKILL)  # the study and its cluster, at once
             proc.wait(timeout=30)
         else:
             proc.send_signal(signal.SIGINT)
-            _, stderr = proc.communicate(timeout=60)
+            _, stderr = proc.communicate(timeout=TIMEOUT)
             assert proc.returncode == 130, stderr
             assert b"rows kept in" in stderr and b"rerun the same command" in stderr
             assert json.loads((out / STUDY_FILE).read_text())["status"] == "interrupted"
@@ -264,12 +346,12 @@ def test_a_killed_study_keeps_its_rows_and_the_rerun_computes_only_the_missing(t
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
     kept = _stored_rows(out)
-    assert 2 <= len(kept) < 12
-    code, stdout, stderr = _cli(*STUDY, "--workers", "1", "--out", str(out))
+    assert sorted(kept) == [0, 1]  # what was stored when the kill came, no more, no less
+    code, stdout, stderr = _cli(*STUDY, "--workers", "1", "--out", str(out))  # no gate here
     assert code == 0, stderr
-    assert f"({len(kept)} rows stored, {12 - len(kept)} to compute)" in stdout
+    assert "(2 rows stored, 10 to compute)" in stdout
     manifest = json.loads((out / STUDY_FILE).read_text())
-    assert manifest["invocations"][-1]["rows"] == 12 - len(kept)
+    assert manifest["invocations"][-1]["rows"] == 10
     rows = _rows(out)
     assert [r["row"] for r in rows] == list(range(12))
     for r in rows:  # the kept rows untouched (their wall time too), and every row the study's
@@ -290,49 +372,40 @@ def test_a_study_on_an_existing_scheduler_survives_a_lost_worker(tmp_path, two_w
     dask = Path(sys.executable).parent / "dask"
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
+    preload, gate = _gate(tmp_path / "gate")
     log = open(tmp_path / "cluster.log", "wb")  # noqa: SIM115 - closed below
-    procs = [
-        subprocess.Popen(
-            [str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
-            stdout=log,
-            stderr=log,
-            start_new_session=True,
-        )  # fmt: skip
-    ]
+    scheduler = [str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"]
+    worker = [str(dask), "worker", address, "--nworkers", "1", "--nthreads", "1", "--host", "127.0.0.1",
+              "--no-dashboard", "--no-nanny", "--preload", str(preload)]  # fmt: skip
+    procs = [subprocess.Popen(scheduler, stdout=log, stderr=log, start_new_session=True)]
     try:
         for _ in range(2):
-            procs.append(
-                subprocess.Popen(
-                    [
-                        str(dask),
-                        "worker",
-                        address,
-                        "--nworkers",
-                        "1",
-                        "--nthreads",
-                        "1",
-                        "--host",
-                        "127.0.0.1",
-                        "--no-dashboard",
-                        "--no-nanny",
-                    ],
-                    stdout=log,
-                    stderr=log,
-                    start_new_session=True,
-                )  # fmt: skip
-            )
+            procs.append(subprocess.Popen(worker, stdout=log, stderr=log, start_new_session=True))
         out = tmp_path / "remote"
         argv = [sys.executable, "-m", "ilc_pin.cli", *STUDY, "--scheduler", address, "--batch", "1", "--out",
                 str(out)]  # fmt: skip
         study = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
         try:
-            _wait(lambda: len(list((out / PARTS).glob("*.parquet"))) >= 2, study, "two stored rows")
-            procs[1].kill()  # a worker lost in the middle of the study
+            # rows 0 and 1 stored, and both workers hold a row at the gate: the lost worker's row
+            # is in flight when it goes, and must be run again by the other
+            _wait(
+                lambda: (
+                    len(list((out / PARTS).glob("*.parquet"))) >= 2
+                    and {pid for _, pid in _waiting(tmp_path / "gate")} == {procs[1].pid, procs[2].pid}
+                ),
+                study,
+                "two stored rows and a row held on each worker",
+            )
+            procs[1].kill()  # a worker lost in the middle of the study, a row in its hands
+            procs[1].wait(timeout=30)
+            gate.touch()
             stdout, stderr = study.communicate(timeout=TIMEOUT)
         finally:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(study.pid, signal.SIGKILL)
         assert study.returncode == 0, stderr.decode()
+        lost = [row for row, pid in _waiting(tmp_path / "gate") if pid == procs[1].pid]
+        assert lost and all(row in {r["row"] for r in _rows(out)} for row in lost)
         assert _stable(_rows(out)) == _stable(_rows(two_workers[0]))
         # nothing was started or stopped there: the scheduler and the other worker still run
         assert procs[0].poll() is None and procs[2].poll() is None
@@ -374,7 +447,7 @@ def test_a_study_on_an_existing_scheduler_survives_a_lost_worker(tmp_path, two_w
         (["--max-trials", "0"], "--max-trials must be >= 1"),
     ],
 )
-def test_bad_flags_exit_2_with_one_line_and_write_nothing(tmp_path, extra, message):
+def test_bad_flags_exit_2_with_one_line_and_write_nothing(tmp_path, extra, message, capsys):
     out = tmp_path / "out"
     argv = [*STUDY, "--out", str(out)]
     for flag, value in zip(extra[::2], extra[1::2], strict=True):
@@ -382,12 +455,10 @@ def test_bad_flags_exit_2_with_one_line_and_write_nothing(tmp_path, extra, messa
             argv[argv.index(flag) + 1] = value
         else:
             argv += [flag, value]
-    code, stdout, stderr = _cli(*argv)
-    assert code == 2 and message in stderr and stderr.count("\n") == 1 and "Traceback" not in stderr, stderr
-    assert not out.exists()
+    refused(argv, capsys, tmp_path, message)  # tmp_path/out not made
 
 
-def test_an_output_that_is_not_a_study_is_refused(tmp_path):
+def test_an_output_that_is_not_a_study_is_refused(tmp_path, capsys):
     run = tmp_path / "run"
     assert main(["run", "--max-trials", "1", "--out", str(run)]) in (0, 1)
     other = tmp_path / "other"
@@ -396,25 +467,28 @@ def test_an_output_that_is_not_a_study_is_refused(tmp_path):
     afile = tmp_path / "file"
     afile.write_text("x")
     for out, message in ((run, "holds a learning run"), (other, "is not empty"), (afile, "not a directory")):
-        before = _hashes(tmp_path)
-        code, _, stderr = _cli(*STUDY, "--out", str(out))
-        assert code == 2 and message in stderr and stderr.count("\n") == 1, stderr
-        assert _hashes(tmp_path) == before
+        refused([*STUDY, "--out", str(out)], capsys, tmp_path, message)
 
 
-def test_a_scheduler_that_does_not_answer_is_one_line_and_nothing_written(tmp_path):
+def test_a_scheduler_that_does_not_answer_is_one_line_and_nothing_written(tmp_path, capsys, monkeypatch):
+    import distributed
+
+    client = distributed.Client
+
+    def impatient(address, timeout=None, **kwargs):  # the study's 10 s of retries, in 1 s
+        return client(address, timeout="1s", **kwargs)
+
+    monkeypatch.setattr(distributed, "Client", impatient)
     port = _free_port()  # nothing listens there
-    out = tmp_path / "out"
-    code, _, stderr = _cli(*STUDY, "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(out))
-    assert code == 2 and f"--scheduler tcp://127.0.0.1:{port}: cannot connect" in stderr, stderr
-    assert stderr.count("\n") == 1 and not out.exists()
+    argv = [*STUDY, "--scheduler", f"tcp://127.0.0.1:{port}", "--out", str(tmp_path / "out")]
+    refused(argv, capsys, tmp_path, f"--scheduler tcp://127.0.0.1:{port}: cannot connect")
 
 
-def test_without_dask_the_study_names_the_install_command(tmp_path, monkeypatch):
+def test_without_dask_the_study_names_the_install_command(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
-    code, _, stderr = _cli(*STUDY, "--out", str(tmp_path / "out"))
-    assert code == 2 and "pip install 'dask[distributed]' pyarrow" in stderr and stderr.count("\n") == 1
-    assert not (tmp_path / "out").exists()
+    refused(
+        [*STUDY, "--out", str(tmp_path / "out")], capsys, tmp_path, "pip install 'dask[distributed]' pyarrow"
+    )
 
 
 def test_the_scaling_benchmark_runs_and_finds_the_same_rows():

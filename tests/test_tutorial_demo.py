@@ -7,8 +7,10 @@ import io
 import re
 import socket
 
+import numpy as np
 import pytest
 from mdpage import PLACEHOLDER, Page, run_commands
+from PIL import Image
 
 PAGE = Page("docs/tutorials/demo.md")
 MINIMAL, VIEWER = "worn = load_robot(bundled_urdf(", "LiveViewer("
@@ -22,9 +24,11 @@ def test_the_demo_without_viewer_prints_what_the_page_shows(checkout, capsys, mo
     assert outputs[command].replace(str(checkout), PLACEHOLDER).splitlines() == shown.splitlines()
     for png in ("errors.png", "paths.png", "joints.png"):
         assert (checkout / "out" / "demo" / "plots" / png).read_bytes().startswith(b"\x89PNG")
-    # the page's picture is the demo's own paths.png (same size to within a rendering's bytes)
-    ours = (checkout / "out" / "demo" / "plots" / "paths.png").stat().st_size
-    assert (PAGE.path.parents[1] / "images" / "demo_paths.png").stat().st_size == pytest.approx(ours, rel=0.1)
+    # the page's picture is the demo's own paths.png, pixel for pixel
+    ours = np.asarray(Image.open(checkout / "out" / "demo" / "plots" / "paths.png").convert("RGBA"))
+    picture = np.asarray(Image.open(PAGE.path.parents[1] / "images" / "demo_paths.png").convert("RGBA"))
+    assert picture.shape == ours.shape
+    assert np.array_equal(picture, ours), f"{np.count_nonzero((picture != ours).any(axis=2))} pixels differ"
     assert "48 of the 61 x 4 from trial 2 on" in PAGE.flat() and re.search(r"\b48\b +0 +ok 61", shown)
 
 
