@@ -65,11 +65,12 @@ def run(args: argparse.Namespace) -> int:
     worn = load_robot(bundled_urdf("planar_4link_worn"), "tool")
     reference = figure_eight()
     gain = make_gain(args.gamma)
-    out = ensure_dir(Path(args.out))
     viewer = None
     try:
-        if not args.no_viz:
+        if not args.no_viz:  # first: a bad --viz-url is refused before --out is made
             viewer = LiveViewer(worn, task, reference, nominal=nominal, url=args.viz_url)
+        out = ensure_dir(Path(args.out))
+        if viewer is not None:
             print(f"live viewer: {viewer.url}", flush=True)
         print(
             f"nominal model {nominal.name}, actual robot {worn.name}; "
