@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import EQ23, URDF, urdf_limits
+from snapshot import refused
 
 from ilc_pin import bench
 from ilc_pin.cli import main
@@ -236,10 +237,9 @@ def test_missing_peer_fails_with_the_install_command(monkeypatch, capsys):
         ["--scaling", "6,x"],
     ],
 )
-def test_bad_bench_options_exit_2_with_one_line(argv, capsys):
-    assert main(["bench", "--no-learning", *argv]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("ilc-pin") and len(err.strip().splitlines()) == 1
+def test_bad_bench_options_exit_2_with_one_line_and_write_nothing(argv, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    refused(["bench", "--no-learning", *argv, "--json", str(tmp_path / "b.json")], capsys, tmp_path)
 
 
 def test_bench_json_to_an_unwritable_place_is_an_output_error(tmp_path, capsys):

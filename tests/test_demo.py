@@ -9,6 +9,7 @@ import re
 
 import numpy as np
 from run_outputs import capture_plots, check_plots, check_replay
+from snapshot import refused
 from test_viz import our_servers
 
 from ilc_pin.bundled import bundled_urdf
@@ -62,13 +63,18 @@ def test_demo_prints_the_url_and_table_and_writes_the_replay_and_plots_of_its_tr
     check_plots(drawn, tmp_path / "demo" / "plots", trials, reference, task, worn)
 
 
-def test_demo_bad_settings_exit_2_with_one_line(tmp_path, capsys):
+def test_demo_bad_settings_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
     for argv, fragment in (
         (["--max-trials", "0"], "--max-trials"),
         (["--tol", "nan"], "--tol"),
         (["--gamma", "-1"], "gain"),
         (["--viz-url", "http://localhost:7000"], "zmq URL"),
     ):
-        assert main(["demo", "--out", str(tmp_path), *argv]) == 2
-        err = capsys.readouterr().err.strip()
-        assert err.startswith("ilc-pin: error: ") and fragment in err and "\n" not in err
+        refused(
+            ["demo", "--out", str(tmp_path / "demo"), *argv],
+            capsys,
+            tmp_path,
+            fragment,
+            start="ilc-pin: error: ",
+        )
