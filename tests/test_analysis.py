@@ -48,6 +48,7 @@ def test_spectral_radius_is_below_one_exactly_inside_the_stable_range(a, b, frac
 
 
 @given(re=positive, im=st.floats(0.01, 10.0))
+@pytest.mark.slow
 def test_complex_eigenvalues_bound_is_two_re_over_modulus_squared(re, im):
     g = np.array([[re, -im], [im, re]])  # eigenvalues re +- i im
     bound = analysis.stable_gamma_bound(g)

@@ -369,6 +369,7 @@ def test_the_motions_a_chain_gives_are_its_generic_rank_not_its_joint_count(tmp_
     assert err.rstrip().endswith("use --task xy")
 
 
+@pytest.mark.slow
 def test_a_stalling_underactuated_run_stops_with_the_reason(tmp_path, capsys):
     """The planar 4-link from its file with the pose task started straight (singular: nothing is
     known before trial 1); half the circle is out of reach and learning cannot win it back."""
@@ -383,6 +384,7 @@ def test_a_stalling_underactuated_run_stops_with_the_reason(tmp_path, capsys):
     assert "gives only 3 (4 joints); the xy task fits it" in captured.err  # x, y, yaw; no z
 
 
+@pytest.mark.slow
 def test_a_degenerate_but_consistent_pose_task_still_converges(tmp_path, capsys):
     """The paper's planar arm with the pose task: its out-of-plane coordinates never change."""
     assert main(["run", "--task", "pose", "--out", str(tmp_path / "run")]) == 0
@@ -463,6 +465,7 @@ def _zoo_run(tmp_path, argv, task):
 
 
 @pytest.mark.parametrize("name", sorted(ZOO))
+@pytest.mark.slow
 def test_the_zoo_learns_a_5cm_circle_from_the_shell(tmp_path, capsys, name):
     """Each row of the robot table (docs/tutorials/own-urdf.md), run as it says, gives its numbers."""
     row = ZOO[name]
@@ -501,6 +504,7 @@ def test_a_ur3_with_a_continuous_wrist_learns_from_its_file(tmp_path):
     assert manifest["robots"]["nominal"]["lower"][k] is None  # -inf: unbounded (JSON null)
 
 
+@pytest.mark.slow
 def test_a_chain_of_one_joint_solves(tmp_path):
     """Pinocchio hands back a single joint's Jacobian as a (6,) vector; the IK needs (6, 1)."""
     robot = load_robot(
@@ -516,6 +520,7 @@ def test_a_chain_of_one_joint_solves(tmp_path):
     np.testing.assert_allclose(again.theta[:, 0], t + 0.05, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_the_viewer_draws_an_arm_with_continuous_joints_and_a_tree_robot_arm():
     from ilc_pin.viz.geometry import load_visuals
 

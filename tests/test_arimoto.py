@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from conftest import URDF
 
 from ilc_pin.ik import IKSolver
@@ -27,6 +28,7 @@ def test_step_is_theta_plus_gamma_jt_e():
     np.testing.assert_allclose(step.theta, theta + 0.7 * jac.T @ (y_ref - y))
 
 
+@pytest.mark.slow
 def test_raw_variant_counts_violations_and_clamped_has_none():
     ref = figure_eight()
     theta0, _, _ = solve_trial(IKSolver(NOM4, TASK), ref, None, None)

@@ -79,6 +79,7 @@ def _objective(theta: np.ndarray) -> np.ndarray:
     return ((np.asarray(theta) - 1e-3) ** 2).sum(axis=-1)
 
 
+@pytest.mark.slow
 def test_the_ik_matches_slsqp_within_the_readme_gap_on_all_61_samples_of_problem_a():
     """The README: "ilc_pin's optima match SLSQP's (objective within 1.5e-11 on A), every residual
     is below 1e-9 and no joint leaves its limits" (problem A: Eq. 24's 61 samples under Eq. 23).
@@ -140,6 +141,7 @@ def test_the_ik_reaches_a_kkt_point_on_every_sample_of_the_panda_pose_problem():
     assert worst < 1e-9, worst  # measured: 1.7e-14
 
 
+@pytest.mark.slow
 def test_bench_runs_on_a_tiny_size_and_reports_what_it_measured(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert main([*TINY, "--json", str(out)]) == 0
@@ -304,6 +306,7 @@ def test_product_bench_times_whole_processes_and_judges_each_goal(monkeypatch, c
     assert "medians of 3 interleaved repeats" in text and "NO" in text
 
 
+@pytest.mark.slow
 def test_the_slsqp_ilc_is_the_same_learning_run(tmp_path, capsys):
     """The product bench's peer learns what ``ilc-pin run`` learns (the same errors per trial)."""
     from ilc_pin.bench.slsqp_ilc import main as slsqp_main

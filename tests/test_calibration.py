@@ -138,6 +138,7 @@ def _written(src, spec):
     return path
 
 
+@pytest.mark.slow
 def test_a_narrow_trajectory_is_never_worse_than_the_nominal_away_from_it(worn):
     """One 5 cm circle at fixed orientation, noise 0.02 mm: the undetermined directions stay."""
     from ilc_pin.trajectory import circle
@@ -160,6 +161,7 @@ def test_a_narrow_trajectory_is_never_worse_than_the_nominal_away_from_it(worn):
         assert _tool_rms(worn, cal.robot, near) < 5e-5
 
 
+@pytest.mark.slow
 def test_standard_errors_cover_the_truth_under_noise(worn):
     theta = _random(NOMINAL, 150, 8)
     truth = differences(NOMINAL, worn)
@@ -247,6 +249,7 @@ def _run(tmp_path, *extra):
     return out
 
 
+@pytest.mark.slow
 def test_calibrate_command_writes_the_urdf_and_reports_the_truth(tmp_path, capsys):
     run = _run(tmp_path)
     capsys.readouterr()
@@ -314,6 +317,7 @@ def test_the_model_law_needs_fewer_trials_and_keeps_the_limits(tmp_path):
     assert sum(t.violations for t in trials) == 0 and trials[1].active_bounds > 0
 
 
+@pytest.mark.slow
 def test_the_model_law_resumes_by_reidentifying(tmp_path):
     whole, part = tmp_path / "whole", tmp_path / "part"
     args = [
@@ -359,6 +363,7 @@ def test_noise_is_seeded_per_trial(tmp_path):
     assert 1.5e-5 < d.std() < 2.5e-5 and not np.allclose(ya, yb)
 
 
+@pytest.mark.slow
 def test_the_readme_laws_table_is_the_benchmark():
     """Every number of the README's trials-to-tolerance table (shown in docs/ as a snippet), and of
     what docs/tutorials/calibration.md says about it, recomputed (``ilc-pin bench --laws``)."""

@@ -185,6 +185,7 @@ def test_a_given_base_reaches_the_same_fit_as_the_registration(wide, worn):
     assert np.allclose(given.change, cal.change, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_a_narrow_campaign_gives_no_worse_a_model_than_the_nominal(worn):
     rng = np.random.default_rng(10)
     middle = NOMINAL.neutral() + np.array([0.3, 0.4, 0.8, 0.2, 0.6, 0.1])
@@ -202,6 +203,7 @@ def test_a_narrow_campaign_gives_no_worse_a_model_than_the_nominal(worn):
     )
 
 
+@pytest.mark.slow
 def test_held_out_worse_than_nominal_drops_directions_until_it_is_not():
     """A right nominal model, few postures and an error the model does not have (a common offset of
     each posture's markers, 0.3 mm: tracker drift): the rule moves directions that fit it, and the
@@ -229,6 +231,7 @@ def test_held_out_worse_than_nominal_drops_directions_until_it_is_not():
 
 
 # ---------------------------------------------------------------------------- outliers, failures
+@pytest.mark.slow
 def test_an_outlying_posture_is_reported_and_dropped_only_when_asked(wide, worn):
     theta, _ = wide
     y = _campaign(worn, theta, 2)

@@ -88,6 +88,7 @@ SOURCES = {
 
 @pytest.mark.parametrize("name", sorted(CASES))
 @pytest.mark.parametrize("ci", ["true", ""])
+@pytest.mark.slow
 def test_a_skip_or_an_xfail_fails_under_ci_and_stays_what_it_is_outside(ci, name, tmp_path):
     shutil.copy(ROOT / "tests" / "conftest.py", tmp_path / "conftest.py")
     for file, text in SOURCES[name].items():
@@ -129,3 +130,17 @@ def test_ci_run_sets_ci_true_before_the_tests():
     code = [line.strip() for line in script if line.strip() and not line.lstrip().startswith("#")]
     assert "export CI=true" in code
     assert code.index("export CI=true") < next(k for k, line in enumerate(code) if "./scripts/test" in line)
+
+
+def test_the_suite_runs_in_parallel_ci_runs_both_tiers_and_the_fast_tier_is_documented():
+    script = (ROOT / "scripts" / "test").read_text()
+    assert "parallel=(-n auto --dist loadgroup)" in script and '"${parallel[@]}" "$@"' in script
+    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    (call,) = [line for line in ci if line.startswith("./scripts/test")]
+    assert " -m " not in f" {call} " and "slow" not in call  # every tier
+    page = (ROOT / "docs" / "howto" / "docs.md").read_text()
+    assert './scripts/test -m "not slow"' in page and "SLOW_FIXTURES" in page
+    import tomllib
+
+    markers = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]["markers"]
+    assert any(m.startswith("slow:") for m in markers)

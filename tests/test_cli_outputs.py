@@ -4,6 +4,7 @@ stored in its run directory (every trial, the resumed ones included), not just s
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from run_outputs import PLOTS, capture_plots, check_plots, check_replay
 
 from ilc_pin.bundled import bundled_urdf
@@ -24,6 +25,7 @@ def _check_outputs(run, html, plot_dir, drawn, out) -> None:
     check_plots(drawn, plot_dir, trials, reference, PlanarTask(), WORN)
 
 
+@pytest.mark.slow
 def test_html_and_plots_hold_the_trials_of_the_run_directory(tmp_path, capsys, monkeypatch):
     drawn = capture_plots(monkeypatch)
     run, html, plot_dir = tmp_path / "r", tmp_path / "replay.html", tmp_path / "p"

@@ -126,6 +126,7 @@ def _compare_runs(a, b) -> None:
     assert _manifest(a)["status"] == _manifest(b)["status"]
 
 
+@pytest.mark.slow
 def test_resume_continues_to_the_uninterrupted_result(tmp_path, capsys):
     full, part = tmp_path / "full", tmp_path / "part"
     assert main(["run", "--out", str(full)]) == 0
@@ -141,6 +142,7 @@ def test_resume_continues_to_the_uninterrupted_result(tmp_path, capsys):
     assert main(["run", "--resume", str(part)]) == 0  # converged runs stay converged
 
 
+@pytest.mark.slow
 def test_resume_takes_a_new_max_trials_tol_and_metric(tmp_path, capsys):
     """README: ``--max-trials``, ``--tol`` and ``--metric`` may change on resume; each takes effect."""
     part = tmp_path / "part"
@@ -182,6 +184,7 @@ def test_resume_takes_a_new_max_trials_tol_and_metric(tmp_path, capsys):
     assert code == 1 and m["status"] == "trial_cap" and len(trials) == 4
 
 
+@pytest.mark.slow
 def test_ctrl_c_keeps_finished_trials_and_resume_finishes(tmp_path, capsys, monkeypatch):
     import ilc_pin.cli.run as run_cmd
 
@@ -352,6 +355,7 @@ def test_viewer_is_closed_when_the_run_is_interrupted(tmp_path, capsys, monkeypa
     assert closed == [True] and len(RunDirectory.open(tmp_path / "r").trials()) == 1
 
 
+@pytest.mark.slow
 def test_html_and_plots_of_a_one_sample_run_hold_its_trials(tmp_path, capsys, monkeypatch):
     """The pointing task (one sample): the replay animates each trial's joints at Pinocchio's
     poses and the plots draw each trial's values (``run_outputs``), as stored in the run."""

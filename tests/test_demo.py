@@ -8,6 +8,7 @@ import io
 import re
 
 import numpy as np
+import pytest
 from run_outputs import capture_plots, check_plots, check_replay
 from snapshot import refused
 from test_viz import our_servers
@@ -22,6 +23,7 @@ from ilc_pin.task import PlanarTask
 from ilc_pin.trajectory import figure_eight
 
 
+@pytest.mark.slow
 def test_demo_prints_the_url_and_table_and_writes_the_replay_and_plots_of_its_trials(
     tmp_path, capsys, monkeypatch
 ):

@@ -36,6 +36,7 @@ def _nav_pages() -> list[str]:
 
 
 # ---------------------------------------------------------------------------- the build
+@pytest.mark.slow
 def test_the_site_builds_with_warnings_as_errors(tmp_path):
     pytest.importorskip("mkdocs", reason="the docs extra: pip install -e '.[docs]'")
     pytest.importorskip("mkdocstrings_handlers.python", reason="the docs extra: pip install -e '.[docs]'")
@@ -130,6 +131,7 @@ def test_the_troubleshooting_page_has_a_section_for_every_error_class():
     assert raised <= names, raised - names
 
 
+@pytest.mark.slow
 def test_every_example_on_the_troubleshooting_page_prints_the_line_it_shows(checkout, capsys, monkeypatch):
     monkeypatch.setenv("PATH", f"{sys.executable.rsplit('/', 1)[0]}:/usr/bin:/bin")
     shown_after = {}
@@ -165,6 +167,7 @@ def test_the_bench_options_are_the_bench_flags():
     assert "`--json FILE` writes the same table" in perf
 
 
+@pytest.mark.slow
 def test_the_toml_example_is_a_config_file_that_runs(checkout, capsys, monkeypatch):
     ((_, toml),) = CLI_PAGE.blocks("toml")
     (checkout / "exp.toml").write_text(toml)
@@ -194,6 +197,7 @@ def test_the_toml_example_is_a_config_file_that_runs(checkout, capsys, monkeypat
 
 
 # ---------------------------------------------------------------------------- the paper page
+@pytest.mark.slow
 def test_the_paper_page_states_what_reproduce_computes(reproduced):
     out, code, _, _ = reproduced
     assert code == 0

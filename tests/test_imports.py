@@ -37,6 +37,7 @@ print(json.dumps({"code": code, "heavy": heavy}))
     ],
     ids=["info", "info-json", "wear", "wear-random", "info-missing", "wear-unknown-joint", "wear-nothing"],
 )  # fmt: skip
+@pytest.mark.slow
 def test_info_and_wear_import_no_heavy_library(argv, code, tmp_path):
     _check(argv, code, HEAVY, tmp_path)
 
@@ -70,6 +71,7 @@ def _check(argv, code, banned, tmp_path) -> None:
     ],
     ids=["help", "run-help", "info-help", "run-missing", "run-bad-gain", "run-small", "run-model-law"],
 )  # fmt: skip
+@pytest.mark.slow
 def test_the_command_line_imports_only_what_the_command_needs(argv, code, also, tmp_path):
     """``also``: modules that must not be loaded either (``--help`` loads no Pinocchio, ProxSuite or
     numpy; the model law needs scipy for its least squares but no numba)."""

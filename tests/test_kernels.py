@@ -55,6 +55,7 @@ def test_lagrangian_hessians_symmetrise_j6t_q_j6():
             np.testing.assert_allclose(out[s], base + sym, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_held_blocks_move_the_held_steps_to_the_right_hand_side():
     rng = np.random.default_rng(3)
     hess, grad, jac, r = (
@@ -128,6 +129,7 @@ def test_blocks_ok_accepts_kkt_steps_and_refuses_broken_ones(solved):
         assert not kernels.blocks_ok(hess, grad + 1e-6, jac, r, theta, x, y, none, none, *args).any()
 
 
+@pytest.mark.slow
 def test_converged_and_ls_stationarity_match_numpy():
     rng = np.random.default_rng(5)
     k, n, m = 40, 4, 2
@@ -310,6 +312,7 @@ def test_predicted_steps_corrected_to_second_order_land_nearer_the_targets():
     assert np.median(residual[2]) < 0.2 * np.median(residual[0])
 
 
+@pytest.mark.slow
 def test_fused_round_kernels_compose_the_tested_ones():
     """advance, accept_steps and round_end are the tested kernels chained (same numbers)."""
     rng = np.random.default_rng(10)
@@ -357,6 +360,7 @@ def test_fused_round_kernels_compose_the_tested_ones():
     assert 0 < conv.sum() < k and 0 < keep.sum() < open_.sum()  # every branch taken
 
 
+@pytest.mark.slow
 def test_path_step_is_the_hessian_and_the_face_step():
     rng = np.random.default_rng(11)
     k, n, m = 10, 4, 2
@@ -433,6 +437,7 @@ def test_the_numpy_forms_are_the_compiled_kernels():
                 assert got[s] == np.inf and not want[s] <= 1e-6, (n, m, s, want[s])
 
 
+@pytest.mark.slow
 def test_kernels_compile_on_demand_only():
     """Importing the IK loads no numba; a trial below COMPILE_FROM samples does not compile."""
     import subprocess

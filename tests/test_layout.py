@@ -68,6 +68,7 @@ def test_the_core_imports_none_of_the_edges(name):
     assert not bad, f"{name} (core) imports {bad}"
 
 
+@pytest.mark.slow
 def test_module_level_imports_have_no_cycle():
     graph = {m: {i for i in _imports(m, top_level_only=True) if i in MODULES and i != m} for m in MODULES}
     state: dict[str, int] = {}
@@ -101,11 +102,13 @@ def _sizes():
                 yield "function", f"{name}:{node.name}", node.end_lineno - node.lineno + 1, MAX_FUNCTION
 
 
+@pytest.mark.slow
 def test_no_module_class_or_function_outgrows_its_bound():
     over = [f"{kind} {name}: {n} lines > {bound}" for kind, name, n, bound in _sizes() if n > bound]
     assert not over, "; ".join(over)
 
 
+@pytest.mark.slow
 def test_the_checks_see_what_they_check():
     """The readers above find the imports they must find (a check that reads nothing passes)."""
     assert "ilc_pin.robot" in _imports("ilc_pin.task")

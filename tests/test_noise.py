@@ -48,6 +48,7 @@ def _predict(theta):
 
 
 @pytest.mark.parametrize("gamma", [1.0, 0.5])
+@pytest.mark.slow
 def test_the_arms_error_settles_at_sigma_sqrt_gamma_over_2_minus_gamma(gamma):
     """The README's floor: per coordinate ``sigma sqrt(gamma / (2 - gamma))`` for a perfect model
     (the worn arm is not one: measured 1.10 at gamma 1 and 0.62 at 0.5 against 1 and 0.58)."""
@@ -59,6 +60,7 @@ def test_the_arms_error_settles_at_sigma_sqrt_gamma_over_2_minus_gamma(gamma):
     assert floor == pytest.approx(math.sqrt(gamma / (2 - gamma)), rel=0.15)
 
 
+@pytest.mark.slow
 def test_noise_level_estimates_sigma_and_reads_high_without_the_model():
     """With the nominal model's prediction the scatter of two trials gives sigma (measured 1.05
     sigma); without, at gain 1, sqrt(3) sigma (the correction between the trials)."""
@@ -74,6 +76,7 @@ def test_noise_level_estimates_sigma_and_reads_high_without_the_model():
 
 
 @pytest.mark.parametrize("seed", range(8))
+@pytest.mark.slow
 def test_a_noisy_run_below_its_floor_stops_on_the_plateau_never_as_diverged(seed):
     learner = _learn(1.0, seed, trials=40, tol=1e-9, plateau=0.2)
     status, reason = learner.stop
@@ -111,6 +114,7 @@ def test_stop_reason_rules():
     assert status == PLATEAU and "below tol, but 4 samples of the last trial were not measured" in reason
 
 
+@pytest.mark.slow
 def test_a_gain_schedule_gives_each_correction_its_gain_and_lowers_the_floor():
     schedule = make_schedule("1, 0.5,0.25")
     assert isinstance(schedule, ScheduledGain)

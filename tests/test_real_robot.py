@@ -140,6 +140,7 @@ def plant(tmp_path):
 
 
 # ---------------------------------------------------------------------------- converging
+@pytest.mark.slow
 def test_plant_cmd_converges_to_0_2_mm_and_the_replay_is_within_0_15_mm(cmd_run):
     run, code, out = cmd_run
     assert code == 0, out
@@ -413,6 +414,7 @@ def test_a_t_column_must_agree_with_the_reference(tmp_path, capsys):
         ("hang", ["--plant-timeout", "3"], 1, ["trial 2: --plant-cmd did not finish within 3 s"]),
     ],
 )
+@pytest.mark.slow
 def test_a_failing_plant_stops_the_run_and_resume_retries_the_trial(
     cmd_run, plant, tmp_path, mode, extra, code, needles, monkeypatch
 ):
@@ -444,6 +446,7 @@ def test_a_failing_plant_stops_the_run_and_resume_retries_the_trial(
     _same_trials(run, cmd_run[0])
 
 
+@pytest.mark.slow
 def test_a_refused_measurement_from_the_command_is_kept_and_exits_2(cmd_run, tmp_path):
     script = tmp_path / "mm.py"
     script.write_text(
@@ -470,6 +473,7 @@ def test_a_refused_measurement_from_the_command_is_kept_and_exits_2(cmd_run, tmp
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.slow
 def test_a_signal_during_a_plant_call_stops_it_and_resume_continues(cmd_run, plant, tmp_path, signum):
     run = tmp_path / "run"
     old = signal.getsignal(signal.SIGINT)

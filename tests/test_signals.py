@@ -126,6 +126,7 @@ def _resume_to_the_uninterrupted_result(tmp_path, out, done: int) -> None:
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.slow
 def test_sigint_and_sigterm_keep_the_finished_trials_exit_130_and_resume(tmp_path, signum):
     out, stderr_path = tmp_path / "run", tmp_path / "stderr.txt"
     proc = _run_until_trial_2(out, stderr_path)
@@ -151,6 +152,7 @@ def _leave_a_temporary(folder, name: str) -> str:
     return os.path.basename(tmp)
 
 
+@pytest.mark.slow
 def test_sigkill_keeps_the_finished_trials_and_resume_clears_what_it_left(tmp_path):
     out, stderr_path = tmp_path / "run", tmp_path / "stderr.txt"
     proc = _run_until_trial_2(out, stderr_path)

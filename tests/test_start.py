@@ -176,12 +176,14 @@ def test_the_planar_arm_from_its_file_runs_without_the_singularity_warning(tmp_p
 
 
 @pytest.mark.parametrize("task", ["xy", "position", "pose"])
+@pytest.mark.slow
 def test_the_papers_run_does_not_warn(tmp_path, capsys, task):
     """The paper's start is bent by 1e-3 rad; the position task's z row is no singularity."""
     main(["run", "--task", task, "--max-trials", "1", "--out", str(tmp_path / "run")])
     assert NEAR not in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_planar_pose_task_stalls_from_a_straight_start_and_converges_bent(tmp_path, capsys):
     """From the straight arm half the circle is out of reach and learning cannot win it back;
     bent, the arm does the (degenerate but consistent) planar pose task at trial 1."""

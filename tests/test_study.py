@@ -165,6 +165,7 @@ def _fk_xy(robot: Robot, theta: np.ndarray) -> np.ndarray:
     return np.array(out)
 
 
+@pytest.mark.slow
 def test_local_clusters_of_1_and_2_workers_and_this_process_give_the_same_rows(
     two_workers, tmp_path, monkeypatch
 ):
@@ -319,6 +320,7 @@ def _waiting(directory: Path) -> list[tuple[int, int]]:
 
 
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGINT])
+@pytest.mark.slow
 def test_a_killed_study_keeps_its_rows_and_the_rerun_computes_only_the_missing(tmp_path, two_workers, signum):
     out = tmp_path / "killed"
     preload, _ = _gate(tmp_path / "gate")  # never opened: rows 0 and 1 only, then the kill
@@ -368,6 +370,7 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+@pytest.mark.slow
 def test_a_study_on_an_existing_scheduler_survives_a_lost_worker(tmp_path, two_workers):
     dask = Path(sys.executable).parent / "dask"
     port = _free_port()
@@ -491,6 +494,7 @@ def test_without_dask_the_study_names_the_install_command(tmp_path, monkeypatch,
     )
 
 
+@pytest.mark.slow
 def test_the_scaling_benchmark_runs_and_finds_the_same_rows():
     script = Path(__file__).parents[1] / "scripts" / "bench_study.py"
     done = subprocess.run(
@@ -503,6 +507,7 @@ def test_the_scaling_benchmark_runs_and_finds_the_same_rows():
     assert "rows identical with 1 and 2 workers, in every repeat: True" in done.stdout
 
 
+@pytest.mark.slow
 def test_the_local_cluster_listens_on_the_loopback_only():
     import psutil
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import re
 
+import pytest
 from mdpage import Page, cli
 from test_tutorial_real_robot import PAGE as REAL_ROBOT
 from test_tutorial_real_robot import WITH_A_COMMAND, replayed
@@ -46,6 +47,7 @@ def test_the_calibration_commands_print_what_the_page_says(checkout, capsys):
     assert (checkout / "arm6_calibrated.urdf").exists()
 
 
+@pytest.mark.slow
 def test_calibrate_first_then_fewer_trials(stand_in, capsys):
     section = PAGE.flat("Calibrate first: fewer trials")
     code, _ = cli(CALIBRATE_FIRST[0], capsys)

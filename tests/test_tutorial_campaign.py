@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from mdpage import Page, cli
 
 PAGE = Page("docs/tutorials/campaign.md")
@@ -22,6 +23,7 @@ def test_every_command_of_the_page_is_run_here():
     assert PAGE.commands() == COMMANDS
 
 
+@pytest.mark.slow
 def test_the_campaign_commands_print_and_write_what_the_page_shows(checkout, capsys):
     text = PAGE.flat()
     for command in COMMANDS:

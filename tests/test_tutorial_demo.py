@@ -16,6 +16,7 @@ PAGE = Page("docs/tutorials/demo.md")
 MINIMAL, VIEWER = "worn = load_robot(bundled_urdf(", "LiveViewer("
 
 
+@pytest.mark.slow
 def test_the_demo_without_viewer_prints_what_the_page_shows(checkout, capsys, monkeypatch):
     monkeypatch.setattr("sys.stdin", io.StringIO())  # not a terminal: must not wait for Enter
     outputs = run_commands(PAGE, capsys, not_run={"./scripts/demo": "sets up .venv (tests/test_demo.py)"})
@@ -37,6 +38,7 @@ def test_the_python_blocks_are_the_minimal_example_and_the_viewer():
     assert names == [[MINIMAL], [VIEWER]]
 
 
+@pytest.mark.slow
 def test_viewer_block_serves_on_loopback_writes_the_replay_and_plots_and_stops(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)  # the block writes replay.html and plots/ where it runs
     ns, printed = PAGE.run_python(MINIMAL, VIEWER)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 
 import numpy as np
+import pytest
 from conftest import URDF
 from mdpage import PLACEHOLDER, Page, cli, in_order
 
@@ -68,6 +69,7 @@ def _plausible_mm() -> float:
     return 50.0 * chain_length(load_robot(URDF / "arm6_nominal.urdf", "tool"))
 
 
+@pytest.mark.slow
 def test_on_a_real_robot_with_a_command(stand_in, capsys):
     text = PAGE.flat()
     code, out = cli(WITH_A_COMMAND[0], capsys)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import re
 
+import pytest
 from conftest import ROOT
 from mdpage import PLACEHOLDER, Page, run_commands
 
@@ -27,6 +28,7 @@ def test_every_command_of_the_page_is_run_here_or_by_test_study():
     assert all(any(c.startswith(p) for p in NOT_RUN) for c in commands[1:])
 
 
+@pytest.mark.slow
 def test_the_first_study_prints_what_the_page_shows(checkout, capsys):
     outputs = run_commands(PAGE, capsys, not_run=NOT_RUN)
     # the bundled URDF's folder and the study's directory as the page writes them

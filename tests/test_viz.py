@@ -174,6 +174,7 @@ def test_server_listens_on_loopback_only_and_stop_kills_it():
 
 
 @pytest.mark.parametrize("ending", ["sigterm", "sigkill", "normal_exit"])
+@pytest.mark.slow
 def test_server_dies_with_its_parent(ending):
     """SIGTERM and SIGKILL kill a Python process without atexit handlers; the server must go too
     (README: "stopped ... when the Python process is killed (even by SIGTERM or SIGKILL)")."""
@@ -339,6 +340,7 @@ def _rgb(color: int) -> np.ndarray:
     return np.array([(color >> 16) & 255, (color >> 8) & 255, color & 255]) / 255
 
 
+@pytest.mark.slow
 def test_replay_on_the_live_viewer_plays_every_trial(trials):
     with LiveViewer(WORN4, TASK, REF, nominal=NOM4) as viewer:
         for trial in trials:
@@ -420,6 +422,7 @@ def test_missing_mesh_raises_robot_load_error(tmp_path):
 
 
 # ---------------------------------------------------------------------------- 3-D robot, meshes
+@pytest.mark.slow
 def test_panda_meshes_resolve_and_the_locked_fingers_follow_the_hand():
     panda = load_example_robot("panda")
     task = PositionTask()
@@ -457,6 +460,7 @@ def test_panda_meshes_resolve_and_the_locked_fingers_follow_the_hand():
         np.testing.assert_allclose(link @ node["transform"], gdata.oMg[k].homogeneous, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_3d_view_frames_the_5cm_circle_close_up_with_the_arm_and_the_floor_under_it():
     """The Panda's 5 cm circle (the CLI's default reference around the home posture's tool): the
     camera looks at the circle's centre from beyond it, 30 deg above, 60 deg right of the
@@ -541,6 +545,7 @@ def test_replay_errors_are_named(trials, tmp_path):
         write_replay_html(tmp_path / "r.html", WORN4, TASK, REF, trials, fps=-1)
 
 
+@pytest.mark.slow
 def test_no_server_is_left_behind(trials, tmp_path):
     """Every way this module starts a server stops it again: a viewer closed by its context
     manager or by close(), viewers and replays whose set-up fails after their server started, a

@@ -271,6 +271,7 @@ def check_legend(page, view: dict, rows: list[str], shown: np.ndarray) -> None:
     assert count > 2000 and right < width / 2 and bottom < height / 2, (count, left, top, right, bottom)
 
 
+@pytest.mark.slow
 def test_live_viewer_in_chromium(page, viewer):
     page.goto(viewer.url)
     page.evaluate(JS_HELPERS)
@@ -339,6 +340,7 @@ def test_live_viewer_in_chromium(page, viewer):
     assert page.errors == []
 
 
+@pytest.mark.slow
 def test_replay_html_renders_offline_from_file(page, tmp_path):
     result = run_ilc(IKSolver(NOM4, TASK), KinematicPlant(WORN4, TASK), REF, 0.9, tol=0.0, max_trials=2)
     fps, hold = 120.0, 0.2  # trial 2 starts at (61 + 24) / 120 = 0.71 s
@@ -442,6 +444,7 @@ JS_MESHES = """(root) => {
 }"""
 
 
+@pytest.mark.slow
 def test_panda_replay_draws_its_meshes_offline(browser, tmp_path):
     from ilc_pin.robots import load_example_robot
     from ilc_pin.task import PositionTask
