@@ -87,15 +87,10 @@ def pytest_make_collect_report(collector):
         )
 
 
-def _ours(fixturedef) -> bool:
-    """A fixture defined by these tests (conftest or a test module), not by pytest or a plugin."""
-    module = getattr(fixturedef.func, "__module__", "") or ""
-    return module == "conftest" or module.split(".")[-1].startswith("test_")
-
-
 SLOW_FIXTURES = frozenset({"reproduced", "two_workers", "cmd_run", "browser"})
 """Fixtures of several seconds (``reproduce --fast``; a study on a 2-worker cluster; a run whose
-plant is a command; Chromium): a test that uses one is in the slow tier, whatever its own time."""
+plant is a command; Chromium): a test that uses one is in the slow tier, whatever its own time,
+and in a parallel run the tests that use one run on one worker, so that it is computed once."""
 
 
 @pytest.hookimpl(tryfirst=True)  # before ``-m`` deselects by marker
@@ -104,28 +99,18 @@ def pytest_collection_modifyitems(config, items):
     :data:`SLOW_FIXTURES` (``./scripts/test -m "not slow"`` runs the rest).
 
     For a parallel run (``./scripts/test``: pytest-xdist, ``--dist loadgroup``): a test that uses
-    one of our fixtures of session scope (``reproduced``: one ``ilc-pin reproduce --fast``) or of
-    module scope (one study, one browser, one run of a plant command...) joins that fixture's group,
-    and a group runs on one worker, so that each is computed once per run, not once per worker."""
+    one of :data:`SLOW_FIXTURES` joins its ``xdist_group`` (one ``ilc-pin reproduce --fast``, one
+    study, one ``--plant-cmd`` run, one Chromium per run). Cheaper fixtures of module scope are
+    computed again on each worker that needs them, which balances the workers better; and the
+    workers take the slow tier first."""
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
-        if info is None:
-            continue
-        if SLOW_FIXTURES & set(info.names_closure):
+        used = sorted(SLOW_FIXTURES & set(info.names_closure)) if info is not None else []
+        if used:
             item.add_marker(pytest.mark.slow)
-        session, module = [], []
-        for name in info.names_closure:
-            defs = info.name2fixturedefs.get(name)
-            if not defs or not _ours(defs[-1]):
-                continue
-            if defs[-1].scope == "session":
-                session.append(name)
-            elif defs[-1].scope in ("module", "package"):
-                module.append(name)
-        if session:
-            item.add_marker(pytest.mark.xdist_group(sorted(session)[0]))
-        elif module:
-            item.add_marker(pytest.mark.xdist_group(item.module.__name__))
+            item.add_marker(pytest.mark.xdist_group(used[0]))
+    if hasattr(config, "workerinput"):  # a pytest-xdist worker: the slow tier first (in order), so
+        items.sort(key=lambda item: item.get_closest_marker("slow") is None)  # no long test starts last
 
 
 @pytest.fixture(scope="session")

@@ -73,6 +73,15 @@ def two_workers(tmp_path_factory) -> tuple[Path, str]:
     return out, stdout
 
 
+@pytest.fixture(scope="module")
+def rows_here() -> list[dict]:
+    """The study's 12 rows run in this process, in one batch: what any way of running it must give
+    (the first test below shows that 1 and 2 workers give them, to the bit)."""
+    design = _design()
+    spec = make_spec(merge({"max_trials": 6, "tol": 1e-3}), design)
+    return run_batch(spec, [(r.index, r.robot, r.gamma, r.law, r.noise) for r in design.rows()])["rows"]
+
+
 # ---------------------------------------------------------------------------- the design
 def test_twin_k_is_rebuilt_alone_from_seed_and_k():
     nominal = load_robot(Path(__file__).parents[1] / "urdf" / "planar_4link_nominal.urdf", "tool")
@@ -167,7 +176,7 @@ def _fk_xy(robot: Robot, theta: np.ndarray) -> np.ndarray:
 
 @pytest.mark.slow
 def test_local_clusters_of_1_and_2_workers_and_this_process_give_the_same_rows(
-    two_workers, tmp_path, monkeypatch
+    two_workers, rows_here, tmp_path, monkeypatch
 ):
     out2, stdout = two_workers
     rows2 = _rows(out2)
@@ -183,7 +192,7 @@ def test_local_clusters_of_1_and_2_workers_and_this_process_give_the_same_rows(
     for chunk in (design.rows()[:5], design.rows()[5:]):
         local += run_batch(spec, [(r.index, r.robot, r.gamma, r.law, r.noise) for r in chunk])["rows"]
     # the same rows, to the bit (the docs' promise), wherever and however batched
-    assert _stable(rows1) == _stable(rows2) == _stable(local)
+    assert _stable(rows1) == _stable(rows2) == _stable(local) == _stable(rows_here)
     # the rows say what happened: noise-free runs converge below tol, noisy ones stop on the
     # plateau or the cap at the noise; no violation anywhere
     reference = figure_eight()  # the study's default reference: Eq. 24, 61 samples
@@ -256,14 +265,16 @@ def test_rerun_computes_nothing_and_a_changed_setting_is_refused(two_workers, ca
         refused(argv, capsys, out, named)
 
 
-def _wait(predicate, proc: subprocess.Popen, what: str) -> None:
+def _wait(predicate, proc: subprocess.Popen, what: str, log: Path) -> None:
+    """Wait for ``predicate()``; fail, with the end of the study's ``log``, if the study ends or
+    TIMEOUT passes first."""
     deadline = time.monotonic() + TIMEOUT
     while not predicate():
         if proc.poll() is not None:
-            pytest.fail(f"the study ended (exit {proc.returncode}) before {what}")
+            pytest.fail(f"the study ended (exit {proc.returncode}) before {what}: {log.read_text()[-2000:]}")
         if time.monotonic() > deadline:
             os.killpg(proc.pid, signal.SIGKILL)
-            pytest.fail(f"no {what} within {TIMEOUT} s")
+            pytest.fail(f"no {what} within {TIMEOUT} s: {log.read_text()[-2000:]}")
         time.sleep(0.02)
 
 
@@ -278,14 +289,26 @@ def _stored_rows(out: Path) -> dict[int, dict]:
 
 
 # a Dask worker preload (``dask worker --preload FILE``, or the config key distributed.worker.preload
-# for a local cluster's workers): a task whose first row is >= 2 waits, once it has said so in a file
-# ``waiting-<row>-<pid>`` beside the gate, until the gate file exists. Rows 0 and 1 are then stored
-# while the rest are held, so a kill lands in the middle of the study whatever the machine's speed.
+# for a local cluster's workers): the first two tasks to start (whichever rows, on whichever worker:
+# each claims a slot file, atomically) run; every later one says so in a file
+# ``waiting-<row>-<pid>`` beside the gate and waits until the gate file exists. Two rows are then
+# stored while the rest are held, so a kill lands in the middle of the study whatever the
+# machine's speed and whatever order Dask runs the tasks in.
 GATE = """
 import os, time
 from pathlib import Path
 
 GATE = Path({gate!r})
+
+
+def _claim_a_slot():
+    for k in range(2):
+        try:
+            os.close(os.open(GATE.parent / f"slot-{{k}}", os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            return True
+        except FileExistsError:
+            continue
+    return False
 
 
 def dask_setup(worker):
@@ -294,7 +317,7 @@ def dask_setup(worker):
     run_batch = runner.run_batch
 
     def gated(spec, rows):
-        if rows[0][0] >= 2:
+        if not _claim_a_slot():
             (GATE.parent / f"waiting-{{rows[0][0]}}-{{os.getpid()}}").touch()
             deadline = time.monotonic() + {timeout}
             while not GATE.exists() and time.monotonic() < deadline:
@@ -321,34 +344,36 @@ def _waiting(directory: Path) -> list[tuple[int, int]]:
 
 @pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGINT])
 @pytest.mark.slow
-def test_a_killed_study_keeps_its_rows_and_the_rerun_computes_only_the_missing(tmp_path, two_workers, signum):
+def test_a_killed_study_keeps_its_rows_and_the_rerun_computes_only_the_missing(tmp_path, rows_here, signum):
     out = tmp_path / "killed"
-    preload, _ = _gate(tmp_path / "gate")  # never opened: rows 0 and 1 only, then the kill
+    preload, _ = _gate(tmp_path / "gate")  # never opened: two rows only, then the kill
     env = {**os.environ, "DASK_DISTRIBUTED__WORKER__PRELOAD": json.dumps([str(preload)])}
     argv = [sys.executable, "-m", "ilc_pin.cli", *STUDY, "--workers", "1", "--batch", "1", "--out", str(out)]
-    proc = subprocess.Popen(
-        argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True, env=env
-    )
+    log = tmp_path / "study.log"  # a file, not a pipe: a pipe nobody reads can fill and block the study
+    with log.open("wb") as sink:
+        proc = subprocess.Popen(argv, stdout=sink, stderr=sink, start_new_session=True, env=env)
     try:
         _wait(
             lambda: len(list((out / PARTS).glob("*.parquet"))) >= 2 and _waiting(tmp_path / "gate"),
             proc,
             "two stored rows and a third held",
+            log,
         )
         if signum == signal.SIGKILL:
             os.killpg(proc.pid, signal.SIGKILL)  # the study and its cluster, at once
             proc.wait(timeout=30)
         else:
             proc.send_signal(signal.SIGINT)
-            _, stderr = proc.communicate(timeout=TIMEOUT)
+            proc.wait(timeout=TIMEOUT)
+            stderr = log.read_text()
             assert proc.returncode == 130, stderr
-            assert b"rows kept in" in stderr and b"rerun the same command" in stderr
+            assert "rows kept in" in stderr and "rerun the same command" in stderr
             assert json.loads((out / STUDY_FILE).read_text())["status"] == "interrupted"
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(proc.pid, signal.SIGKILL)
     kept = _stored_rows(out)
-    assert sorted(kept) == [0, 1]  # what was stored when the kill came, no more, no less
+    assert len(kept) == 2  # what was stored when the kill came, no more, no less
     code, stdout, stderr = _cli(*STUDY, "--workers", "1", "--out", str(out))  # no gate here
     assert code == 0, stderr
     assert "(2 rows stored, 10 to compute)" in stdout
@@ -359,7 +384,7 @@ def test_a_killed_study_keeps_its_rows_and_the_rerun_computes_only_the_missing(t
     for r in rows:  # the kept rows untouched (their wall time too), and every row the study's
         if r["row"] in kept:
             assert r == kept[r["row"]]
-    assert _stable(rows) == _stable(_rows(two_workers[0]))
+    assert _stable(rows) == _stable(rows_here)
     assert not list(out.glob(".*.tmp")) and not (out / PARTS).exists()
 
 
@@ -371,7 +396,7 @@ def _free_port() -> int:
 
 
 @pytest.mark.slow
-def test_a_study_on_an_existing_scheduler_survives_a_lost_worker(tmp_path, two_workers):
+def test_a_study_on_an_existing_scheduler_survives_a_lost_worker(tmp_path, rows_here):
     dask = Path(sys.executable).parent / "dask"
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
@@ -387,10 +412,12 @@ def test_a_study_on_an_existing_scheduler_survives_a_lost_worker(tmp_path, two_w
         out = tmp_path / "remote"
         argv = [sys.executable, "-m", "ilc_pin.cli", *STUDY, "--scheduler", address, "--batch", "1", "--out",
                 str(out)]  # fmt: skip
-        study = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+        study_log = tmp_path / "study.log"
+        with study_log.open("wb") as sink:
+            study = subprocess.Popen(argv, stdout=sink, stderr=sink, start_new_session=True)
         try:
-            # rows 0 and 1 stored, and both workers hold a row at the gate: the lost worker's row
-            # is in flight when it goes, and must be run again by the other
+            # two rows stored, and both workers hold a row at the gate: the lost worker's row is
+            # in flight when it goes, and must be run again by the other
             _wait(
                 lambda: (
                     len(list((out / PARTS).glob("*.parquet"))) >= 2
@@ -398,18 +425,19 @@ def test_a_study_on_an_existing_scheduler_survives_a_lost_worker(tmp_path, two_w
                 ),
                 study,
                 "two stored rows and a row held on each worker",
+                study_log,
             )
             procs[1].kill()  # a worker lost in the middle of the study, a row in its hands
             procs[1].wait(timeout=30)
             gate.touch()
-            stdout, stderr = study.communicate(timeout=TIMEOUT)
+            study.wait(timeout=TIMEOUT)
         finally:
             with contextlib.suppress(ProcessLookupError):
                 os.killpg(study.pid, signal.SIGKILL)
-        assert study.returncode == 0, stderr.decode()
+        assert study.returncode == 0, study_log.read_text()
         lost = [row for row, pid in _waiting(tmp_path / "gate") if pid == procs[1].pid]
         assert lost and all(row in {r["row"] for r in _rows(out)} for row in lost)
-        assert _stable(_rows(out)) == _stable(_rows(two_workers[0]))
+        assert _stable(_rows(out)) == _stable(rows_here)
         # nothing was started or stopped there: the scheduler and the other worker still run
         assert procs[0].poll() is None and procs[2].poll() is None
         from distributed import Client
