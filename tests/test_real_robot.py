@@ -67,9 +67,9 @@ if trial == 2 and not (here / "healed").exists():
         sys.exit(3)
     if mode == "nofile":
         sys.exit(0)
-    if mode == "hang":  # far longer than any wait of the tests: only a kill ends it
+    if mode == "hang":  # far longer than any wait of the tests (TIMEOUT): only a kill ends it
         (here / "hang.pid").write_text(str(os.getpid()))
-        time.sleep(3600)
+        time.sleep(600)
 sys.exit(main(["sim-robot", command, measured, *sys.argv[4:]]) or 0)
 """
 
@@ -134,9 +134,15 @@ def plant(tmp_path):
     """``MODE -> the --plant-cmd`` of :data:`PLANT` in that mode."""
     script = tmp_path / "plant.py"
     script.write_text(PLANT)
-    return lambda mode: (
-        f"{PYTHON} {shlex.quote(str(script))} {mode} {{command}} {{measured}} " + " ".join(STAND_IN)
+    yield (
+        lambda mode: (
+            f"{PYTHON} {shlex.quote(str(script))} {mode} {{command}} {{measured}} " + " ".join(STAND_IN)
+        )
     )
+    hang = tmp_path / "hang.pid"  # a test that failed may have left the hanging command: it goes
+    if hang.exists():
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(int(hang.read_text()), signal.SIGKILL)
 
 
 # ---------------------------------------------------------------------------- converging
@@ -495,12 +501,11 @@ def test_a_signal_during_a_plant_call_stops_it_and_resume_continues(cmd_run, pla
         time.sleep(0.05)
     pid = int((tmp_path / "hang.pid").read_text())
     proc.send_signal(signum)
-    try:  # the command sleeps an hour: only stopping it lets the run end within TIMEOUT
+    try:  # the command sleeps 600 s: only stopping it lets the run end within TIMEOUT
         _, err = proc.communicate(timeout=TIMEOUT)
-    finally:
-        with contextlib.suppress(ProcessLookupError):
-            os.kill(pid, signal.SIGKILL)
-        proc.kill()
+    except subprocess.TimeoutExpired:
+        proc.kill()  # the command itself goes at the plant fixture's teardown
+        raise
     assert proc.returncode == 130, err.decode()
     assert f"stopped; 1 finished trials kept in {run}" in err.decode()
     assert _gone(pid)  # the command went with it
