@@ -87,6 +87,11 @@ def pytest_make_collect_report(collector):
         )
 
 
+def pytest_configure(config):
+    # pytest-xdist registers it; without the plugin (-p no:xdist) the mark is still ours to add
+    config.addinivalue_line("markers", "xdist_group(name): run on the worker of the group (pytest-xdist)")
+
+
 SLOW_FIXTURES = frozenset({"reproduced", "two_workers", "cmd_run", "browser"})
 """Fixtures of several seconds (``reproduce --fast``; a study on a 2-worker cluster; a run whose
 plant is a command; Chromium): a test that uses one is in the slow tier, whatever its own time,
