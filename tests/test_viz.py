@@ -116,6 +116,66 @@ def legend_parts(state: dict) -> dict[str, dict]:
     }
 
 
+def legend_box(state: dict, aspect: float = 4 / 3) -> tuple[np.ndarray, np.ndarray]:
+    """Lower-left and upper-right corners (NDC) of the legend's panel: a plane in the camera's
+    frame, at its depth."""
+    panel = legend_parts(state)["panel"]
+    pose = np.array(panel["object"]["matrix"], float).reshape(4, 4).T
+    geometry = panel["geometries"][0]
+    x, y, z = pose[:3, 3]
+    half = np.array([geometry["width"], geometry["height"]]) / 2
+    t = math.tan(math.radians(75.0 / 2))
+    scale = np.array([-z * t * aspect, -z * t])
+    return (np.array([x, y]) - half) / scale, (np.array([x, y]) + half) / scale
+
+
+def visual_corners(robot, q) -> np.ndarray:
+    """World corners (M, 3) of the bounding boxes of ``robot``'s URDF visuals at ``q``, from
+    Pinocchio's geometry (coal's vertices for meshes), the oracle of the framing."""
+    geometry = pin.buildGeomFromUrdf(
+        robot.model, str(robot.urdf_path), pin.GeometryType.VISUAL, package_dirs=list(robot.package_dirs)
+    )
+    data, gdata = robot.model.createData(), geometry.createData()
+    pin.forwardKinematics(robot.model, data, np.asarray(q, float))
+    pin.updateGeometryPlacements(robot.model, data, geometry, gdata)
+    out = []
+    for k, obj in enumerate(geometry.geometryObjects):
+        shape = obj.geometry
+        name = type(shape).__name__
+        if name == "Box":
+            half = np.asarray(shape.halfSide)
+            lo, hi = -half, half
+        elif name == "Sphere":
+            lo, hi = -np.full(3, shape.radius), np.full(3, shape.radius)
+        elif name in ("Cylinder", "Capsule"):
+            hi = np.array([shape.radius, shape.radius, shape.halfLength])
+            lo = -hi
+        else:
+            vertices = np.asarray(shape.vertices())
+            lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        corners = np.array([[(lo, hi)[i >> j & 1][j] for j in range(3)] for i in range(8)])
+        m = gdata.oMg[k]
+        out.append(corners @ m.rotation.T + m.translation)
+    return np.vstack(out)
+
+
+def check_framing(state: dict, robot, postures, reference: np.ndarray, nominal=None) -> None:
+    """Every corner of every visual of ``robot`` (and ``nominal``) at each of ``postures``, and
+    every reference sample, is in an 800 x 600 picture (5 % from its edges) and outside the
+    legend's panel."""
+    cam = state["/Cameras/default/rotated/<object>"]["props"]["position"]
+    center = -state[ROOT]["transform"][:3, 3]
+    lo, hi = legend_box(state)
+    ref = np.asarray(reference, float)
+    ref = np.column_stack([ref, np.zeros(len(ref))]) if ref.shape[1] == 2 else ref[:, :3]
+    bodies = [robot] + ([nominal] if nominal is not None else [])
+    points = np.vstack([ref, *[visual_corners(b, q) for b in bodies for q in postures]])
+    ndc = project(cam, center, points)
+    assert np.all(np.abs(ndc) <= 0.95 + 1e-9), np.abs(ndc).max(axis=0)
+    covered = np.all((ndc > lo) & (ndc < hi), axis=1)
+    assert not covered.any(), f"{covered.sum()} points under the legend {lo} {hi}"
+
+
 def leaf(path: str) -> str:
     return path.rsplit("/", 1)[1]
 
@@ -283,17 +343,18 @@ def test_live_scene_holds_robot_ghost_paths_markers_and_the_last_pose(trials):
         assert [key["value"] for key in anim[path][".visible"]] == [bool(v) for v in last.active_mask[:, k]]
     assert any(last.active_mask[:, k].any() for k in range(WORN4.nq))
 
-    # planar arm: the camera looks down z; the scene is shifted so the working area is centred
+    # planar arm: the camera looks down z; the scene is shifted so that the orbit target lies in
+    # the arm's plane; the robot at rest (every corner of every visual), its base and the
+    # reference are in the picture and clear of the legend
     cam = state["/Cameras/default/rotated/<object>"]["props"]["position"]
     assert cam[0] == 0.0 and cam[1] > 0 and abs(cam[2]) <= 1e-3 * cam[1] + 1e-12
     shift = state[ROOT]["transform"]
     center = -shift[:3, 3]
     np.testing.assert_allclose(shift[:3, :3], np.eye(3))
     assert center[2] == 0.0
-    half_view = cam[1] * math.tan(math.radians(75.0 / 2))  # half the visible height at z = 0
-    for p in np.vstack([REF, [[0.0, 0.0]]]):  # the reference and the robot's base are in view
-        assert np.linalg.norm(p - center[:2]) < half_view
-    assert np.ptp(REF[:, 0]) > 0.1 * half_view, "and the path is not a speck"
+    check_framing(state, WORN4, [WORN4.neutral()], REF, nominal=NOM4)
+    ndc = project(cam, center, np.column_stack([REF, np.zeros(len(REF))]))
+    assert np.ptp(ndc[:, 0]) / 2 > 0.1, "and the path is not a speck"
     np.testing.assert_allclose(state["/Grid"]["transform"], shift)
     grid = points_of(state["/Grid"])  # the floor, in the plane of the base
     np.testing.assert_allclose(grid[:, 2], 0.0)
@@ -457,37 +518,35 @@ def test_panda_meshes_resolve_and_the_locked_fingers_follow_the_hand():
         np.testing.assert_allclose(link @ node["transform"], gdata.oMg[k].homogeneous, atol=1e-12)
 
 
-def test_3d_view_frames_the_5cm_circle_close_up_with_the_arm_and_the_floor_under_it():
-    """The Panda's 5 cm circle (the CLI's default reference around the home posture's tool): the
-    camera looks at the circle's centre from beyond it, 30 deg above, 60 deg right of the
-    direction the arm reaches in; the circle spans >= 15 % of an 800 x 600 picture's width, the
-    hand and more links are in view, and the floor lies at the base, under the robot."""
+def test_3d_view_frames_the_whole_arm_and_the_circle_clear_of_the_legend_with_the_floor_under_it():
+    """The Panda's 5 cm circle (the CLI's default reference around the home posture's tool), the
+    live viewer framing the arm at the home posture: the camera looks from beyond the circle, 30
+    deg above, 60 deg right of the direction the arm reaches in, and orbits a point at the
+    circle's depth; every corner of every visual and the circle are in an 800 x 600 picture and
+    clear of the legend; the circle is not a speck; the floor lies at the base, under the robot."""
     panda, task = load_example_robot("panda"), PositionTask()
     home = panda.clip(np.array([0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]))
     start = panda.placement(home).translation
     reference = circle(start, 0.05, n=100)
-    with LiveViewer(panda, task, reference, ghost=False) as viewer:
+    with LiveViewer(panda, task, reference, ghost=False, postures=home[None, :]) as viewer:
         state = scene_state(server_commands(viewer.zmq_url))
     camera = state[CAMERA]["props"]["position"]
     shift = state[ROOT]["transform"]
     center = -shift[:3, 3]
-    np.testing.assert_allclose(center, 0.5 * (reference.min(axis=0) + reference.max(axis=0)), atol=1e-12)
     x, up, minus_y = camera
     r = math.sqrt(x * x + up * up + minus_y * minus_y)
     assert math.degrees(math.asin(up / r)) == pytest.approx(30.0)
-    heading = math.degrees(math.atan2(center[1], center[0]))  # the base is the world origin
+    middle = 0.5 * (reference.min(axis=0) + reference.max(axis=0))
+    heading = math.degrees(math.atan2(middle[1], middle[0]))  # the base is the world origin
     assert math.degrees(math.atan2(-minus_y, x)) == pytest.approx(heading - 60.0)
+    view_axis = -np.array([x, -minus_y, up]) / r  # world frame, from the camera to the target
+    assert (middle - center) @ view_axis == pytest.approx(0.0, abs=1e-9)  # the circle's depth
 
+    check_framing(state, panda, [home], reference)
     ndc = project(camera, center, reference)
-    assert np.all(np.abs(ndc) < 0.9), "the whole circle is in the picture"
     share = np.ptp(ndc[:, 0]) / 2
-    assert share >= 0.15, f"the circle spans {share:.1%} of the width"
+    assert share >= 0.08, f"the circle spans {share:.1%} of the width"
     links = panda.link_placements(home)
-    origins = np.array([links[name].translation for name in links])
-    inside = np.all(np.abs(project(camera, center, origins)) < 1, axis=1)
-    assert inside[list(links).index("panda_hand")] and inside.sum() >= 4, dict(
-        zip(links, inside, strict=True)
-    )
 
     np.testing.assert_allclose(state["/Grid"]["transform"], shift)  # the floor moves with the scene
     grid = points_of(state["/Grid"])
@@ -596,3 +655,66 @@ def _each_test_stops_its_servers():
     for pid in left:
         os.kill(pid, signal.SIGKILL)
     assert not left, f"the test left meshcat-server processes running: {left}"
+
+
+def test_replay_stores_each_mesh_file_once_and_splits_the_multi_material_ones(tmp_path):
+    """The UR5 replay with its nominal ghost: each mesh file (or each part of a split one) is
+    stored once in the page's table and both the robot and the ghost name the same entries; a
+    file whose scene has several meshes, one in several materials (shoulder, upper arm, wrists:
+    meshcat's viewer draws nothing of those), is sent as one part per mesh instance, each with a
+    single mesh, together holding every mesh of the file; the page is the mesh files plus the
+    viewer's JavaScript plus at most 0.4 MB."""
+    import json
+    import xml.etree.ElementTree as ET
+
+    from ilc_pin.viz.server import import_meshcat
+
+    ur5, task = load_example_robot("ur5"), PositionTask()
+    home = np.array([0.0, -1.571, 1.571, -1.571, -1.571, 0.0])
+    reference = circle(ur5.placement(home).translation, 0.05, n=4)
+    plant = KinematicPlant(ur5, task)
+    trials = run_ilc(IKSolver(ur5, task), plant, reference, 1.0, tol=0.0, max_trials=1).trials
+    html = write_replay_html(tmp_path / "ur5.html", ur5, task, reference, trials, nominal=ur5).read_text()
+    geometry = pin.buildGeomFromUrdf(
+        ur5.model, str(ur5.urdf_path), pin.GeometryType.VISUAL, package_dirs=list(ur5.package_dirs)
+    )
+    files = sum(Path(p).stat().st_size for p in {o.meshPath for o in geometry.geometryObjects})
+    viewer_js = (Path(import_meshcat().__file__).parent / "viewer" / "dist" / "main.min.js").stat().st_size
+    assert len(html.encode()) < files + viewer_js + 400_000, (len(html), files, viewer_js)
+
+    from ilc_pin.viz.page import MESH_REF
+
+    table = json.loads(re.search(r"const meshes = (\[.*?\]);\n", html, re.S).group(1).replace("<\\/", "</"))
+    state = scene_state(decode_commands(html))
+
+    def refs(obj: dict) -> list[int]:
+        found = [obj["data"]] if isinstance(obj.get("data"), str) else []
+        for child in obj.get("children", []):
+            found += [f"{MESH_REF}{k}" for k in refs(child)]
+        return [int(r[len(MESH_REF) :]) for r in found if r.startswith(MESH_REF)]
+
+    ns = "{http://www.collada.org/2005/11/COLLADASchema}"
+    split = set()
+    for obj in geometry.geometryObjects:
+        link = ur5.model.frames[obj.parentFrame].name
+        robot = state[f"{ROOT}/robot/{link}/{obj.name}"]["object"]
+        ghost = state[f"{ROOT}/ghost/{link}/{obj.name}"]["object"]
+        entries = refs(robot["object"])
+        assert entries and entries == [k for g in ghost["geometries"] for k in refs(g)], obj.name
+        original = ET.parse(obj.meshPath).getroot()
+        meshes = {
+            g.get("id")
+            for g in original.iter(ns + "geometry")
+            if g.find(f"{ns}mesh/{ns}triangles") is not None or g.find(f"{ns}mesh/{ns}polylist") is not None
+        }
+        if len(entries) == 1:
+            assert table[entries[0]] == Path(obj.meshPath).read_text(), obj.name
+            continue
+        split.add(link)
+        found = set()
+        for k in entries:
+            part = ET.fromstring(table[k])
+            assert len(list(part.iter(ns + "instance_geometry"))) == 1, obj.name
+            found |= {g.get("id") for g in part.iter(ns + "geometry")}
+        assert found == meshes, obj.name
+    assert split == {"shoulder_link", "upper_arm_link", "wrist_1_link", "wrist_2_link"}

@@ -182,6 +182,52 @@ def changed_box(a: np.ndarray, b: np.ndarray) -> tuple[int, int, int, int, int]:
     return len(rows), int(cols.min()), int(rows.min()), int(cols.max()), int(rows.max())
 
 
+# The pixels each scene node covers, read from WebGL (no screenshot: one takes a second or two
+# for an arm's meshes on SwiftShader): the scene rendered, then with each node of ``paths``
+# hidden in turn; per node (changed pixels, those in the lower half, left, top, right, bottom).
+JS_HIDDEN_DIFF = """(paths) => {
+    const renderer = viewer.renderer, gl = renderer.getContext();
+    const w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+    viewer.scene.updateMatrixWorld(true);
+    const read = () => {
+        renderer.render(viewer.scene, viewer.camera);
+        const pixels = new Uint8Array(w * h * 4);
+        gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, pixels);
+        return pixels;
+    };
+    const shown = read(), out = [];
+    for (const path of paths) {
+        const node = ilcNode(path).object;
+        node.visible = false;
+        const img = read();
+        node.visible = true;
+        let count = 0, lower = 0, left = w, top = h, right = -1, bottom = -1;
+        for (let y = 0; y < h; y++) {
+            for (let x = 0; x < w; x++) {
+                const i = 4 * (y * w + x);
+                const d = Math.max(Math.abs(img[i] - shown[i]), Math.abs(img[i + 1] - shown[i + 1]),
+                                   Math.abs(img[i + 2] - shown[i + 2]));
+                if (d <= 24) continue;
+                const row = h - 1 - y;  // WebGL rows start at the bottom
+                count += 1;
+                if (row >= h / 2) lower += 1;
+                left = Math.min(left, x); right = Math.max(right, x);
+                top = Math.min(top, row); bottom = Math.max(bottom, row);
+            }
+        }
+        out.push([count, lower, left, top, right, bottom]);
+    }
+    viewer.set_dirty();
+    return out;
+}"""
+
+
+def hidden_diffs(page, paths: list[list[str]]) -> list[tuple[int, int, int, int, int, int]]:
+    """Per scene node of ``paths``: (changed pixels when it is hidden, of them in the lower half,
+    left, top, right, bottom) of the picture, rendered in the page (:data:`JS_HIDDEN_DIFF`)."""
+    return [tuple(d) for d in page.evaluate(JS_HIDDEN_DIFF, paths)]
+
+
 LEGEND_PATH = ["Cameras", "default", "rotated", "<object>", "ilc_pin_legend"]
 
 # What the camera sees, from the page's own three.js camera: per path node its visibility and the
@@ -243,9 +289,10 @@ def visible_paths_box(view: dict) -> tuple[np.ndarray, np.ndarray]:
     return np.min([p["lo"] for p in shown], axis=0), np.max([p["hi"] for p in shown], axis=0)
 
 
-def check_legend(page, view: dict, rows: list[str], shown: np.ndarray) -> None:
+def check_legend(page, view: dict, rows: list[str], diff: tuple | None = None) -> None:
     """The legend's swatches have the colours of what they name, it sits in the top-left
-    quarter of the picture, and it is drawn there (hiding it changes pixels there only)."""
+    quarter of the picture, and it is drawn there (hiding it changes pixels there only; ``diff``:
+    :func:`hidden_diffs` of the legend, when already measured)."""
     parts = view["legend"]
     assert parts, "no legend in the scene"
     expected = {
@@ -264,9 +311,7 @@ def check_legend(page, view: dict, rows: list[str], shown: np.ndarray) -> None:
     lo = np.min([p["lo"] for p in solid], axis=0)
     hi = np.max([p["hi"] for p in solid], axis=0)
     assert lo[0] > -1 and hi[1] < 1 and hi[0] < 0 and lo[1] > 0, (lo, hi)  # top-left quarter
-    set_visible(page, LEGEND_PATH, False)
-    count, left, top, right, bottom = changed_box(shown, screenshot(page))
-    set_visible(page, LEGEND_PATH, True)
+    count, _, left, top, right, bottom = diff or hidden_diffs(page, [LEGEND_PATH])[0]
     width, height = VIEWPORT["width"], VIEWPORT["height"]
     assert count > 2000 and right < width / 2 and bottom < height / 2, (count, left, top, right, bottom)
 
@@ -367,31 +412,35 @@ def test_replay_html_renders_offline_from_file(page, tmp_path):
     assert changed_pixels(shown, screenshot(page)) > 300
     set_robot_visible(page, True)
 
-    # the planar view as before: straight down z at the box around the reference and the base,
-    # the figure-eight a fifth of the picture wide; the floor in the plane z = 0, drawn all over
+    # the planar view: straight down z, orbiting a point in the arm's plane; the figure-eight a
+    # fifth of the picture wide; the robot (every vertex, at the sample shown) in the picture
+    # and clear of the legend; the floor in the plane z = 0, drawn all over
     view = page.evaluate(JS_VIEW, [ROOT, LEGEND_PATH])
     np.testing.assert_allclose(view["direction"], [0, -1, 0], atol=1e-3)  # three.js: y up
-    box = np.vstack([REF, [[0.0, 0.0]]])  # the reference and the base
-    np.testing.assert_allclose(view["target"], [*(0.5 * (box.min(axis=0) + box.max(axis=0))), 0.0], atol=1e-6)
+    assert view["target"][2] == pytest.approx(0.0, abs=1e-9)
     lo, hi = visible_paths_box(view)
     assert np.all(lo > -1) and np.all(hi < 1) and (hi[0] - lo[0]) / 2 >= 0.15, (lo, hi)
-    assert all(np.all(np.abs(p[:2]) < 1) for p in view["links"].values())
+    drawn = page.evaluate(JS_MESHES, ROOT)
+    assert all(min(d["screen_lo"]) > -1 and max(d["screen_hi"]) < 1 for d in drawn.values()), drawn
+    panel = view["legend"]["ilc_pin_legend/panel"]
+    assert sum(page.evaluate(JS_UNDER, [ROOT, panel["lo"], panel["hi"]]).values()) == 0
     np.testing.assert_allclose(view["grid_z"], [0.0, 0.0], atol=1e-9)
     set_visible(page, ["Grid"], False)
     count, *_ = changed_box(shown, screenshot(page))
     set_visible(page, ["Grid"], True)
     assert count > 3000, count
-    check_legend(page, view, ["reference", "trials", "latest", "desired", "limit", "ghost"], shown)
+    check_legend(page, view, ["reference", "trials", "latest", "desired", "limit", "ghost"])
     legend = view["legend"]["ilc_pin_legend/panel"]  # and it does not cover the reference
     ref = view["paths"]["reference"]
     assert legend["hi"][0] < ref["lo"][0] or legend["lo"][1] > ref["hi"][1], (legend, ref)
     assert page.errors == []
 
 
-# ---------------------------------------------------------------------------- the Panda's meshes
-def panda_visuals(robot, q) -> dict[str, tuple[int, np.ndarray, np.ndarray]]:
-    """Visual name -> (triangles, lower and upper corner of its world bounding box [m]) at ``q``,
-    from the URDF's meshes as Pinocchio (coal) loads them."""
+# ---------------------------------------------------------------------------- example arms' meshes
+def urdf_visuals(robot, q) -> dict[str, tuple[str, int, np.ndarray, np.ndarray]]:
+    """Visual name -> (link, triangles, lower and upper corner of its world bounding box [m]) at
+    ``q``, from the URDF's meshes as Pinocchio (coal, through assimp) loads them: the oracle of
+    what the browser draws. coal's vertices carry the mesh scale."""
     import pinocchio as pin
 
     geometry = pin.buildGeomFromUrdf(
@@ -403,16 +452,21 @@ def panda_visuals(robot, q) -> dict[str, tuple[int, np.ndarray, np.ndarray]]:
     out = {}
     for k, obj in enumerate(geometry.geometryObjects):
         assert obj.meshPath.endswith(".dae"), obj.meshPath  # a real mesh, not a primitive
-        vertices = np.asarray(obj.geometry.vertices()) * np.asarray(obj.meshScale)  # (V, 3) in the mesh
+        vertices = np.asarray(obj.geometry.vertices())  # (V, 3) in the mesh frame
         world = vertices @ gdata.oMg[k].rotation.T + gdata.oMg[k].translation
-        out[obj.name] = (int(obj.geometry.num_tris), world.min(axis=0), world.max(axis=0))
+        link = robot.model.frames[obj.parentFrame].name
+        out[obj.name] = (link, int(obj.geometry.num_tris), world.min(axis=0), world.max(axis=0))
     return out
 
 
-# Per drawn visual under robot/<link>/<name>: triangles of its three.js meshes and their vertices'
-# bounding box in the ilc_pin root frame (the robot's world frame).
+# Per drawn visual under robot/<link>/<name>: triangles of its three.js meshes, their vertices'
+# bounding box in the ilc_pin root frame (the robot's world frame) and on screen (NDC), and the
+# materials three.js would draw each group with that are not materials (a list nested in the
+# list: what meshcat's merge of a multi-material COLLADA file made, drawn as nothing).
 JS_MESHES = """(root) => {
     viewer.scene.updateMatrixWorld(true);
+    const cam = viewer.camera;
+    cam.updateMatrixWorld(true);
     const toRoot = ilcNode(root).object.matrixWorld.clone().invert();
     const out = {};
     for (const [link, node] of Object.entries(ilcNode([...root, "robot"]).children)) {
@@ -420,40 +474,134 @@ JS_MESHES = """(root) => {
             const holder = child.children["<object>"];
             if (name.startsWith("limit_") || !holder || !holder.object) continue;
             const lo = [Infinity, Infinity, Infinity], hi = [-Infinity, -Infinity, -Infinity];
-            let triangles = 0;
+            const slo = [Infinity, Infinity], shi = [-Infinity, -Infinity];
+            const v = holder.object.position.clone();
+            let triangles = 0, meshes = 0, broken = 0;
             holder.object.traverse((o) => {
                 if (!o.isMesh) return;
+                meshes += 1;
                 const pos = o.geometry.attributes.position;
                 triangles += (o.geometry.index ? o.geometry.index.count : pos.count) / 3;
+                const groups = o.geometry.groups.length ? o.geometry.groups : [{materialIndex: 0}];
+                for (const g of groups) {
+                    const m = Array.isArray(o.material) ? o.material[g.materialIndex] : o.material;
+                    if (!(m && m.isMaterial)) broken += 1;
+                }
                 const e = toRoot.clone().multiply(o.matrixWorld).elements;  // column-major
                 for (let i = 0; i < pos.count; i++) {
                     const x = pos.getX(i), y = pos.getY(i), z = pos.getZ(i);
                     for (let r = 0; r < 3; r++) {
-                        const v = e[r] * x + e[4 + r] * y + e[8 + r] * z + e[12 + r];
-                        lo[r] = Math.min(lo[r], v);
-                        hi[r] = Math.max(hi[r], v);
+                        const val = e[r] * x + e[4 + r] * y + e[8 + r] * z + e[12 + r];
+                        lo[r] = Math.min(lo[r], val);
+                        hi[r] = Math.max(hi[r], val);
                     }
+                    v.set(x, y, z).applyMatrix4(o.matrixWorld).project(cam);
+                    slo[0] = Math.min(slo[0], v.x); slo[1] = Math.min(slo[1], v.y);
+                    shi[0] = Math.max(shi[0], v.x); shi[1] = Math.max(shi[1], v.y);
                 }
             });
-            out[name] = {link: link, triangles: triangles, lo: lo, hi: hi};
+            out[name] = {link: link, meshes: meshes, triangles: triangles, broken: broken, lo: lo, hi: hi,
+                         screen_lo: slo, screen_hi: shi};
+        }
+    }
+    return out;
+}"""
+
+# Per drawn visual: how many of its vertices project inside the box (NDC) given.
+JS_UNDER = """([root, lo, hi]) => {
+    viewer.scene.updateMatrixWorld(true);
+    const cam = viewer.camera;
+    const out = {};
+    for (const node of Object.values(ilcNode([...root, "robot"]).children)) {
+        for (const [name, child] of Object.entries(node.children)) {
+            const holder = child.children["<object>"];
+            if (name.startsWith("limit_") || !holder || !holder.object) continue;
+            let count = 0;
+            const v = holder.object.position.clone();
+            holder.object.traverse((o) => {
+                if (!o.isMesh) return;
+                const pos = o.geometry.attributes.position;
+                for (let i = 0; i < pos.count; i++) {
+                    v.fromBufferAttribute(pos, i).applyMatrix4(o.matrixWorld).project(cam);
+                    if (v.x > lo[0] && v.x < hi[0] && v.y > lo[1] && v.y < hi[1]) count += 1;
+                }
+            });
+            out[name] = count;
         }
     }
     return out;
 }"""
 
 
-def test_panda_replay_draws_its_meshes_offline(browser, tmp_path):
-    from ilc_pin.robots import load_example_robot
+# Per drawn visual: the triangles three.js's renderer draws (renderer.info) when that visual is
+# the only thing shown; a group whose material is not a material is skipped, and so is an object
+# outside the camera's view.
+JS_RENDERED = """(root) => {
+    const renderer = viewer.renderer;
+    const visuals = [];
+    for (const node of Object.values(ilcNode([...root, "robot"]).children)) {
+        for (const [name, child] of Object.entries(node.children)) {
+            if (!name.startsWith("limit_") && child.children["<object>"]) visuals.push([name, child.object]);
+        }
+    }
+    const legend = ["Cameras", "default", "rotated", "<object>", "ilc_pin_legend"];
+    const hidden = [ilcNode([...root, "ghost"]), ilcNode([...root, "paths"]), ilcNode(["Grid"]),
+                    ilcNode(["Axes"]), ilcNode(legend)];
+    const saved = hidden.map((n) => n && n.object.visible);
+    hidden.forEach((n) => { if (n) n.object.visible = false; });
+    const count = (shown) => {
+        for (const [name, obj] of visuals) obj.visible = name === shown;
+        renderer.render(viewer.scene, viewer.camera);
+        return renderer.info.render.triangles;
+    };
+    const base = count(null), out = {};
+    for (const [name] of visuals) out[name] = count(name) - base;
+    for (const [, obj] of visuals) obj.visible = true;
+    hidden.forEach((n, k) => { if (n) n.object.visible = saved[k]; });
+    viewer.set_dirty();
+    return out;
+}"""
+
+
+def arm_run(name: str, tmp_path):
+    """``(robot drawn, nominal ghost or None, task, reference, trials)``: two short trials of an
+    example arm. The Panda runs on itself around a 5 cm circle; the UR5 on a worn twin
+    (wrist_1_joint's origin 3 mm longer, wrist_2_joint's zero 2 mrad off) around a 10 cm square,
+    the nominal drawn as the ghost."""
+    from ilc_pin.robots import EXAMPLE_ROBOTS, load_example_robot
     from ilc_pin.task import PositionTask
     from ilc_pin.trajectory import circle
+    from ilc_pin.wear import make_wear_spec, write_worn_urdf
 
-    panda, task = load_example_robot("panda"), PositionTask()
-    centre = panda.placement(panda.clip(0.5 * (panda.lower + panda.upper))).translation
-    reference = circle(centre, 0.05, n=8)  # 8 samples, 2 trials: a short replay
+    nominal, task = load_example_robot(name), PositionTask()
+    if name == "panda":
+        centre = nominal.placement(nominal.clip(0.5 * (nominal.lower + nominal.upper))).translation
+        reference, actual, ghost = circle(centre, 0.05, n=8), nominal, None
+    else:
+        centre = nominal.placement(np.array(EXAMPLE_ROBOTS[name].home)).translation
+        corners = np.array([[-1, -1], [0, -1], [1, -1], [1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0]])
+        reference = centre + np.column_stack([0.05 * corners, np.zeros(len(corners))])
+        spec = make_wear_spec([], ["wrist_1_joint=0,0,0.003"], 0.0, 0, ["wrist_2_joint=0.002"])
+        worn = write_worn_urdf(nominal.urdf_path, tmp_path / "worn.urdf", spec)
+        actual = load_robot(tmp_path / "worn.urdf", nominal.frame_name, package_dirs=nominal.package_dirs)
+        ghost = nominal
+        assert len(worn.changes) == 2
     result = run_ilc(
-        IKSolver(panda, task), KinematicPlant(panda, task), reference, 1.0, tol=0.0, max_trials=2
+        IKSolver(nominal, task), KinematicPlant(actual, task), reference, 1.0, tol=0.0, max_trials=2
     )
-    path = write_replay_html(tmp_path / "panda.html", panda, task, reference, result.trials, hold=0.1)
+    return actual, ghost, task, reference, result.trials
+
+
+@pytest.mark.parametrize("arm", ["panda", "ur5"])
+def test_replay_of_an_example_arm_draws_every_visual_framed_and_clear_of_the_legend(arm, browser, tmp_path):
+    """Each URDF visual of the arm is drawn as its mesh (triangles and world bounding box as
+    Pinocchio loads them; every part with a real material; hiding it changes pixels), the camera
+    sees every vertex of the robot and the paths, and the legend covers none of them. The UR5's
+    shoulder, upper arm and wrists are COLLADA files with several meshes, one of them in two
+    materials (meshcat's viewer used to draw nothing of them)."""
+    robot, ghost, task, reference, trials = arm_run(arm, tmp_path)
+    path = tmp_path / f"{arm}.html"
+    write_replay_html(path, robot, task, reference, trials, nominal=ghost, hold=0.1)
 
     # the network is off, and every request that is not a local file is aborted and recorded
     context = browser.new_context(viewport=VIEWPORT, offline=True)
@@ -480,54 +628,60 @@ def test_panda_replay_draws_its_meshes_offline(browser, tmp_path):
         drawn = page.evaluate(JS_MESHES, ROOT)
 
         # every visual of the URDF is a mesh in the browser, posed at the replay's last sample
-        expected = panda_visuals(panda, result.trials[-1].theta[-1])
-        assert len(expected) == 11 and set(drawn) == set(expected)
-        for name, (triangles, lo, hi) in expected.items():
+        expected = urdf_visuals(robot, trials[-1].theta[-1])
+        assert len(expected) == {"panda": 11, "ur5": 7}[arm] and set(drawn) == set(expected)
+        for name, (link, triangles, lo, hi) in expected.items():
             mesh = drawn[name]  # coal's loader drops a few degenerate triangles: 0.1 %
+            assert mesh["link"] == link and mesh["broken"] == 0, (name, mesh["broken"], mesh["meshes"])
             assert mesh["triangles"] == pytest.approx(triangles, rel=1e-3), name
             np.testing.assert_allclose(mesh["lo"], lo, atol=1e-6, err_msg=name)
             np.testing.assert_allclose(mesh["hi"], hi, atol=1e-6, err_msg=name)
+            # nothing cut off at the window's edges
+            assert min(mesh["screen_lo"]) > -1 and max(mesh["screen_hi"]) < 1, (name, mesh)
 
-        # and the meshes are rendered: hiding the robot changes the pixels
-        shown = screenshot(page)
-        set_robot_visible(page, False)
-        assert changed_pixels(shown, screenshot(page)) > 1000
-        set_robot_visible(page, True)
-        check_panda_view(page, reference, shown)
+        # and each is rendered: three.js draws all its triangles when it is the only one shown
+        # (the ghost and the paths hidden, so that they cannot stand in for a missing part), and
+        # hiding the robot changes the pixels
+        rendered = page.evaluate(JS_RENDERED, ROOT)
+        for name, (_, triangles, _, _) in expected.items():
+            assert rendered[name] == pytest.approx(triangles, rel=1e-3), (name, rendered[name], triangles)
+        check_arm_view(page, reference, ghost is not None)
         assert errors == []
     finally:
         context.close()
 
 
-def check_panda_view(page, reference: np.ndarray, shown: np.ndarray) -> None:
-    """The 5 cm circle fills a good part of the picture, drawn over the hand; the arm is in view;
-    the floor is at the base, drawn under the robot (not a far-off band); the legend. ``shown``:
-    a screenshot of the page as it is."""
-    width, height = VIEWPORT["width"], VIEWPORT["height"]
+def check_arm_view(page, reference: np.ndarray, ghost: bool) -> None:
+    """The camera orbits a point at the paths' depth, the robot is drawn, the paths are in view
+    and drawn over the hand, no vertex of the robot lies under the legend's panel, the floor is at
+    the base, drawn under the robot; the legend."""
+    width = VIEWPORT["width"]
     view = page.evaluate(JS_VIEW, [ROOT, LEGEND_PATH])
     centre = 0.5 * (reference.min(axis=0) + reference.max(axis=0))
-    np.testing.assert_allclose(view["target"], centre, atol=1e-6)  # the camera orbits the paths
+    direction = np.array(view["direction"])  # three.js (x, y, z) = world (x, z, -y)
+    forward = np.array([direction[0], -direction[2], direction[1]])
+    assert (centre - np.array(view["target"])) @ forward == pytest.approx(0.0, abs=1e-6)
     lo, hi = visible_paths_box(view)
     share = (hi[0] - lo[0]) / 2  # of the picture's width
-    assert np.all(lo > -1) and np.all(hi < 1) and share >= 0.15, (lo, hi, share)
-    links = [name for name, (x, y, z) in view["links"].items() if abs(x) < 1 and abs(y) < 1 and abs(z) < 1]
-    assert "panda_hand" in links and len(links) >= 4, links  # the arm reaching to the circle
+    assert np.all(lo > -1) and np.all(hi < 1) and share >= 0.05, (lo, hi, share)
+    panel = view["legend"]["ilc_pin_legend/panel"]
+    under = page.evaluate(JS_UNDER, [ROOT, panel["lo"], panel["hi"]])
+    assert sum(under.values()) == 0, under
+    assert all(p["hi"][0] < panel["lo"][0] or p["hi"][1] < panel["lo"][1] or p["lo"][1] > panel["hi"][1]
+               or p["lo"][0] > panel["hi"][0] for p in view["paths"].values() if p["visible"])  # fmt: skip
 
-    set_visible(page, [*ROOT, "paths"], False)  # the paths are seen, not hidden behind the hand
-    count, left, top, right, bottom = changed_box(shown, screenshot(page))
-    set_visible(page, [*ROOT, "paths"], True)
-    assert count > 500 and right - left >= 0.9 * share * width, (count, left, right, share)
-
-    # the floor: at the height of the base (the world origin: panda_link0), drawn in the lower
-    # half of the picture, under the robot
+    # the robot is drawn; the paths are seen, not hidden behind the hand; the floor: at the
+    # height of the base (the world origin), drawn in the lower half of the picture, under the
+    # robot (the pixels of each, hidden in turn, in one pass: each rendering takes a second here)
+    nodes = [[*ROOT, "robot"], [*ROOT, "paths"], ["Grid"], LEGEND_PATH]
+    robot, paths, grid, legend = hidden_diffs(page, nodes)
+    assert robot[0] > 3000, robot
+    count, _, left, _, right, _ = paths
+    assert count > 100 and right - left >= 0.9 * share * width, (count, left, right, share)
     np.testing.assert_allclose(view["grid_z"], [0.0, 0.0], atol=1e-6)
-    set_visible(page, ["Grid"], False)
-    hidden = screenshot(page)
-    set_visible(page, ["Grid"], True)
-    lower = slice(height // 2, height)
-    count = changed_pixels(shown[lower], hidden[lower])
-    assert count > 3000, f"{count} floor pixels in the lower half"
-    check_legend(page, view, ["reference", "trials", "latest", "desired", "limit"], shown)
+    assert grid[1] > 3000, f"{grid[1]} floor pixels in the lower half"
+    rows = ["reference", "trials", "latest", "desired", "limit"] + (["ghost"] if ghost else [])
+    check_legend(page, view, rows, legend)
 
 
 # ---------------------------------------------------------------------------- finding the browser

@@ -6,7 +6,8 @@ models (forward kinematics for link poses) and the reference. meshcat is importe
 Modules: :mod:`.server` (the meshcat-server process, loopback only), :mod:`.connection` (its
 ZeroMQ protocol with timeouts), :mod:`.geometry` (a robot's visuals), :mod:`.scene` (what is
 drawn where), :mod:`.legend` (the colour key, fixed to the camera), :mod:`.live`
-(:class:`LiveViewer`), :mod:`.replay` (:func:`write_replay_html`), :mod:`.plots` (PNG figures).
+(:class:`LiveViewer`), :mod:`.page` (the offline page: the scene recorded without a server, each
+mesh file stored once), :mod:`.replay` (:func:`write_replay_html`), :mod:`.plots` (PNG figures).
 Nothing here waits for a browser (no ``vis.wait()``, no ``get_image()``); every request to the
 server has a timeout, after which the live view switches itself off and the run goes on.
 """

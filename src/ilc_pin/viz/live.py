@@ -26,7 +26,8 @@ class LiveViewer:
     ``LiveViewer(robot, task, reference, nominal=None, url=None, ghost=True)`` starts a
     meshcat-server on 127.0.0.1 (or, with ``url="tcp://127.0.0.1:6000"``, attaches to a running
     one), draws the worn ``robot`` (the plant), the ``nominal`` model as a translucent ghost at
-    the same joints when ``ghost`` is true, the reference path and a legend. Each call ``viewer(trial)``
+    the same joints when ``ghost`` is true, the reference path and a legend; the camera frames
+    the robot at ``postures`` (N, nq; default: at rest) and the reference. Each call ``viewer(trial)``
     draws the trial's measured path (colour ramp first -> last, the latest highlighted), its
     desired path, sends a browser-side animation of the robot through the trial's samples at
     ``fps`` frames per second (the robot rests at the last sample) and marks the joints at a
@@ -50,6 +51,7 @@ class LiveViewer:
         fps: float = 30.0,
         timeout: float = 10.0,
         stream: TextIO | None = None,
+        postures: np.ndarray | None = None,
     ):
         mc = import_meshcat()
         if not (fps > 0 and math.isfinite(fps)):
@@ -71,7 +73,7 @@ class LiveViewer:
             self.url = self._window.web_url
             self.zmq_url = zmq_url
             self._scene = Scene(
-                mc, mc.Visualizer(window=self._window), robot, task, reference, nominal, ghost
+                mc, mc.Visualizer(window=self._window), robot, task, reference, nominal, ghost, postures
             )
             self._alive = True
             self._guard(self._scene.build)

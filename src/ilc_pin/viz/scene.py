@@ -17,9 +17,10 @@ frame, the frame of :meth:`ilc_pin.robot.Robot.link_placements`)::
 
 MeshCat's orbit camera always turns about the three.js origin and meshcat 0.3.2 cannot move its
 target, so the scene (with ``/Grid`` and ``/Axes``) is shifted by ``-c`` instead and the camera is
-placed relative to the origin: looking down ``z`` at the reference and the base for planar arms;
-for 3-D robots a three-quarter view of the paths, close enough that they fill a good part of the
-picture, from beyond them so that the arm reaches towards the camera.
+placed relative to the origin: looking down ``z`` for planar arms; for 3-D robots a three-quarter
+view from beyond the paths, so that the arm reaches towards the camera. The camera frames the
+whole robot (and ghost) with the paths, clear of the legend (:func:`frame`): at rest for the
+live viewer (or at the postures it is given), at every sample of every trial for the replay.
 """
 
 from __future__ import annotations
@@ -37,9 +38,20 @@ from ..robot import Robot
 from ..task import Task
 from .connection import Raw
 from .geometry import Visual, load_visuals, mesh_object, node_name, rgb_int
-from .legend import LegendRow, draw_legend
+from .legend import LEGEND_DEPTH, LegendRow, draw_legend, legend_layout
 
-__all__ = ["POINTS_PER_SEGMENT", "ROOT", "Scene", "View", "floor_grid", "send_replay", "working_area"]
+__all__ = [
+    "POINTS_PER_SEGMENT",
+    "ROOT",
+    "Scene",
+    "View",
+    "floor_grid",
+    "frame",
+    "framed_points",
+    "send_replay",
+    "view_direction",
+    "working_area",
+]
 
 ROOT = "ilc_pin"
 """Name of this package's subtree under ``/meshcat``."""
@@ -55,9 +67,10 @@ BACKGROUND_RGB = ((0.97, 0.97, 0.98), (0.72, 0.75, 0.82))  # top, bottom: light,
 REFERENCE_SCALE, LATEST_SCALE = 2.2, 1.4  # point sizes relative to the trial paths
 CAMERA_FOV_DEG = 75.0  # meshcat's default perspective camera
 CAMERA_AZIMUTH_DEG, CAMERA_ELEVATION_DEG = 60.0, 30.0  # 3-D: right of the reach direction, above
+ASPECT = 4 / 3  # the narrowest window (width / height) the framing assumes: 800 x 600
+FRAME_MARGIN = 0.05  # share of the half height kept free at the picture's edges
+LEGEND_GAP = 0.03  # share of the half height between the legend's panel and what is framed
 POINTS_PER_SEGMENT = 8  # paths are drawn as dense points: WebGL lines are 1 px wide
-PATH_MARGIN = 2.0  # 3-D: the framed sphere's radius over the paths' half-diagonal ...
-ARM_SHARE = 0.2  # ... and at least this share of the robot's size, so that the arm shows
 PATH_ORDER = {"reference": 10, "trial": 11, "desired": 12, "latest": 13}  # three.js renderOrder
 GRID_CELLS = 15  # floor cells on each side of the base
 GRID_RGB = (0.53, 0.53, 0.53)  # meshcat's grid lines
@@ -89,53 +102,125 @@ def ramp(k: int, count: int) -> tuple[float, float, float]:
 
 @dataclass(frozen=True)
 class View:
-    """Where the camera looks and where the floor lies, in the world frame [m].
+    """Where the camera is, what it looks at and where the floor lies, in the world frame [m].
 
-    ``center`` (3,) is the orbit target, ``radius`` the radius of the sphere about it that the
-    camera frames, ``base`` (3,) the robot's base (the floor's centre and height), ``reach`` the
-    half-diagonal of the box around the base, the reference and (3-D) the robot at rest.
+    ``center`` (3,) is the orbit target (the scene is shifted by ``-center``), ``camera`` (3,)
+    the camera's position relative to it, ``half_height`` half the visible height at the
+    target's depth (it sizes the points and markers), ``base`` (3,) the robot's base (the
+    floor's centre and height), ``reach`` the half-diagonal of the box around everything framed
+    (it sets the floor's cells).
     """
 
     center: np.ndarray  # (3,)
-    radius: float
+    camera: np.ndarray  # (3,)
+    half_height: float
     planar: bool
     base: np.ndarray  # (3,)
     reach: float
 
     def camera_position(self) -> list[float]:
-        """Camera position in meshcat's ``/Cameras/default/rotated`` frame (y up) [m].
-
-        The scene is shifted by ``-center``, so the camera sits at ``d u`` from the origin with
-        ``u = (0, -1e-3, 1)`` (down the z axis, world +y up on screen) for planar arms; for 3-D
-        robots ``u`` is at elevation 30 deg and azimuth ``a - 60`` deg, ``a`` the heading of the
-        centre seen from the base (0 when it is above the base): the camera stands beyond the
-        paths, off to the side, and looks back at the arm reaching towards them. ``d`` fits the
-        sphere of ``radius`` into the 75 deg field of view with a 20 % margin. World
-        ``(x, y, z)`` is ``(x, z, -y)`` in the rotated frame.
-        """
-        half_fov = math.radians(CAMERA_FOV_DEG / 2)
-        if self.planar:
-            d = 1.2 * self.radius / math.tan(half_fov)
-            u = np.array([0.0, -1e-3, 1.0])
-        else:
-            d = 1.2 * self.radius / math.sin(half_fov)
-            dx, dy = (self.center - self.base)[:2]
-            heading = math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-3 * self.reach else 0.0
-            az, el = heading - math.radians(CAMERA_AZIMUTH_DEG), math.radians(CAMERA_ELEVATION_DEG)
-            u = np.array([math.cos(az) * math.cos(el), math.sin(az) * math.cos(el), math.sin(el)])
-        x, y, z = d * u / np.linalg.norm(u)
-        return [float(x), float(z), float(-y)]
+        """The camera in meshcat's ``/Cameras/default/rotated`` frame (y up): world ``(x, y, z)``
+        is ``(x, z, -y)`` there [m]."""
+        x, y, z = (float(v) for v in self.camera)
+        return [x, z, -y]
 
 
-def working_area(robot: Robot, task: Task, reference: np.ndarray) -> View:
-    """The region the camera frames.
+def view_direction(planar: bool, center: np.ndarray, base: np.ndarray, reach: float) -> np.ndarray:
+    """Unit vector (3,) from the camera towards what it frames, world frame.
+
+    Planar arms: straight down z, tilted by 1e-3 so that world +y is up on screen. 3-D robots:
+    from elevation 30 deg and azimuth ``a - 60`` deg, ``a`` the heading of ``center`` seen from
+    the base (0 when it is above the base): the camera stands beyond the paths, off to the side,
+    and looks back at the arm reaching towards them.
+    """
+    if planar:
+        u = np.array([0.0, -1e-3, 1.0])
+    else:
+        dx, dy = (center - base)[:2]
+        heading = math.atan2(dy, dx) if math.hypot(dx, dy) > 1e-3 * reach else 0.0
+        az, el = heading - math.radians(CAMERA_AZIMUTH_DEG), math.radians(CAMERA_ELEVATION_DEG)
+        u = np.array([math.cos(az) * math.cos(el), math.sin(az) * math.cos(el), math.sin(el)])
+    return -u / np.linalg.norm(u)
+
+
+def _fit(points: np.ndarray, axes: np.ndarray, box: tuple[float, float, float, float]):
+    """The camera position closest to ``points`` (M, 3) along the view direction that sees every
+    point inside ``box`` = ``(x0, x1, y0, y1)`` (image-plane coordinates over depth, the screen's
+    half height being ``tan(fov / 2)``), with ``axes`` rows right, up, forward; and how close it
+    is (larger: nearer, a bigger picture).
+
+    With the camera at ``a r + b u + c f``, a point ``(p_r, p_u, p_f)`` is inside when
+    ``x0 (p_f - c) <= p_r - a <= x1 (p_f - c)`` and the same for ``u``: linear in ``(a, b, c)``.
+    The largest ``c`` is ``-(max(x0 p_f - p_r) + max(p_r - x1 p_f)) / (x1 - x0)`` (the smaller of
+    the two axes'); ``a`` and ``b`` are then the middle of their feasible intervals, which centres
+    the points in the box.
+    """
+    x0, x1, y0, y1 = box
+    pr, pu, pf = (points @ axes.T).T
+    mx0, mx1 = float(np.max(x0 * pf - pr)), float(np.max(pr - x1 * pf))
+    my0, my1 = float(np.max(y0 * pf - pu)), float(np.max(pu - y1 * pf))
+    c = min(-(mx0 + mx1) / (x1 - x0), -(my0 + my1) / (y1 - y0))
+    a = 0.5 * ((mx1 + x1 * c) + (x0 * c - mx0))
+    b = 0.5 * ((my1 + y1 * c) + (y0 * c - my0))
+    return a * axes[0] + b * axes[1] + c * axes[2], c
+
+
+def frame(
+    points: np.ndarray, direction: np.ndarray, legend: tuple[float, float], focus: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """``(center, camera offset, half height)``: the camera looking along ``direction`` (3,) that
+    sees all ``points`` (M, 3) [m] as large as possible in a window of aspect :data:`ASPECT` (or
+    wider), :data:`FRAME_MARGIN` from its edges, and clear of the legend's panel (``legend``: its
+    right and bottom edges in image-plane units at unit depth, the legend sitting top left):
+    either below the panel or right of it, whichever gives the larger picture (:func:`_fit`).
+    The orbit target ``center`` is on the camera's axis at the depth of ``focus`` (3,).
+    """
+    t = math.tan(math.radians(CAMERA_FOV_DEG / 2))
+    right = np.cross(direction, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    axes = np.array([right, np.cross(right, direction), direction])
+    xm, ym = ASPECT * t * (1 - FRAME_MARGIN), t * (1 - FRAME_MARGIN)
+    gap = LEGEND_GAP * t
+    boxes = [(-xm, xm, -ym, legend[1] - gap), (legend[0] + gap, xm, -ym, ym)]  # below it, right of it
+    camera, _ = max((_fit(points, axes, box) for box in boxes), key=lambda fit: fit[1])
+    distance = float((focus - camera) @ direction)
+    center = camera + distance * direction
+    return center, camera - center, distance * t
+
+
+def framed_points(
+    bodies: Sequence[tuple[Robot, Sequence[Visual]]], postures: np.ndarray, reference: np.ndarray
+) -> np.ndarray:
+    """What the camera must see, (M, 3) [m]: the reference positions, and for each ``(robot,
+    visuals)`` at every posture (N, nq) the corners of each visual's bounding box and every link
+    frame's origin."""
+    out = [np.asarray(reference, float).reshape(-1, 3)]
+    for robot, visuals in bodies:
+        for q in np.asarray(postures, float).reshape(-1, robot.nq):
+            placements = robot.link_placements(q)
+            out.append(np.array([m.translation for m in placements.values()]))
+            for visual in visuals:
+                m = placements[visual.link]
+                out.append(visual.corners @ m.rotation.T + m.translation)
+    return np.vstack(out)
+
+
+def working_area(
+    robot: Robot,
+    task: Task,
+    reference: np.ndarray,
+    postures: np.ndarray | None = None,
+    bodies: Sequence[tuple[Robot, Sequence[Visual]]] | None = None,
+    legend: tuple[float, float] | None = None,
+) -> View:
+    """The view of a run: :func:`frame` of the reference and of ``bodies`` (default: ``robot``
+    without visuals) at ``postures`` (default: the robot at rest), along :func:`view_direction`.
 
     Planar arms (every frame origin in z = 0 at two configurations, rest and a probe 0.3 rad / m
-    off it clipped to the bounds, and the reference in z = 0): the box around the reference
-    and the base, radius at least 0.2 m. 3-D robots: the reference's box, with radius
-    ``max(PATH_MARGIN r_path, ARM_SHARE reach)`` (``r_path`` its half-diagonal, ``reach`` the
-    half-diagonal of the box around the reference, the base and the frames at rest): the
-    paths fill a good part of the picture and the arm stays in view around them.
+    off it clipped to the bounds, and the reference in z = 0) are seen from above; 3-D robots
+    from beyond the paths, 30 deg up; the camera orbits the reference's centre (its depth).
+    ``legend`` (right and bottom edges of the legend's panel in image-plane units at unit depth)
+    defaults to a panel that covers nothing.
     """
     ref = positions(task, reference)
     probe = robot.clip(robot.neutral() + 0.3)
@@ -146,14 +231,17 @@ def working_area(robot: Robot, task: Task, reference: np.ndarray) -> View:
     tol = 1e-9 + 1e-6 * extent
     planar = bool(np.all(np.abs(np.vstack(frames)[:, 2]) <= tol) and np.all(np.abs(ref[:, 2]) <= tol))
     base = robot.link_placements(robot.neutral())[robot.model.frames[0].name].translation.copy()
-    pts = np.vstack([ref, base[None, :]] if planar else [ref, base[None, :], frames[0]])
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    reach = 0.5 * float(np.linalg.norm(hi - lo))
-    if planar:
-        return View(center=0.5 * (lo + hi), radius=max(0.2, reach), planar=True, base=base, reach=reach)
-    lo, hi = ref.min(axis=0), ref.max(axis=0)
-    radius = max(PATH_MARGIN * 0.5 * float(np.linalg.norm(hi - lo)), ARM_SHARE * reach, 1e-3)
-    return View(center=0.5 * (lo + hi), radius=radius, planar=False, base=base, reach=reach)
+    postures = robot.neutral()[None, :] if postures is None else np.asarray(postures, float)
+    points = np.vstack([framed_points(bodies or [(robot, [])], postures, ref), base[None, :]])
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    reach = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
+    t = math.tan(math.radians(CAMERA_FOV_DEG / 2))
+    focus = 0.5 * (ref.min(axis=0) + ref.max(axis=0))
+    direction = view_direction(planar, focus, base, reach)
+    center, camera, half_height = frame(points, direction, legend or (-ASPECT * t, t), focus)
+    if planar:  # the target in the plane of the arm (off it by the 1e-3 tilt times the offset)
+        center[2] = base[2]
+    return View(center=center, camera=camera, half_height=half_height, planar=planar, base=base, reach=reach)
 
 
 def floor_grid(view: View) -> np.ndarray:
@@ -191,7 +279,9 @@ class Scene:
         reference: np.ndarray,
         nominal: Robot | None,
         ghost: bool,
+        postures: np.ndarray | None = None,
     ):
+        """``postures`` (N, nq): the joints the camera must frame the robot at (default: at rest)."""
         self.mc = mc
         self.vis = vis
         self.robot = robot
@@ -203,11 +293,14 @@ class Scene:
                 f"the nominal model's joints ({', '.join(self.nominal.joint_names)}) differ from the "
                 f"robot's ({', '.join(robot.joint_names)}); the ghost needs the same joints"
             )
-        self.view = working_area(robot, task, self.reference)
-        self.point_size = 0.012 * self.view.radius
-        self.marker_radius = float(np.clip(0.045 * self.view.radius, 0.02, 0.15))
         self.visuals = load_visuals(robot)
         self.ghost_visuals = load_visuals(self.nominal) if self.nominal is not None else []
+        bodies = [(robot, self.visuals)]
+        if self.nominal is not None:
+            bodies.append((self.nominal, self.ghost_visuals))
+        self.view = working_area(robot, task, self.reference, postures, bodies, self.legend_box())
+        self.point_size = 0.008 * self.view.half_height
+        self.marker_radius = float(np.clip(0.03 * self.view.half_height, 0.02, 0.15))
         self.markers = self._marker_hosts(robot)
         self.links = sorted({v.link for v in self.visuals} | {host for host, _ in self.markers.values()})
         self.ghost_links = sorted({v.link for v in self.ghost_visuals})
@@ -250,7 +343,7 @@ class Scene:
         self.vis["/Background"].set_property("bottom_color", list(BACKGROUND_RGB[1]))
         camera = self.vis["/Cameras/default/rotated/<object>"]
         camera.set_property("position", self.view.camera_position())
-        far = max(100.0, 20.0 * self.view.radius)
+        far = max(100.0, 20.0 * self.view.half_height)
         camera.set_property("far", far)
         camera.set_property("near", far * 1e-4)
         draw_legend(self.vis, self.legend_rows(), CAMERA_FOV_DEG / 2)
@@ -267,6 +360,12 @@ class Scene:
             node.set_property("visible", False)
         self.draw_path("reference", positions(self.task, self.reference), REFERENCE_RGB, REFERENCE_SCALE)
         self.set_pose(self.robot.neutral(), None)
+
+    def legend_box(self) -> tuple[float, float]:
+        """The legend panel's right and bottom edges in image-plane units at unit depth."""
+        layout = legend_layout(self.legend_rows(), CAMERA_FOV_DEG / 2)
+        (x, y), (w, h) = layout["panel"][:2, 3], layout["size/panel"]
+        return float(x + 0.5 * w) / LEGEND_DEPTH, float(y - 0.5 * h) / LEGEND_DEPTH
 
     def legend_rows(self) -> list[LegendRow]:
         """What the legend lists: every path's colour, the limit marker and (when drawn) the ghost."""
