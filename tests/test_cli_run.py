@@ -293,7 +293,7 @@ def test_viewer_flags_call_the_viewer_api(tmp_path, capsys, monkeypatch):
     class FakeViewer:
         url = "http://127.0.0.1:7999/static/"
 
-        def __init__(self, robot, task, reference, nominal=None, url=None, ghost=True):
+        def __init__(self, robot, task, reference, nominal=None, url=None, ghost=True, postures=None):
             calls["init"] = dict(
                 robot=robot, task=task, reference=reference, nominal=nominal, url=url, ghost=ghost
             )

@@ -26,6 +26,7 @@ from ..files import to_jsonable, write_bytes_atomic, write_json_atomic
 from ..robot import Robot, load_robot
 from ..runs.session import RunSession
 from ..wear import patch_urdf
+from .flags import pick_trials
 
 __all__ = ["add_arguments", "print_table", "run"]
 
@@ -92,22 +93,6 @@ def _form(args: argparse.Namespace) -> str:
     return "campaign"
 
 
-def _pick(trials, spec: str):
-    if spec.strip().lower() == "all":
-        return list(trials)
-    try:
-        wanted = [int(v) for v in spec.split(",")]
-    except ValueError:
-        raise ConfigurationError(f"--trials {spec!r}: expected all or trial numbers such as 1,3") from None
-    have = {t.index: t for t in trials}
-    missing = [k for k in wanted if k not in have]
-    if missing:
-        raise ConfigurationError(
-            f"--trials: the run has no trial {', '.join(map(str, missing))} (it has 1..{len(trials)})"
-        )
-    return [have[k] for k in wanted]
-
-
 def _tool_errors(truth: Robot, models: dict[str, Robot], seed: int = 0) -> dict[str, dict[str, float]]:
     """Tool position error [m] against ``truth`` of each model on random in-limit configurations."""
     rng = np.random.default_rng(seed)
@@ -171,7 +156,7 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="ilc-pin-") as tmp:
         session = RunSession.open({}, tmp, resume=args.run_dir)  # the stored run, checked
         exp = session.experiment
-        trials = _pick(session.trials, args.trials)
+        trials = pick_trials(session.trials, args.trials)
         if not trials:
             raise ConfigurationError(f"{args.run_dir}: the run has no finished trial to calibrate from")
         if Path(out).absolute() == exp.nominal_urdf.absolute():

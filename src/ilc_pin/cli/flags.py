@@ -1,14 +1,31 @@
-"""The flags ``ilc-pin run`` shares with ``ilc-pin study``: the robots (the nominal model, the
-chain, its limits), the task and its reference, and the stopping rule."""
+"""The flags ``ilc-pin run`` shares with ``ilc-pin study`` and the other commands: the robots
+(the nominal model, the chain, its limits), the task and its reference, the stopping rule, where
+meshes are found, which trials of a run."""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
+from ..errors import ConfigurationError
 from ..norms import NORMS
 from ..robots import EXAMPLE_ROBOTS
 
-__all__ = ["add_robot_arguments", "add_stopping_arguments", "add_task_arguments"]
+if TYPE_CHECKING:
+    from ..robot import Robot
+    from ..runs.experiment import Experiment
+
+__all__ = [
+    "METRIC_HELP",
+    "add_package_dir_argument",
+    "add_robot_arguments",
+    "add_stopping_arguments",
+    "add_task_arguments",
+    "drawn_robots",
+    "pick_trials",
+]
 
 
 def add_robot_arguments(parser: argparse.ArgumentParser, *, worn: bool = True) -> None:
@@ -66,8 +83,61 @@ def add_task_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--start", metavar="auto|paper|Q1,Q2,...", help="start configuration and IK rest posture")
 
 
+METRIC_HELP = (
+    "stopping norm of e(j) = y_ref(j) (-) y(j) in task units (m; the pose task: a twist, m and rad "
+    "summed in one norm): max = max_j ||e(j)|| [m] (default), rms = sqrt(mean_j ||e(j)||^2) [m], "
+    "eq15 = mean_j ||e(j)||^2 [m^2], table1 = mean_j sum_k |e_k(j)| [m]"
+)
+"""What ``--metric`` and ``--tol`` measure (the trial table shows mm and mrad instead)."""
+
+
 def add_stopping_arguments(group) -> None:
     """``--max-trials``, ``--tol``, ``--metric`` into ``group`` (an argument group)."""
     group.add_argument("--max-trials", metavar="N", help="trial cap, counting resumed trials (default 20)")
-    group.add_argument("--tol", metavar="E", help="stop when the metric is below E (default 1e-6)")
-    group.add_argument("--metric", choices=tuple(NORMS), help="stopping norm (default: max = max_j ||e(j)||)")
+    group.add_argument(
+        "--tol", metavar="E", help="stop when the metric is below E, in its unit (see --metric; default 1e-6)"
+    )
+    group.add_argument("--metric", choices=tuple(NORMS), help=METRIC_HELP)
+
+
+def add_package_dir_argument(group) -> None:
+    """``--package-dir DIR`` (repeatable) into ``group``."""
+    group.add_argument(
+        "--package-dir",
+        action="append",
+        metavar="DIR",
+        help="a folder holding the packages of package://NAME/... mesh URIs (the folder NAME is in DIR), "
+        "for the viewer and the replay; repeatable; ROS_PACKAGE_PATH is searched too",
+    )
+
+
+def drawn_robots(exp: Experiment, package_dirs: Sequence[str] | None) -> tuple[Robot, Robot | None]:
+    """``(robot drawn, nominal ghost or None)`` of a run: the actual robot (a real robot's runs:
+    the nominal model, at the commanded joints) and, when it differs from it, the nominal, both
+    looking for meshes in ``package_dirs`` too."""
+    extra = tuple(str(d) for d in package_dirs or ())
+
+    def found(robot: Robot) -> Robot:
+        return dataclasses.replace(robot, package_dirs=tuple(robot.package_dirs) + extra) if extra else robot
+
+    if exp.external:  # the robot is real: what is known of it is the nominal model
+        return found(exp.nominal), None
+    nominal = exp.nominal if exp.actual_urdf != exp.nominal_urdf else None
+    return found(exp.actual), None if nominal is None else found(nominal)
+
+
+def pick_trials(trials: Sequence, spec: str, flag: str = "--trials") -> list:
+    """The trials ``spec`` names: ``all``, or their numbers such as ``1,3``."""
+    if spec.strip().lower() == "all":
+        return list(trials)
+    try:
+        wanted = [int(v) for v in spec.split(",")]
+    except ValueError:
+        raise ConfigurationError(f"{flag} {spec!r}: expected all or trial numbers such as 1,3") from None
+    have = {t.index: t for t in trials}
+    missing = [k for k in wanted if k not in have]
+    if missing:
+        raise ConfigurationError(
+            f"{flag}: the run has no trial {', '.join(map(str, missing))} (it has 1..{len(trials)})"
+        )
+    return [have[k] for k in wanted]

@@ -34,7 +34,13 @@ from ..runs.session import RunSession
 from ..runs.settings import KEYS, load_config, merge, normalise
 from ..runs.table import TrialTable
 from ..task import SINGULAR, conditioning
-from .flags import add_robot_arguments, add_stopping_arguments, add_task_arguments
+from .flags import (
+    add_package_dir_argument,
+    add_robot_arguments,
+    add_stopping_arguments,
+    add_task_arguments,
+    drawn_robots,
+)
 
 __all__ = ["add_arguments", "run"]
 
@@ -112,6 +118,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--viz-url", metavar="URL", help="attach to a running meshcat-server (its zmq URL)")
     g.add_argument("--no-ghost", action="store_true", default=None, help="viewer: hide the nominal model")
     g.add_argument("--html", metavar="FILE", help="write a self-contained replay of the trials")
+    add_package_dir_argument(g)
     g.add_argument("--plots", metavar="DIR", help="write error and joint plots of the run")
 
 
@@ -150,14 +157,15 @@ def _open_viewer(exp: Experiment, s: dict[str, Any]):
     _require("viz", "--viz")
     from ..viz import LiveViewer
 
-    nominal = exp.nominal if exp.actual_urdf != exp.nominal_urdf else None
+    actual, nominal = drawn_robots(exp, s["package_dir"])
     return LiveViewer(
-        exp.actual,
+        actual,
         exp.task,
         exp.reference,
         nominal=nominal,
         url=s["viz_url"],
         ghost=not s["no_ghost"],
+        postures=exp.start[None, :],
     )
 
 
@@ -233,11 +241,19 @@ def _singularity_warning(exp: Experiment) -> None:
         )
 
 
-def _check_outputs(settings: dict[str, Any]) -> None:
-    """``--html`` and ``--plots`` can be written and their modules import (before anything runs)."""
+def _check_outputs(exp: Experiment, settings: dict[str, Any]) -> None:
+    """``--html`` and ``--plots`` can be written and their modules import, and the meshes the
+    viewer and the replay draw are found (before anything runs: a missing one is refused with
+    the search path)."""
     if settings["html"]:
         _check_output_file("--html", settings["html"])
         _require("viz", "--html")
+    if settings["html"] or settings["viz"] or settings["viz_url"]:
+        from ..viz.geometry import load_visuals
+
+        for robot in drawn_robots(exp, settings["package_dir"]):
+            if robot is not None:
+                load_visuals(robot)
     if settings["plots"]:
         _require("viz.plots", "--plots")
         check_plots = Path(settings["plots"])
@@ -252,7 +268,7 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="ilc-pin-") as tmp:
         session = RunSession.open(settings, tmp, resume=args.resume)
         exp = session.experiment
-        _check_outputs(exp.settings)
+        _check_outputs(exp, exp.settings)
         viewer = None
         with DeferredInterrupts() as interrupts:
             try:
@@ -320,14 +336,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _extras(exp: Experiment, s: dict[str, Any], trials: list[TrialRecord]) -> None:
-    nominal = exp.nominal if exp.actual_urdf != exp.nominal_urdf else None
     if s["html"] and trials:
         from ..viz import write_replay_html
 
-        path = write_replay_html(
-            Path(s["html"]), exp.actual, exp.task, exp.reference, trials, nominal=nominal
-        )
-        print(f"replay:  {path}")
+        actual, nominal = drawn_robots(exp, s["package_dir"])
+        path = write_replay_html(Path(s["html"]), actual, exp.task, exp.reference, trials, nominal=nominal)
+        print(f"replay:  {path} (open {path.resolve().as_uri()})")
     if s["plots"] and trials:
         from ..viz.plots import write_run_plots
 

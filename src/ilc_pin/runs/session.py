@@ -46,7 +46,7 @@ from .settings import KEYS, merge, normalise
 
 __all__ = ["PER_INVOCATION", "RunSession", "default_out"]
 
-PER_INVOCATION = ("out", "viz", "viz_url", "no_ghost", "html", "plots")
+PER_INVOCATION = ("out", "viz", "viz_url", "no_ghost", "html", "plots", "package_dir")
 """Settings that belong to one invocation: not taken over from run.json on resume."""
 
 

@@ -46,7 +46,7 @@ REFERENCE_NAMES = ("figure8", "pointing", "circle", "sweep")
 class Key:
     """One setting: its kind and whether it changes what the trials compute (``identity``)."""
 
-    kind: str  # path | str | float | int | bool | joints | vector | reference | gamma
+    kind: str  # path | paths | str | float | int | bool | joints | vector | reference | gamma
     identity: bool = True
     choices: tuple[str, ...] = ()
 
@@ -86,6 +86,7 @@ KEYS: dict[str, Key] = {
     "no_ghost": Key("bool", identity=False),
     "html": Key("path", identity=False),
     "plots": Key("path", identity=False),
+    "package_dir": Key("paths", identity=False),
 }
 """Every setting of ``ilc-pin run`` (TOML key = flag name with ``_`` for ``-``)."""
 
@@ -138,6 +139,12 @@ def normalise(key: str, value: Any, base: Path | None = None) -> Any:
         if not isinstance(value, (str, Path)) or not str(value):
             raise ConfigurationError(f"setting {key!r}: expected a path, got {value!r}")
         return _absolute(base, value)
+    if kind == "paths":
+        items = [value] if isinstance(value, (str, Path)) else value
+        paths = isinstance(items, (list, tuple)) and all(isinstance(v, (str, Path)) and str(v) for v in items)
+        if not paths:
+            raise ConfigurationError(f"setting {key!r}: expected a path or a list of paths, got {value!r}")
+        return [_absolute(base, v) for v in items]
     if kind == "reference":
         if not isinstance(value, (str, Path)) or not str(value):
             raise ConfigurationError(f"setting {key!r}: expected {', '.join(REFERENCE_NAMES)} or a CSV path")

@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import os
+import re
 import uuid
 import xml.etree.ElementTree as ET
 from collections.abc import Sequence
@@ -87,10 +88,12 @@ def load_visuals(robot: Robot) -> list[Visual]:
         )
     except (RuntimeError, ValueError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        package = re.search(r"package://([^/\s]+)/", first)
+        where = f"DIR/{package.group(1)} must exist" if package else "the folder holding the URI's package"
         raise RobotLoadError(
             str(robot.urdf_path),
             f"visual geometry failed to load ({first.rstrip('.')}; searched {search_path(robot)}); "
-            "give --package-dir DIR (the folder holding the package the URI names) or set ROS_PACKAGE_PATH",
+            f"give --package-dir DIR ({where}) or set ROS_PACKAGE_PATH",
         ) from None
     out = []
     for obj in geom.geometryObjects:
