@@ -27,15 +27,19 @@ others, redundant parameters (a fixed joint's translation next to the following 
 the trajectory does not excite, stay at the nominal, so a calibration from a short path does not
 trade the data's noise for errors away from it. Standard errors ``sqrt(diag(sigma^2 D V_K S_K^-2
 V_K^T D))``; a parameter counts as identified when its own direction lies in the determined span
-(``||V_K^T e_i|| > 1 - 1e-8`` in scaled coordinates). Identification is to first order: the
-model's predictions are exact whatever the undetermined directions hold, but an identified
-parameter can absorb a second-order effect of them (on arm6, a 4 mrad zero offset of joint 2,
-which equals joint 3's x plus its zero offset, moves joint 3's z by 0.45 (1 - cos 0.004) m).
+(its estimate, the combination ``w = V_K V_K^T e_i`` in scaled coordinates, is at least 90 %
+itself and less than 10 % any other parameter). A parameter that is not identified yet moved is
+determined only together with others, those of its combination (a sum when they move the tool
+alike); :func:`findings` reports what changed beyond its uncertainty in those terms.
+Identification is to first order: the model's predictions are exact whatever the undetermined
+directions hold, but an identified parameter can absorb a second-order effect of them (on arm6,
+a 4 mrad zero offset of joint 2, which equals joint 3's x plus its zero offset, moves joint 3's
+z by 0.45 (1 - cos 0.004) m).
 
 Measurements: samples with a non-finite coordinate (an occluded marker, a blank cell) are left
 out; after the fit, samples whose residual exceeds 5 robust standard deviations (median
-absolute deviation) are left out as outliers and the fit is repeated once; both counts are
-reported.
+absolute deviation) and 5 noise levels (:func:`outlier_mask`: noise-free data have none) are
+left out as outliers and the fit is repeated once; both counts are reported.
 
 The pieces are shared with :mod:`ilc_pin.campaign` (markers measured by a tracker in its own
 frame): the frame's parameter twists (``_Model.twists``), the identifiability rule
@@ -57,15 +61,20 @@ from .robot import Robot
 from .task import PoseTask, Task, _VectorTask
 
 __all__ = [
+    "MOVED",
+    "RESOLUTION",
     "Calibration",
     "CalibrationError",
     "Directions",
+    "Finding",
     "Parameter",
     "apply_changes",
     "calibrate",
     "chain_parameters",
     "determine_directions",
+    "determination",
     "differences",
+    "findings",
     "noise_level",
     "origin_changes",
     "outlier_mask",
@@ -74,7 +83,9 @@ __all__ = [
 _NUMERIC_RANK = 1e-8  # singular values below this share of the largest are numerical zeros
 _SIGNIFICANCE = 3.0  # a direction moves when its signal exceeds this many noise levels
 _OUTLIER = 5.0  # samples beyond this many robust standard deviations are left out
-_IDENTIFIED = 1.0 - 1e-8  # a parameter is identified when its direction is determined (to round-off)
+MOVED = 1e-12  # [m or rad]: a smaller change is round-off: the parameter stays at the nominal
+RESOLUTION = 5e-7  # [m or rad]: smaller changes are not findings (half of 0.001 mm or mrad)
+_PARTNER = 0.1  # a parameter takes part in another's combination above this share of its weight
 
 
 class CalibrationError(IlcPinError):
@@ -315,9 +326,30 @@ class Directions:
 
     @property
     def identified(self) -> np.ndarray:
-        """Per parameter, whether its own direction lies in the determined span
-        (``||V_K^T e_i|| > 1 - 1e-8`` in scaled coordinates)."""
-        return np.linalg.norm(self.vt[self.chosen], axis=0) > _IDENTIFIED
+        """Per parameter, whether the data determine it on its own: its estimate is the
+        combination ``w = V_K V_K^T e_i`` of the parameters (scaled coordinates, :attr:`projector`),
+        and ``w_i >= 0.9`` with every other ``|w_j| < 0.1 w_i`` (at least 90 % itself, less than a
+        tenth of any other parameter)."""
+        w = self.projector
+        own = np.diag(w).copy()
+        others = np.abs(w - np.diag(own)).max(axis=0, initial=0.0)
+        return (own >= 1.0 - _PARTNER) & (others < _PARTNER * own)
+
+    @property
+    def projector(self) -> np.ndarray:
+        """``V_K V_K^T`` (P, P) in scaled coordinates: column ``i`` is the combination of the
+        parameters that parameter ``i``'s estimate is (itself when it is identified)."""
+        span = self.vt[self.chosen]
+        return span.T @ span
+
+    def covariance(self, jac_basis: np.ndarray, noise: float) -> np.ndarray:
+        """``noise^2 B (J^T J)^-1 B^T`` (P, P): the estimate's covariance along the determined
+        directions (``B`` the :attr:`basis`, ``J`` (m, K) the residual's Jacobian along it), the
+        undetermined ones held at the nominal."""
+        if not self.count:
+            return np.zeros((len(self.scale), len(self.scale)))
+        basis = self.basis
+        return basis @ np.linalg.pinv(jac_basis.T @ jac_basis) @ basis.T * noise**2
 
     def limited(self, n: int) -> Directions:
         """The same with only the ``n`` determined directions of largest singular value."""
@@ -331,9 +363,7 @@ class Directions:
         identified = self.identified
         if not self.count:
             return np.full(len(self.scale), np.nan), identified
-        basis = self.basis
-        cov = basis @ np.linalg.pinv(jac_basis.T @ jac_basis) @ basis.T * noise**2
-        std = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        std = np.sqrt(np.maximum(np.diag(self.covariance(jac_basis, noise)), 0.0))
         return np.where(identified, std, np.nan), identified
 
 
@@ -364,19 +394,142 @@ def determine_directions(
     return Directions(scale, s, vt, numeric & (signal > _SIGNIFICANCE * sigma))
 
 
+@dataclass(frozen=True)
+class Finding:
+    """A change the data show beyond its uncertainty: one identified parameter, or parameters
+    the data determine only together.
+
+    Attributes:
+        members: indices of the parameters, the first one's combination (its estimate) first.
+        kind: ``"parameter"``; ``"sum"`` (parameters that move the tool alike, such as a fixed
+            joint's translation and the next joint's along the same axis: only their signed sum
+            is determined, ``signs`` per member); ``"combination"`` (any other).
+        value: the change [m or rad]: of the parameter, of the signed sum; NaN for a combination.
+        std_error: the standard error of ``value`` [m or rad] (NaN for a combination).
+        signs: per member, +1 or -1 (a sum); 0 for a combination.
+    """
+
+    members: tuple[int, ...]
+    kind: str
+    value: float
+    std_error: float
+    signs: tuple[int, ...] = ()
+    significance: float = math.inf  # |value| over its standard error (a combination: of c^T change)
+
+
+def _combination(i: int, parameters: Sequence[Parameter], directions: Directions, projector: np.ndarray):
+    """``(members, coefficients c (len(members),), is_sum)``: the combination ``sum_j c_j p_j``
+    (``c_i = 1``) that parameter ``i``'s estimate is (see :func:`findings`), the identified
+    parameters left out (each is determined on its own)."""
+    w = projector[:, i]
+    alone = directions.identified  # determined on their own: not part of another's combination
+    order = [
+        j
+        for j in np.argsort(-np.abs(w), kind="stable")
+        if j != i and not alone[j] and abs(w[j]) >= _PARTNER * w[i]
+    ]
+    members = [i, *(int(j) for j in order)]
+    if len(members) == 1:  # only partly determined: its estimate is a share of itself
+        return members, np.ones(1), False
+    c = np.array([w[j] / directions.scale[j] for j in members])
+    c = c / c[0]
+    units = {parameters[j].unit for j in members}
+    return members, c, len(units) == 1 and bool(np.all(np.abs(np.abs(c) - 1.0) <= 0.01))
+
+
+def determination(parameters: Sequence[Parameter], change: np.ndarray, directions: Directions) -> list[str]:
+    """Per parameter, how the data determine it: ``"identified"`` (on its own), ``"sum"`` or
+    ``"combination"`` (it moved, determined only together with others: :func:`findings`; or, with
+    no other, only partly determined: its estimate a share of itself), or ``"nominal"`` (not
+    determined: it stayed at the nominal, its change below :data:`MOVED`)."""
+    projector, identified = directions.projector, directions.identified
+    out = []
+    for i in range(len(parameters)):
+        if identified[i]:
+            out.append("identified")
+        elif abs(change[i]) <= MOVED:
+            out.append("nominal")
+        else:
+            out.append("sum" if _combination(i, parameters, directions, projector)[2] else "combination")
+    return out
+
+
+def findings(
+    parameters: Sequence[Parameter], change: np.ndarray, covariance: np.ndarray, directions: Directions
+) -> list[Finding]:
+    """What changed beyond its uncertainty, strongest evidence first (the identified parameters,
+    then the sums, then the other combinations, each by ``|value| / std_error``): each identified
+    parameter whose
+    change exceeds 3 standard errors and :data:`RESOLUTION`; and, once per combination, the
+    parameters that moved (beyond :data:`MOVED`) without being identified: parameter ``i``'s
+    estimate is the combination ``w = V_K V_K^T e_i`` (scaled coordinates) of the parameters
+    weighing at least a tenth of its own weight; in physical units ``sum_j c_j p_j`` with ``c_j =
+    w_j / D_j``. Members of equal unit and equal ``|c_j|`` (to 1 %) form a sum; it is a finding
+    when the signed sum exceeds 3 standard errors and :data:`RESOLUTION`; any other combination
+    when ``|c^T change|`` exceeds 3 standard errors of it and a member moved by
+    :data:`RESOLUTION`. Every other parameter either stayed at the nominal (a change below
+    :data:`MOVED`) or changed by less than its uncertainty."""
+    projector, identified = directions.projector, directions.identified
+    out: list[Finding] = []
+    seen: set[frozenset[int]] = set()
+    for i in range(len(parameters)):
+        if abs(change[i]) <= MOVED:
+            continue
+        if identified[i]:
+            se = math.sqrt(max(float(covariance[i, i]), 0.0))
+            if abs(change[i]) >= RESOLUTION and abs(change[i]) > _SIGNIFICANCE * se:
+                out.append(Finding((i,), "parameter", float(change[i]), se, (1,), _ratio(change[i], se)))
+            continue
+        members, c, is_sum = _combination(i, parameters, directions, projector)
+        if frozenset(members) in seen:
+            continue
+        seen.add(frozenset(members))
+        coef = np.zeros(len(change))
+        coef[members] = np.sign(c) if is_sum else c
+        value = float(coef @ change)
+        se = math.sqrt(max(float(coef @ covariance @ coef), 0.0))
+        if abs(value) <= _SIGNIFICANCE * se:
+            continue
+        if is_sum and abs(value) >= RESOLUTION:
+            signs = tuple(int(v) for v in np.sign(c))
+            out.append(Finding(tuple(members), "sum", value, se, signs, _ratio(value, se)))
+        elif not is_sum and max(abs(change[j]) for j in members) >= RESOLUTION:
+            zeros = (0,) * len(members)
+            out.append(Finding(tuple(members), "combination", math.nan, math.nan, zeros, _ratio(value, se)))
+    kinds = {"parameter": 0, "sum": 1, "combination": 2}
+    return sorted(out, key=lambda f: (kinds[f.kind], -f.significance))
+
+
+def _ratio(value: float, se: float) -> float:
+    return abs(value) / se if se > 0 else math.inf
+
+
 def noise_level(r: np.ndarray, fitted: int) -> float:
     """The residual's noise level per coordinate, ``||r|| / sqrt(m - fitted)``."""
     return float(np.linalg.norm(r) / math.sqrt(max(np.size(r) - fitted, 1)))
 
 
 def outlier_mask(per: np.ndarray, keep: np.ndarray, floor: float) -> np.ndarray:
-    """Samples whose residual norm ``per`` exceeds the median of the ``keep`` ones by 5 robust
-    standard deviations (1.4826 median absolute deviations), and ``floor`` (round-off)."""
+    """Samples whose residual norm ``per`` is out of line with the noise: beyond the median of
+    the ``keep`` ones by 5 robust standard deviations (1.4826 median absolute deviations), beyond
+    5 times the noise level of the samples within that bound (their rms residual norm,
+    ``sigma sqrt(dim)`` for a noise of ``sigma`` per coordinate), and beyond ``floor``
+    (round-off).
+
+    The noise level keeps noise-free data free of outliers: their residuals are the fit's own
+    second-order and round-off errors, which differ from sample to sample by a few times (the
+    UR5's first trial on a 10 cm square: 1e-9 m against 5e-10 m, 5 robust deviations out) but
+    never by five noise levels; a measurement glitch, a swapped marker or a gross error is far
+    beyond both. The noise level comes from the samples within the robust bound, so that many
+    outliers cannot hide one another by inflating it."""
     if not keep.any():
         return np.zeros(len(per), dtype=bool)
     median = float(np.median(per[keep]))
     robust = 1.4826 * float(np.median(np.abs(per[keep] - median)))
-    return per > max(median + _OUTLIER * robust, floor)
+    bound = median + _OUTLIER * robust
+    inliers = per[keep & (per <= bound)]
+    noise = float(np.sqrt(np.mean(inliers**2))) if len(inliers) else 0.0
+    return per > max(bound, _OUTLIER * noise, floor)
 
 
 @dataclass(frozen=True)
@@ -394,6 +547,8 @@ class Calibration:
         rms_before, max_before, rms_after, max_after: residual norms per sample [task units].
         samples, occluded, outliers: samples used, left out as non-finite, left out as outliers.
         robot: the calibrated :class:`~ilc_pin.robot.Robot` (same joints and bounds).
+        covariance: (P, P) of the estimate along the determined directions [m or rad squared].
+        directions: the determined directions (:class:`Directions`).
     """
 
     parameters: tuple[Parameter, ...]
@@ -411,6 +566,8 @@ class Calibration:
     occluded: int
     outliers: int
     robot: Robot
+    covariance: np.ndarray
+    directions: Directions
 
     @property
     def complete(self) -> bool:
@@ -431,6 +588,14 @@ class Calibration:
         (:func:`ilc_pin.wear.patch_urdf`): every joint with a nonzero change."""
         return origin_changes(self.parameters, self.change)
 
+    def findings(self) -> list[Finding]:
+        """What changed beyond its uncertainty (:func:`findings`)."""
+        return findings(self.parameters, self.change, self.covariance, self.directions)
+
+    def determination(self) -> list[str]:
+        """How the data determine each parameter (:func:`determination`)."""
+        return determination(self.parameters, self.change, self.directions)
+
     def estimates(self) -> list[tuple[Parameter, float, float, bool]]:
         """``(parameter, change, std error, identified)`` rows."""
         return [
@@ -446,7 +611,7 @@ def origin_changes(
     :func:`ilc_pin.wear.patch_urdf`), every joint with a nonzero change."""
     out: dict[str, tuple[np.ndarray, float]] = {}
     for param, value in zip(parameters, change, strict=True):
-        if abs(value) <= 1e-12:  # [m or rad]: round-off of the parameters not moved
+        if abs(value) <= MOVED:  # round-off of the parameters not moved
             continue
         dxyz, zero = out.get(param.joint, (np.zeros(3), 0.0))
         if param.kind == "zero":
@@ -555,6 +720,7 @@ def calibrate(robot: Robot, task: Task, trials: Sequence[tuple[np.ndarray, np.nd
     noise = noise_level(r_fit, directions.count)
     # the linearised problem at the nominal: its Jacobian along the determined directions is U_K S_K
     std, identified = directions.standard_errors(a @ basis, noise)
+    covariance = directions.covariance(a @ basis, noise)
     after = _norms(r_fit)
     return Calibration(
         parameters=tuple(work.params),
@@ -572,4 +738,6 @@ def calibrate(robot: Robot, task: Task, trials: Sequence[tuple[np.ndarray, np.nd
         occluded=occluded,
         outliers=int(np.count_nonzero(~keep)),
         robot=work.robot_with(p),
+        covariance=covariance,
+        directions=directions,
     )

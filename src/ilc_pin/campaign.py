@@ -59,9 +59,12 @@ import pinocchio as pin
 from .calibration import (
     CalibrationError,
     Directions,
+    Finding,
     Parameter,
     _Model,
+    determination,
     determine_directions,
+    findings,
     noise_level,
     outlier_mask,
 )
@@ -127,6 +130,7 @@ class _Fit:
     nuisance: Directions
     std: np.ndarray = field(default_factory=lambda: np.zeros(0))  # (P + 6 + 3K,)
     identifiable: Directions | None = None  # every numerically determined joint direction
+    covariance: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))  # (P, P) of the joints'
 
 
 @dataclass(frozen=True)
@@ -143,6 +147,8 @@ class CampaignCalibration:
             or other joints' parameters; identifiable but not identified: a direction through it
             lies below 3 noise levels).
         determined: joint directions moved (after validation).
+        covariance: (P, P) of the joint parameters' estimate [m or rad squared]; ``directions``
+            the joint directions moved.
         base: the robot base frame in the tracker's frame; ``base_std`` (6,): standard errors of
             its right perturbation ``delta`` (translation [m], rotation [rad], base frame axes).
         markers: (K, 3) in the link frame [m]; ``markers_std`` (K, 3).
@@ -164,6 +170,8 @@ class CampaignCalibration:
     identified: np.ndarray
     identifiable: np.ndarray
     determined: int
+    covariance: np.ndarray
+    directions: Directions
     base: pin.SE3
     base_std: np.ndarray
     markers: np.ndarray
@@ -183,6 +191,15 @@ class CampaignCalibration:
     scale: float
     validation: Validation | None
     robot: Robot
+
+    def findings(self) -> list[Finding]:
+        """What changed beyond its uncertainty (:func:`ilc_pin.calibration.findings`)."""
+        return findings(self.parameters, self.change, self.covariance, self.directions)
+
+    def determination(self) -> list[str]:
+        """How the postures determine each joint parameter
+        (:func:`ilc_pin.calibration.determination`)."""
+        return determination(self.parameters, self.change, self.directions)
 
     @property
     def redundant(self) -> list[Parameter]:
@@ -417,7 +434,8 @@ def _fit_calibrated(model: _Markers, rows: np.ndarray, nominal: _Fit, limit: int
     jb = a @ basis
     cov = basis @ np.linalg.pinv(jb.T @ jb) @ basis.T * noise_level(r, basis.shape[1]) ** 2
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    return _Fit(p, base, markers, model.all_residuals(p, base, markers), joints, nuisance, std, numeric)
+    residual = model.all_residuals(p, base, markers)
+    return _Fit(p, base, markers, residual, joints, nuisance, std, numeric, cov[:n_par, :n_par])
 
 
 def _rms(residual: np.ndarray) -> tuple[np.ndarray, float]:
@@ -547,6 +565,8 @@ def _result(model, rows, nominal, calibrated, used, outliers, dropped, base, sca
         identified=calibrated.directions.identified,
         identifiable=calibrated.identifiable.identified,
         determined=calibrated.directions.count,
+        covariance=calibrated.covariance,
+        directions=calibrated.directions,
         base=calibrated.base,
         base_std=std_n[:6],
         markers=calibrated.markers,

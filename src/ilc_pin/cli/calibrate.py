@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from ..calibration import Calibration, calibrate, differences
+from ..calibration import Calibration, Finding, Parameter, calibrate, differences
 from ..errors import ConfigurationError, OutputError
 from ..files import to_jsonable, write_bytes_atomic, write_json_atomic
 from ..robot import Robot, load_robot
@@ -28,7 +28,7 @@ from ..runs.session import RunSession
 from ..wear import patch_urdf
 from .flags import pick_trials
 
-__all__ = ["add_arguments", "print_table", "run"]
+__all__ = ["add_arguments", "print_findings", "print_table", "run"]
 
 
 _CHECK_POSTURES = 200  # random in-limit configurations for the --truth comparison
@@ -108,27 +108,91 @@ def _tool_errors(truth: Robot, models: dict[str, Robot], seed: int = 0) -> dict[
     return out
 
 
-def print_table(rows, truth_change: np.ndarray | None) -> None:
-    """The parameter table: ``rows`` of ``(parameter, change, std error, identified)``."""
-    head = f"{'joint':<24} {'param':<5} {'nominal':>10} {'estimate':>10} {'change':>10} {'std err':>9}  id"
+_MARK = {"identified": "yes", "sum": "sum", "combination": "comb", "nominal": "no"}
+
+
+def _name(p: Parameter) -> str:
+    return f"{p.joint} zero" if p.kind == "zero" else f"{p.joint} origin {p.kind}"
+
+
+def _amount(value: float, unit: str) -> str:
+    """A change in mm or mrad, 3 decimals: ``+3.000 mm``."""
+    return f"{1e3 * value:+.3f} {'mrad' if unit == 'rad' else 'mm'}"
+
+
+def _error(value: float) -> str:
+    """A standard error in mm or mrad: 3 decimals, or 2 digits when it is smaller."""
+    return f"{1e3 * value:.3f}" if 1e3 * value >= 5e-4 else f"{1e3 * value:.1e}"
+
+
+def print_findings(parameters, change, found: list[Finding], truth_change: np.ndarray | None) -> None:
+    """The answer first: what changed beyond its uncertainty (3 standard errors), in the robot's
+    terms (a joint's origin [mm], a joint's zero [mrad]); parameters determined only together
+    said so."""
+    if not found:
+        print("changed beyond its uncertainty: nothing (the nominal model fits the measurements)")
+        return
+    print("changed beyond its uncertainty (3 standard errors):")
+    for f in found:
+        first = parameters[f.members[0]]
+        truth = ""
+        if f.kind == "parameter":
+            if truth_change is not None:
+                truth = f"   truth {_amount(truth_change[f.members[0]], first.unit)}"
+            print(f"  {_name(first)} {_amount(f.value, first.unit)} (+-{_error(f.std_error)}){truth}")
+        elif f.kind == "sum":
+            terms = " ".join(
+                f"{'+' if sign > 0 else '-'} {_name(parameters[j])}"
+                for j, sign in zip(f.members, f.signs, strict=True)
+            ).lstrip("+ ")
+            if truth_change is not None:
+                value = sum(sign * truth_change[j] for j, sign in zip(f.members, f.signs, strict=True))
+                truth = f"   truth {_amount(value, first.unit)}"
+            print(
+                f"  {terms}: {_amount(f.value, first.unit)} (+-{_error(f.std_error)}), only their sum is "
+                f"determined (the table splits it){truth}"
+            )
+        elif len(f.members) == 1:
+            print(f"  {_name(first)} {_amount(change[f.members[0]], first.unit)}: only partly determined")
+        else:
+            largest = sorted(
+                f.members, key=lambda j: -abs(change[j]) / (1.0 if parameters[j].unit == "m" else 0.1)
+            )
+            moved = ", ".join(
+                f"{_name(parameters[j])} {_amount(change[j], parameters[j].unit)}" for j in largest[:3]
+            )
+            more = f" and {len(largest) - 3} others" if len(largest) > 3 else ""
+            print(f"  {moved}{more}: only a combination of these is determined (each one's share is not)")
+
+
+def print_table(parameters, change, std_error, status: list[str], truth_change: np.ndarray | None) -> None:
+    """The full parameter table: nominal, estimate, change, standard error and how the data
+    determine each (``yes`` identified, ``sum``/``comb`` only together with others, ``no`` not
+    determined: it stays at the nominal)."""
+    head = (
+        f"{'joint':<24} {'param':<5} {'nominal':>10} {'estimate':>10} {'change':>10} {'std err':>9}  "
+        f"{'determined':<10}"
+    )
     if truth_change is not None:
         head += f" {'truth':>10}"
     print(head)
-    for k, (p, change, se, ident) in enumerate(rows):
+    for k, p in enumerate(parameters):
         mult, unit = (1e3, "mm") if p.kind != "zero" else (1e3, "mrad")
-        nominal = p.nominal * mult
+        nominal, se = p.nominal * mult, std_error[k]
         line = (
-            f"{p.joint:<24} {p.kind:<5} {nominal:>10.4f} {nominal + change * mult:>10.4f} "
-            f"{change * mult:>+7.4f} {unit:<2} {('-' if not np.isfinite(se) else f'{se * mult:.4f}'):>9}  "
-            f"{'yes' if ident else 'no '}"
+            f"{p.joint:<24} {p.kind:<5} {nominal:>10.4f} {nominal + change[k] * mult:>10.4f} "
+            f"{change[k] * mult:>+7.4f} {unit:<2} {('-' if not np.isfinite(se) else f'{se * mult:.4f}'):>9}  "
+            f"{_MARK[status[k]]:<10}"
         )
         if truth_change is not None:
             line += f" {truth_change[k] * mult:>+10.4f}"
         print(line)
+    print("determined: yes = on its own, sum/comb = only with others (see above), no = stays at the nominal")
 
 
 def _print(cal: Calibration, task: str, truth_change: np.ndarray | None) -> None:
-    print_table(cal.estimates(), truth_change)
+    print_findings(cal.parameters, cal.change, cal.findings(), truth_change)
+    print_table(cal.parameters, cal.change, cal.std_error, cal.determination(), truth_change)
     units = "m" if task != "pose" else "m and rad (twist)"
     print(
         f"residual per sample [{units}]: rms {cal.rms_before:.3e} -> {cal.rms_after:.3e}, "
@@ -191,8 +255,8 @@ def run(args: argparse.Namespace) -> int:
             determined=cal.determined,
             parameters=[
                 {"joint": p.joint, "kind": p.kind, "nominal": p.nominal, "change": c, "std_error": se,
-                 "identified": i}
-                for p, c, se, i in cal.estimates()
+                 "identified": i, "determined": status}
+                for (p, c, se, i), status in zip(cal.estimates(), cal.determination(), strict=True)
             ],
             truth_change=truth_change,
             residual={"rms_before": cal.rms_before, "rms_after": cal.rms_after, "max_before": cal.max_before,

@@ -27,7 +27,7 @@ from ..files import to_jsonable, write_bytes_atomic, write_json_atomic
 from ..robot import Robot, load_robot
 from ..runs.campaign_file import CampaignData, read_campaign
 from ..wear import patch_urdf
-from .calibrate import print_table
+from .calibrate import print_findings, print_table
 from .sim_campaign import parse_base
 
 __all__ = ["run_campaign"]
@@ -89,17 +89,19 @@ def _mm(values) -> str:
 def _report(cal: CampaignCalibration, data: CampaignData, truth_change) -> list[str]:
     """The printed lines after the table."""
     lines = []
-    redundant = [f"{p.joint}.{p.kind}" for p in cal.redundant]
-    weak = [f"{p.joint}.{p.kind}" for p in cal.weak]
+    nominal = {
+        p for p, status in zip(cal.parameters, cal.determination(), strict=True) if status == "nominal"
+    }
+    redundant = [f"{p.joint}.{p.kind}" for p in cal.redundant if p in nominal]
+    weak = [f"{p.joint}.{p.kind}" for p in cal.weak if p in nominal]
     if redundant:
         lines.append(
-            "not identifiable from these postures (redundant with the base, the markers or other parameters; "
-            f"at the nominal unless a moved direction combines them): {', '.join(redundant)}"
+            "stay at the nominal, not identifiable from these postures (redundant with the base, the markers "
+            f"or other parameters): {', '.join(redundant)}"
         )
     if weak:
         lines.append(
-            "identifiable but not determined at this noise level (a direction through them lies below "
-            f"3 noise levels and stays at the nominal): {', '.join(weak)}"
+            "stay at the nominal, identifiable but below 3 noise levels in these postures: " + ", ".join(weak)
         )
     b = cal.base
     rpy = pin.rpy.matrixToRpy(b.rotation)
@@ -181,8 +183,11 @@ def _json(cal: CampaignCalibration, data: CampaignData, args, truth_change, writ
                 "change": c,
                 "std_error": se,
                 "identified": bool(i),
+                "determined": status,
             }
-            for p, c, se, i in zip(cal.parameters, cal.change, cal.std_error, cal.identified, strict=True)
+            for p, c, se, i, status in zip(
+                cal.parameters, cal.change, cal.std_error, cal.identified, cal.determination(), strict=True
+            )
         ],  # fmt: skip
         "not_identifiable": [f"{p.joint}.{p.kind}" for p in cal.redundant],
         "not_determined_at_this_noise": [f"{p.joint}.{p.kind}" for p in cal.weak],
@@ -231,7 +236,8 @@ def run_campaign(args: argparse.Namespace) -> int:
     )
     for note in notes:
         print(f"note: {note}")
-    print_table(zip(cal.parameters, cal.change, cal.std_error, cal.identified, strict=True), truth_change)
+    print_findings(cal.parameters, cal.change, cal.findings(), truth_change)
+    print_table(cal.parameters, cal.change, cal.std_error, cal.determination(), truth_change)
     for line in _report(cal, data, truth_change):
         print(line)
     written = write_bytes_atomic(out, urdf.xml)
