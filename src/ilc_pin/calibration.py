@@ -61,18 +61,18 @@ from .robot import Robot
 from .task import PoseTask, Task, _VectorTask
 
 __all__ = [
-    "MOVED",
-    "RESOLUTION",
     "Calibration",
     "CalibrationError",
     "Directions",
     "Finding",
+    "MOVED",
     "Parameter",
+    "RESOLUTION",
     "apply_changes",
     "calibrate",
     "chain_parameters",
-    "determine_directions",
     "determination",
+    "determine_directions",
     "differences",
     "findings",
     "noise_level",
