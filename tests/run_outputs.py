@@ -48,14 +48,36 @@ def check_plots(drawn: dict, directory: Path, trials, reference, task, robot) ->
         assert image.format == "PNG" and abs(image.size[0] / image.size[1] - width / height) < 0.01, name
         assert len(np.unique(np.asarray(image.convert("L")))) > 20, f"{name} looks blank"
     index = np.array([t.index for t in trials])
-    # errors.png: one line per norm, the trials' values
-    lines = drawn["errors.png"].axes[0].get_lines()
-    norms = [n for n in trials[0].norms if n != "metric"]
-    assert [ln.get_label() for ln in lines] == [plots.NORM_LABELS.get(n, n) for n in norms]
-    for line, name in zip(lines, norms, strict=True):
-        values = np.array([t.norms[name] for t in trials])
-        np.testing.assert_array_equal(line.get_xdata(), index[values > 0])
-        np.testing.assert_array_equal(line.get_ydata(), values[values > 0])
+    # errors.png: per trial, the largest and the rms distance of the measured tool position from
+    # the reference [mm] (and Table 1's norm [mm]); for poses, the orientation error [mrad] apart
+    panels = drawn["errors.png"].axes
+    ref = np.asarray(reference, float)
+    width = 2 if task.name == "xy" else 3
+    dist = np.array([np.linalg.norm(t.y[:, :width] - ref[:, :width], axis=1) for t in trials])
+    position = {"max position error [mm]": 1e3 * dist.max(axis=1)}
+    position["RMS position error [mm]"] = 1e3 * np.sqrt((dist**2).mean(axis=1))
+    expected = [position]
+    if task.name == "pose":
+        angles = np.array(
+            [[_angle(a, b) for a, b in zip(t.y[:, 3:], ref[:, 3:], strict=True)] for t in trials]
+        )
+        expected.append(
+            {
+                "max orientation error [mrad]": 1e3 * angles.max(axis=1),
+                "RMS orientation error [mrad]": 1e3 * np.sqrt((angles**2).mean(axis=1)),
+            }
+        )
+    else:
+        position["Table 1: mean of |e|₁ [mm]"] = 1e3 * np.array(
+            [np.abs(t.e).sum(axis=1).mean() for t in trials]
+        )
+    assert len(panels) == len(expected)
+    for ax, series in zip(panels, expected, strict=True):
+        lines = ax.get_lines()
+        assert [ln.get_label() for ln in lines] == list(series)
+        for line, values in zip(lines, series.values(), strict=True):
+            np.testing.assert_array_equal(line.get_xdata(), index[values > 0])
+            np.testing.assert_allclose(line.get_ydata(), values[values > 0], rtol=1e-9, atol=1e-12)
     # paths.png: each trial's measured path, then the reference
     planes = [(0, 1)] if task.name == "xy" else [(0, 1), (0, 2)]
     axes = drawn["paths.png"].axes
@@ -71,16 +93,34 @@ def check_plots(drawn: dict, directory: Path, trials, reference, task, robot) ->
         np.testing.assert_array_equal(
             np.column_stack([lines[-1].get_xdata(), lines[-1].get_ydata()]), ref[:, [a, b]]
         )
-    # joints.png: one panel per joint, each trial's joint values per sample
+    # joints.png: one panel per joint, each trial's joint values per sample, the panel scaled to
+    # the joint's motion (no flat traces: they span a fifth of it or more), a limit in view a line
     axes = drawn["joints.png"].axes
     assert len(axes) == robot.nq
     for j, ax in enumerate(axes):
         assert ax.get_ylabel() == robot.joint_names[j]
-        lines = ax.get_lines()
+        lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == len(trials[0].theta)]
         assert len(lines) == len(trials)
         for line, trial in zip(lines, trials, strict=True):
             np.testing.assert_array_equal(line.get_xdata(), np.arange(len(trial.theta)))
             np.testing.assert_array_equal(line.get_ydata(), trial.theta[:, j])
+        values = np.concatenate([t.theta[:, j] for t in trials])
+        bottom, top = ax.get_ylim()
+        assert bottom <= values.min() and values.max() <= top
+        assert np.ptp(values) >= 0.2 * (top - bottom) or top - bottom <= 0.06, (
+            robot.joint_names[j],
+            bottom,
+            top,
+        )
+        limit_lines = {float(ln.get_ydata()[0]) for ln in ax.get_lines() if ln not in lines}
+        for limit in (robot.lower[j], robot.upper[j]):
+            assert (limit in limit_lines) == bool(np.isfinite(limit) and bottom <= limit <= top)
+
+
+def _angle(q_a, q_b) -> float:
+    """The angle [rad] of the rotation between two unit quaternions (x, y, z, w)."""
+    cos = abs(float(np.dot(q_a, q_b))) / float(np.linalg.norm(q_a) * np.linalg.norm(q_b))
+    return 2.0 * float(np.arccos(min(1.0, cos)))
 
 
 def _rotation(quaternion_xyzw) -> np.ndarray:

@@ -3,6 +3,8 @@ stored in its run directory (every trial, the resumed ones included), not just s
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 from run_outputs import PLOTS, capture_plots, check_plots, check_replay
 
@@ -135,3 +137,42 @@ def test_a_missing_mesh_is_refused_before_trial_1_with_the_search_path(tmp_path,
     assert "disc.stl" in capsys.readouterr().err
     monkeypatch.setenv("ROS_PACKAGE_PATH", str(packages))
     assert main(["replay", str(run), "--html", str(html)]) == 0 and html.is_file()
+
+
+def test_the_pose_table_gives_position_in_mm_and_orientation_in_mrad_as_status_does(tmp_path, capsys):
+    """``run`` and ``status`` on the pose task: the largest and the rms distance of the measured
+    tool from the reference [mm] and the rotation between them [mrad], each trial's, from the
+    trial files' samples (4 significant digits)."""
+    import pinocchio as pin
+
+    from ilc_pin.wear import make_wear_spec, write_worn_urdf
+
+    nominal = bundled_urdf("planar_4link_nominal").parent / "arm6_nominal.urdf"
+    spec = make_wear_spec([], ["joint3=0,0,0.002"], 0.0, 0, ["joint2=0.003"])
+    write_worn_urdf(nominal, tmp_path / "worn.urdf", spec)
+    run = tmp_path / "r"
+    argv = ["run", "--nominal", str(nominal), "--actual", str(tmp_path / "worn.urdf"), "--max-trials", "2"]
+    assert main([*argv, "--out", str(run)]) == 1
+    shown = capsys.readouterr().out
+    assert main(["status", str(run)]) == 0
+    status = capsys.readouterr().out
+    header = "trial   gamma pos max [mm] pos rms [mm] rot max [mrad] rot rms [mrad] active viol  IK status"
+    reference = np.loadtxt(run / "reference.csv", delimiter=",", skiprows=1)
+    trials = RunDirectory.open(run).trials()
+    for out in (shown, status):
+        assert header in out.splitlines()
+        rows = re.findall(r"^ +(\d+) +\S+ +(\S+) +(\S+) +(\S+) +(\S+) +\d+ +\d+  ", out, re.M)
+        assert [int(r[0]) for r in rows] == [1, 2]
+        for row, t in zip(rows, trials, strict=True):
+            dist = np.linalg.norm(t.y[:, :3] - reference[:, :3], axis=1)
+            angle = np.array(
+                [
+                    np.linalg.norm(pin.log3(pin.XYZQUATToSE3(a).rotation.T @ pin.XYZQUATToSE3(b).rotation))
+                    for a, b in zip(t.y, reference, strict=True)
+                ]
+            )
+            want = 1e3 * np.array(
+                [dist.max(), np.sqrt(np.mean(dist**2)), angle.max(), np.sqrt(np.mean(angle**2))]
+            )
+            np.testing.assert_allclose([float(v) for v in row[1:]], want, rtol=5e-4)
+    assert 1e3 * np.sqrt(np.mean(angle**2)) < 1e3 * 0.003  # trial 2 learnt most of the 3 mrad

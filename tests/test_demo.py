@@ -41,19 +41,18 @@ def test_demo_prints_the_url_and_table_and_writes_the_replay_and_plots_of_its_tr
     trials = result.trials
     assert len(trials) == 2 and any(t.active_mask.any() for t in trials)  # the limits are hit
 
-    # the table: one row per trial, with that trial's numbers
+    # the table: one row per trial, with that trial's numbers in mm: the largest and the rms
+    # distance of the tool from the reference, Table 1's mean L1 norm
+    assert "trial   gamma   max [mm]   rms [mm] mean L1 [mm] active viol  IK status" in out
     rows = re.findall(r"^ +(\d+) +(\S+) +(\S+) +(\S+) +(\S+) +(\d+) +(\d+)  ", out, re.M)
     assert [int(r[0]) for r in rows] == [t.index for t in trials]
     for row, t in zip(rows, trials, strict=True):
         gamma = "-" if np.all(np.isnan(t.gamma)) else f"{np.mean(t.gamma):.3g}"
-        assert row[1:] == (
-            gamma,
-            f"{t.norms['eq15']:.3e}",
-            f"{t.norms['table1']:.3e}",
-            f"{t.norms['max']:.3e}",
-            str(t.active_bounds),
-            str(t.violations),
-        ), row
+        distance = np.linalg.norm(t.y - reference, axis=1)  # [m]
+        mm = [1e3 * distance.max(), 1e3 * np.sqrt(np.mean(distance**2)), 1e3 * t.norms["table1"]]
+        assert row[1] == gamma and row[5:] == (str(t.active_bounds), str(t.violations)), row
+        np.testing.assert_allclose([float(v) for v in row[2:5]], mm, rtol=5e-4)
+        assert all(len(v.replace(".", "").lstrip("0")) == 4 for v in row[2:5]), row  # 4 digits
     assert f"{result.status}: {result.reason}; limit violations: {result.violations}" in out
 
     html = tmp_path / "demo" / "replay.html"

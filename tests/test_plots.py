@@ -42,15 +42,56 @@ def test_write_run_plots_writes_the_three_figures_of_the_trials(trials, tmp_path
         assert pixels.shape[0] > 300 and pixels.shape[1] > 400
 
 
-def test_error_figure_is_log_scale_with_every_norm_per_trial(trials):
+def test_error_figure_is_log_scale_in_mm_with_the_distances_to_the_reference(trials):
     ax = error_figure(trials).axes[0]
-    assert ax.get_yscale() == "log"
+    assert ax.get_yscale() == "log" and ax.get_ylabel() == "position error [mm]"
+    distance = np.array([np.linalg.norm(t.y - REF, axis=1) for t in trials])  # [m]
+    expected = {
+        "max position error [mm]": 1e3 * distance.max(axis=1),
+        "RMS position error [mm]": 1e3 * np.sqrt(np.mean(distance**2, axis=1)),
+        "Table 1: mean of |e|₁ [mm]": 1e3 * np.array([np.abs(t.y - REF).sum(axis=1).mean() for t in trials]),
+    }
     lines = ax.get_lines()
-    norms = [n for n in trials[0].norms if n != "metric"]
-    assert len(lines) == len(norms)
-    for line, name in zip(lines, norms, strict=True):
+    assert [ln.get_label() for ln in lines] == list(expected)
+    for line, values in zip(lines, expected.values(), strict=True):
         np.testing.assert_array_equal(line.get_xdata(), [t.index for t in trials])
-        np.testing.assert_allclose(line.get_ydata(), [t.norms[name] for t in trials])
+        np.testing.assert_allclose(line.get_ydata(), values, rtol=1e-9)
+
+
+def test_the_pose_task_plots_position_in_mm_and_orientation_in_mrad_apart(tmp_path):
+    """A 6-joint arm with a 3 mrad encoder offset on a pose reference: two panels, the distance of
+    the tool positions [mm] and the rotation angle between the orientations [mrad], from the
+    samples themselves."""
+    import pinocchio as pin
+
+    from ilc_pin.task import PoseTask
+    from ilc_pin.wear import make_wear_spec, write_worn_urdf
+
+    spec = make_wear_spec([], ["joint3=0,0,0.002"], 0.0, 0, ["joint2=0.003"])
+    write_worn_urdf(URDF / "arm6_nominal.urdf", tmp_path / "worn.urdf", spec)
+    nominal, worn = load_robot(URDF / "arm6_nominal.urdf", "tool"), load_robot(tmp_path / "worn.urdf", "tool")
+    task = PoseTask()
+    q = np.linspace(0.2, 0.5, 6) + 0.05 * np.sin(np.linspace(0, 6, 8))[:, None]  # (8, 6)
+    ref = np.array([task.measure(nominal, qj) for qj in q])
+    plant = KinematicPlant(worn, task)
+    trials = run_ilc(IKSolver(nominal, task), plant, ref, 1.0, tol=0.0, max_trials=2, theta0=q[0]).trials
+    position, orientation = error_figure(trials, task).axes
+    assert position.get_ylabel() == "position error [mm]"
+    assert orientation.get_ylabel() == "orientation error [mrad]"
+    dist = np.array([np.linalg.norm(t.y[:, :3] - ref[:, :3], axis=1) for t in trials])
+
+    def angle(a, b):
+        return np.linalg.norm(pin.log3(pin.XYZQUATToSE3(a).rotation.T @ pin.XYZQUATToSE3(b).rotation))
+
+    angles = np.array([[angle(a, b) for a, b in zip(t.y, ref, strict=True)] for t in trials])
+    for ax, values, unit in ((position, dist, "mm"), (orientation, angles, "mrad")):
+        largest, rms = ax.get_lines()
+        np.testing.assert_allclose(largest.get_ydata(), 1e3 * values.max(axis=1), rtol=1e-9, atol=1e-7)
+        np.testing.assert_allclose(
+            rms.get_ydata(), 1e3 * np.sqrt(np.mean(values**2, axis=1)), rtol=1e-9, atol=1e-7
+        )
+        assert unit in largest.get_label() and unit in rms.get_label()
+    assert 1e3 * angles[0].max() > 1.0  # the offset shows: more than 1 mrad in trial 1
 
 
 def test_paths_figure_draws_the_reference_and_each_trial(trials):
@@ -76,24 +117,49 @@ def test_paths_figure_adds_an_x_z_view_for_3d_tasks(trials):
     np.testing.assert_allclose(fig.axes[1].get_lines()[-1].get_ydata(), y3[:, 2])
 
 
-def test_joints_figure_shades_the_regions_beyond_each_limit(trials):
+def test_joints_figure_draws_the_limits_in_view_and_shades_beyond_them(trials):
     fig = joints_figure(trials, WORN4)
     assert len(fig.axes) == WORN4.nq
-    for j, ax in enumerate(fig.axes):
-        spans = sorted((p.get_y(), p.get_y() + p.get_height()) for p in ax.patches)  # data units in y
-        assert len(spans) == 2  # below the lower and above the upper limit
-        assert spans[0][1] == pytest.approx(WORN4.lower[j]) and spans[1][0] == pytest.approx(WORN4.upper[j])
-        assert all(p.get_facecolor()[:3] == pytest.approx((0.82, 0.82, 0.82)) for p in ax.patches)
-        for line, trial in zip(ax.get_lines(), trials, strict=True):
-            np.testing.assert_allclose(line.get_ydata(), trial.theta[:, j])
-    # the limits are active in this run: some trajectory touches a band
+    # the limits are active in this run: some trajectories run along a limit
     touching = [
         j
         for j in range(WORN4.nq)
-        if any(np.isclose(t.theta[:, j], WORN4.upper[j]).any() for t in trials)
-        or any(np.isclose(t.theta[:, j], WORN4.lower[j]).any() for t in trials)
+        if any(np.isclose(t.theta[:, j], [[WORN4.lower[j]], [WORN4.upper[j]]]).any() for t in trials)
     ]
     assert touching
+    for j, ax in enumerate(fig.axes):
+        bottom, top = ax.get_ylim()
+        traces = ax.get_lines()[-len(trials) :]
+        for line, trial in zip(traces, trials, strict=True):
+            np.testing.assert_allclose(line.get_ydata(), trial.theta[:, j])
+        drawn = sorted(float(ln.get_ydata()[0]) for ln in ax.get_lines()[: -len(trials)])
+        shown = [v for v in (WORN4.lower[j], WORN4.upper[j]) if bottom <= v <= top]
+        assert drawn == pytest.approx(sorted(shown))  # a red line at each limit in view ...
+        assert len(ax.patches) == len(shown)  # ... and the region beyond it grey
+        assert all(p.get_facecolor()[:3] == pytest.approx((0.82, 0.82, 0.82)) for p in ax.patches)
+        if j in touching:
+            assert shown, j
+
+
+def test_each_joint_panel_is_scaled_to_its_motion_not_to_its_limits():
+    """The UR5's joints turn by a few tenths of a radian within limits of +-2 pi: each panel spans
+    its joint's motion (padded), the far limits are written, not drawn."""
+    from ilc_pin.robots import load_example_robot
+
+    ur5, task = load_example_robot("ur5"), PositionTask()
+    home = np.array([0.0, -1.571, 1.571, -1.571, -1.571, 0.0])
+    s = np.linspace(0, 2 * np.pi, 12)
+    ref = ur5.placement(home).translation + 0.05 * np.column_stack([np.cos(s), np.sin(s), np.zeros(12)])
+    solver = IKSolver(ur5, task, theta_rest=home)
+    trials = run_ilc(solver, KinematicPlant(ur5, task), ref, 1.0, tol=0.0, max_trials=1, theta0=home).trials
+    fig = joints_figure(trials, ur5)
+    for j, ax in enumerate(fig.axes):
+        values = trials[0].theta[:, j]
+        bottom, top = ax.get_ylim()
+        assert bottom <= values.min() and values.max() <= top
+        assert top - bottom <= 1.3 * np.ptp(values) + 0.02 + 1e-12, (ur5.joint_names[j], bottom, top)
+        assert len(ax.get_lines()) == 1 and not ax.patches  # no limit in view
+        assert "out of view" in ax.texts[0].get_text()
 
 
 def test_unbounded_joints_get_no_band(trials):

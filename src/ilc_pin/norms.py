@@ -12,10 +12,12 @@ The paper defines one metric (Eq. 15) but prints another in Table 1:
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+import pinocchio as pin
 
-__all__ = ["NORMS", "eq15", "max_error", "rms", "table1"]
+__all__ = ["NORMS", "ErrorParts", "eq15", "error_parts", "max_error", "rms", "table1"]
 
 
 def _as2d(e: np.ndarray) -> np.ndarray:
@@ -51,3 +53,48 @@ def rms(e: np.ndarray) -> float:
 
 NORMS = {"eq15": eq15, "table1": table1, "max": max_error, "rms": rms}
 """Stopping metrics by name."""
+
+
+class ErrorParts(NamedTuple):
+    """A trial's errors in engineering terms, per sample (NaN where not measured).
+
+    ``position`` (N,): the distance between the reference and the measured tool position [m];
+    ``orientation`` (N,): the angle of the rotation between them [rad] (the pose task; None for
+    the ``xy`` and ``position`` tasks).
+    """
+
+    position: np.ndarray
+    orientation: np.ndarray | None
+
+    def summary(self) -> dict[str, float]:
+        """``max`` and ``rms`` of each part over the measured samples: ``position_max``,
+        ``position_rms`` [m] and, for poses, ``orientation_max``, ``orientation_rms`` [rad]
+        (NaN when nothing is measured)."""
+        out = {}
+        for name, values in (("position", self.position), ("orientation", self.orientation)):
+            if values is None:
+                continue
+            v = values[~np.isnan(values)]
+            out[f"{name}_max"] = float(v.max()) if len(v) else math.nan
+            out[f"{name}_rms"] = float(np.sqrt(np.mean(v**2))) if len(v) else math.nan
+        return out
+
+
+def error_parts(e: np.ndarray) -> ErrorParts:
+    """Split a trial's errors ``e`` (N, dim) into position and orientation errors.
+
+    ``xy`` and ``position`` tasks (2 or 3 columns, [m]): ``||e(j)||``. The pose task (6 columns,
+    the twist ``e = log6(T_y^-1 T_ref)``): the position error is ``||Exp6(e(j)).translation||``,
+    which is ``||R_y^T (p_ref - p_y)|| = ||p_ref - p_y||`` exactly (not the twist's linear part,
+    which differs from it at second order), and the orientation error ``||e_rot(j)||``, the angle of
+    ``R_y^T R_ref``.
+    """
+    e = np.asarray(e, dtype=float)
+    e = e.reshape(1, -1) if e.ndim == 1 else e
+    if e.shape[1] != 6:
+        return ErrorParts(np.linalg.norm(e, axis=1), None)
+    position = np.full(len(e), np.nan)
+    for j, twist in enumerate(e):
+        if not np.isnan(twist).any():
+            position[j] = float(np.linalg.norm(pin.exp6(twist).translation))
+    return ErrorParts(position, np.linalg.norm(e[:, 3:], axis=1))

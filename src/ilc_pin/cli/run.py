@@ -187,6 +187,13 @@ _METRIC_NAMES = {
 }
 
 
+def _metric_unit(metric: str, task: str) -> str:
+    """The unit of ``--tol`` for ``metric`` on ``task`` (the pose task's error is a twist)."""
+    if task == "pose":
+        return "(m and rad in one twist norm)" if metric != "eq15" else "(m^2 and rad^2, a twist's)"
+    return "m^2" if metric == "eq15" else "m"
+
+
 def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
     nom, act = exp.nominal, exp.actual
     print(f"nominal: {nom.name} ({exp.nominal_urdf}), {nom.nq} joints, end-effector {nom.frame_name!r}")
@@ -223,8 +230,8 @@ def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
     metric = _METRIC_NAMES.get(exp.metric, exp.metric)
     law = "" if exp.law == "paper" else "Eq. 14 on the model identified from the trials so far, "
     print(
-        f"learn:   {law}gamma {exp.resolved['gamma']}; stop when the {metric} < {exp.tol:g} or after "
-        f"{exp.max_trials} trials"
+        f"learn:   {law}gamma {exp.resolved['gamma']}; stop when the {metric} < {exp.tol:g} "
+        f"{_metric_unit(exp.metric, exp.task.name)} or after {exp.max_trials} trials"
     )
     if exp.noise:
         print(f"noise:   {exp.noise:g} [m per coordinate, rad for orientation], seed {exp.seed}")

@@ -1,4 +1,5 @@
-"""Console output that follows the learning loop: the per-trial table (like the paper's Table 1)."""
+"""Console output that follows the learning loop: the per-trial table (like the paper's Table 1),
+errors in mm and mrad."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ from typing import TextIO
 import numpy as np
 
 from ..ilc import TrialRecord
+from ..norms import error_parts
 
 __all__ = ["TrialTable", "format_status_counts"]
 
@@ -19,18 +21,22 @@ def format_status_counts(counts: dict[str, int]) -> str:
     return ", ".join(f"{_SHORT.get(k, k)} {v}" for k, v in sorted(counts.items())) or "-"
 
 
+def _mm(value: float) -> str:
+    """A length [m] in mm, or an angle [rad] in mrad, to 4 significant digits."""
+    return "-" if value != value else f"{1e3 * value:#.4g}"
+
+
 class TrialTable:
-    """An observer printing one row per completed trial.
+    """An observer printing one row per completed trial, errors in mm and mrad.
 
-    Columns: trial, gamma, Eq. 15 norm, Table 1 norm (mean L1), max error, active bounds
-    (sample-joint pairs at a limit), IK statuses, limit violations; with ``law``, the learning law
-    that made the trial's desired poses (``paper``, ``model``, or the fallback and its reason).
+    Columns: trial, gamma; the ``xy`` and ``position`` tasks: the largest and the rms position
+    error [mm] and Table 1's mean L1 norm [mm]; the pose task: the largest and the rms position
+    error [mm] and orientation error [mrad] (:func:`ilc_pin.norms.error_parts`); then active
+    bounds (sample-joint pairs at a limit), limit violations, IK statuses; with ``measured``, the
+    samples measured; with ``law``, the learning law that made the trial's desired poses
+    (``paper``, ``model``, or the fallback and its reason). The trial files keep the norms in the
+    task's units (m, a twist for poses): ``--tol`` applies to those.
     """
-
-    header = (
-        f"{'trial':>5} {'gamma':>7} {'eq15':>10} {'mean L1':>10} {'max err':>10} "
-        f"{'active':>6} {'viol':>4}  IK status"
-    )
 
     def __init__(self, stream: TextIO | None = None, *, law: bool = False, measured: bool = False):
         self.stream = stream or sys.stdout
@@ -38,19 +44,39 @@ class TrialTable:
         self.measured = measured  # add the count of measured samples (a real robot's tracker)
         self._printed_header = False
 
+    @staticmethod
+    def header(pose: bool) -> str:
+        """The column names (``pose``: position and orientation apart)."""
+        errors = (
+            f"{'pos max [mm]':>12} {'pos rms [mm]':>12} {'rot max [mrad]':>14} {'rot rms [mrad]':>14}"
+            if pose
+            else f"{'max [mm]':>10} {'rms [mm]':>10} {'mean L1 [mm]':>12}"
+        )
+        return f"{'trial':>5} {'gamma':>7} {errors} {'active':>6} {'viol':>4}  IK status"
+
     def __call__(self, trial: TrialRecord) -> None:
+        parts = error_parts(trial.e)
+        pose = parts.orientation is not None
         if not self._printed_header:
             print(
-                self.header + ("  measured" if self.measured else "") + ("  law" if self.law else ""),
+                self.header(pose) + ("  measured" if self.measured else "") + ("  law" if self.law else ""),
                 file=self.stream,
             )
             self._printed_header = True
         g = trial.gamma
         gamma = "-" if np.all(np.isnan(g)) else f"{float(np.mean(g)):.3g}"
-        n = trial.norms
+        s = parts.summary()
+        if pose:
+            errors = (
+                f"{_mm(s['position_max']):>12} {_mm(s['position_rms']):>12} "
+                f"{_mm(s['orientation_max']):>14} {_mm(s['orientation_rms']):>14}"
+            )
+        else:
+            errors = (
+                f"{_mm(s['position_max']):>10} {_mm(s['position_rms']):>10} {_mm(trial.norms['table1']):>12}"
+            )
         print(
-            f"{trial.index:>5} {gamma:>7} {n['eq15']:>10.3e} {n['table1']:>10.3e} "
-            f"{n['max']:>10.3e} {trial.active_bounds:>6} {trial.violations:>4}  "
+            f"{trial.index:>5} {gamma:>7} {errors} {trial.active_bounds:>6} {trial.violations:>4}  "
             f"{format_status_counts(trial.ik_status)}"
             + (f"  {len(trial.theta) - trial.unmeasured}/{len(trial.theta)}" if self.measured else "")
             + (f"  {trial.law}" if self.law else ""),

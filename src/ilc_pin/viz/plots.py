@@ -3,10 +3,13 @@
 Three figures, each a pure function of the trial records, the reference and the robot's bounds:
 
 =============  ==========================================================================
-errors.png     every error norm of :data:`ilc_pin.norms.NORMS` per trial, log scale
+errors.png     the error per trial, log scale: the largest and the rms position error [mm]
+               (and Table 1's mean L1 norm [mm]); the pose task: position [mm] and
+               orientation [mrad] in two panels (:func:`ilc_pin.norms.error_parts`)
 paths.png      the reference and the measured path of every trial (x-y; plus x-z in 3-D)
-joints.png     each joint's trajectory per trial against the sample index, the region
-               outside ``[lower, upper]`` shaded grey (the limit bands)
+joints.png     each joint's trajectory per trial against the sample index, each panel
+               scaled to that joint's motion; its limits drawn (red, the region beyond
+               shaded grey) when in view, else written in the panel
 =============  ==========================================================================
 
 Trials are coloured by a ramp from the first (pale) to the last (dark); the last trial is drawn
@@ -24,20 +27,31 @@ import numpy as np
 from ..errors import ConfigurationError, InvalidReference
 from ..files import ensure_dir, write_bytes_atomic
 from ..ilc import TrialRecord
+from ..norms import error_parts
 from ..robot import Robot
 from ..task import Task
 
-__all__ = ["error_figure", "joints_figure", "paths_figure", "save", "write_run_plots"]
+__all__ = [
+    "error_figure",
+    "error_series",
+    "joint_view",
+    "joints_figure",
+    "paths_figure",
+    "save",
+    "write_run_plots",
+]
 
 LIMIT_GREY = "0.82"
 REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.4, "label": "reference"}
-NORM_LABELS = {
-    "eq15": "Eq. 15: mean of |e|² [m²]",
-    "table1": "Table 1: mean of |e|₁ [m]",
-    "max": "max |e| [m]",
-    "rms": "RMS |e| [m]",
+LIMIT_RED = "#c0392b"
+ERROR_LABELS = {
+    "position_max": "max position error [mm]",
+    "position_rms": "RMS position error [mm]",
+    "table1": "Table 1: mean of |e|₁ [mm]",
+    "orientation_max": "max orientation error [mrad]",
+    "orientation_rms": "RMS orientation error [mrad]",
 }
-"""Legend entries; for the pose task the error is a twist (m and rad), so the units are mixed."""
+"""Legend entries of errors.png (each in the unit of its panel's axis)."""
 
 
 def _figure(width: float, height: float):
@@ -67,29 +81,54 @@ def _check(trials: Sequence[TrialRecord], reference: np.ndarray, task: Task) -> 
     return reference
 
 
-def error_figure(trials: Sequence[TrialRecord], task: Task | None = None):
-    """The error norms per trial on a log scale (a matplotlib ``Figure``).
+def error_series(trials: Sequence[TrialRecord]) -> list[dict[str, np.ndarray]]:
+    """The series errors.png draws, per panel: label key -> values per trial [mm or mrad]
+    (position: max, rms and Table 1's mean L1 norm; the pose task: position max and rms, then
+    orientation max and rms)."""
+    parts = [error_parts(t.e).summary() for t in trials]
+    if "orientation_max" in parts[0]:
+        names = [("position_max", "position_rms"), ("orientation_max", "orientation_rms")]
+    else:
+        names = [("position_max", "position_rms", "table1")]
+    out = []
+    for panel in names:
+        out.append(
+            {
+                name: 1e3
+                * np.array(
+                    [
+                        t.norms["table1"] if name == "table1" else p[name]
+                        for t, p in zip(trials, parts, strict=True)
+                    ]
+                )
+                for name in panel
+            }
+        )
+    return out
 
-    One line per norm in the records (``eq15``, ``table1``, ``max``, ``rms``: see
-    :mod:`ilc_pin.norms`); zeros are left out, as a log axis cannot show them.
-    """
+
+def error_figure(trials: Sequence[TrialRecord], task: Task | None = None):
+    """The error per trial on a log scale (a matplotlib ``Figure``): :func:`error_series`, one
+    panel per unit (mm; for the pose task mm and mrad); zeros are left out, as a log axis
+    cannot show them. ``task`` is not needed (the errors' width tells the pose task)."""
     if not trials:
         raise ConfigurationError("no trials to plot")
-    fig = _figure(6.4, 4.2)
-    ax = fig.add_subplot()
+    panels = error_series(trials)
+    fig = _figure(6.4 if len(panels) == 1 else 10.4, 4.2)
     index = np.array([t.index for t in trials])
-    for name in (n for n in trials[0].norms if n != "metric"):
-        values = np.array([t.norms[name] for t in trials], dtype=float)
-        keep = values > 0
-        ax.plot(index[keep], values[keep], marker="o", label=NORM_LABELS.get(name, name))
-    ax.set_yscale("log")
-    ax.set_xlabel("trial")
-    pose = task is not None and task.name == "pose"
-    ax.set_ylabel("tracking error" + (" (pose twist: m and rad mixed)" if pose else ""))
-    ax.set_xticks(index)
-    ax.set_title("Error per trial")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize="small")
+    for k, series in enumerate(panels):
+        ax = fig.add_subplot(1, len(panels), k + 1)
+        for name, values in series.items():
+            keep = values > 0
+            ax.plot(index[keep], values[keep], marker="o", label=ERROR_LABELS[name])
+        ax.set_yscale("log")
+        ax.set_xlabel("trial")
+        rotation = "orientation_max" in series
+        ax.set_ylabel("orientation error [mrad]" if rotation else "position error [mm]")
+        ax.set_xticks(index)
+        ax.set_title("Orientation error per trial" if rotation else "Position error per trial")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="small")
     return fig
 
 
@@ -133,11 +172,27 @@ def paths_figure(trials: Sequence[TrialRecord], reference: np.ndarray, task: Tas
     return fig
 
 
-def joints_figure(trials: Sequence[TrialRecord], robot: Robot):
-    """Joint values per sample for every trial, one panel per joint [rad or m].
+def joint_view(values: np.ndarray, lower: float, upper: float) -> tuple[float, float]:
+    """The y-range of a joint's panel: its values' range padded by 15 % (at least 0.01 rad or m
+    on each side), widened to a limit that lies within one more span of it (so that a limit the
+    trajectory approaches shows), never to a limit farther away."""
+    lo, hi = float(np.min(values)), float(np.max(values))
+    pad = max(0.15 * (hi - lo), 0.01)
+    bottom, top = lo - pad, hi + pad
+    span = top - bottom
+    if np.isfinite(lower) and bottom - span <= lower < bottom:
+        bottom = lower - 0.1 * span
+    if np.isfinite(upper) and top < upper <= top + span:
+        top = upper + 0.1 * span
+    return bottom, top
 
-    The grey bands are the forbidden regions ``q < lower`` and ``q > upper`` (none for an
-    unbounded side); a trajectory touching a band sits at its limit.
+
+def joints_figure(trials: Sequence[TrialRecord], robot: Robot):
+    """Joint values per sample for every trial, one panel per joint [rad or m], each panel scaled
+    to that joint's motion (:func:`joint_view`).
+
+    A limit in view is a red line with the region beyond it shaded grey (a trajectory touching
+    it sits at the limit); limits out of view are written in the panel's corner.
     """
     if not trials:
         raise ConfigurationError("no trials to plot")
@@ -151,22 +206,28 @@ def joints_figure(trials: Sequence[TrialRecord], robot: Robot):
     for j, ax in enumerate(axes):
         values = np.concatenate([t.theta[:, j] for t in trials])
         lo, hi = float(robot.lower[j]), float(robot.upper[j])
-        finite = [v for v in (lo, hi) if np.isfinite(v)]
-        span_lo = min([values.min(), *finite])
-        span_hi = max([values.max(), *finite])
-        pad = 0.15 * max(span_hi - span_lo, 1e-3)
-        bottom, top = span_lo - pad, span_hi + pad
-        if np.isfinite(lo):
-            ax.axhspan(bottom, lo, color=LIMIT_GREY, zorder=0, label="beyond limit")
-        if np.isfinite(hi):
-            ax.axhspan(hi, top, color=LIMIT_GREY, zorder=0)
+        bottom, top = joint_view(values, lo, hi)
+        off = []
+        for limit, beyond in ((lo, (bottom, lo)), (hi, (hi, top))):
+            if not np.isfinite(limit):
+                continue
+            if bottom <= limit <= top:
+                ax.axhspan(*beyond, color=LIMIT_GREY, zorder=0)
+                ax.axhline(limit, color=LIMIT_RED, linewidth=1.0, zorder=1)
+            else:
+                off.append(f"{limit:+.3g}")
         for k, trial in enumerate(trials):
             last = k == len(trials) - 1
-            ax.plot(samples, trial.theta[:, j], color=colors[k], linewidth=2.0 if last else 1.0)
+            ax.plot(samples, trial.theta[:, j], color=colors[k], linewidth=2.0 if last else 1.0, zorder=2)
         ax.set_ylim(bottom, top)
         ax.set_ylabel(robot.joint_names[j], fontsize="small")
         ax.grid(True, alpha=0.3)
-    axes[0].set_title(f"Joint trajectories of {robot.name} (grey: beyond the limits)")
+        if off:
+            ax.text(
+                0.99, 0.04, f"limits {' / '.join(off)} out of view", transform=ax.transAxes,
+                ha="right", va="bottom", fontsize="x-small", color="0.35",
+            )  # fmt: skip
+    axes[0].set_title(f"Joint trajectories of {robot.name} (red: a limit, grey: beyond it)")
     axes[-1].set_xlabel("sample")
     return fig
 
