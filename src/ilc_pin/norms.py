@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-__all__ = ["NORMS", "ErrorParts", "eq15", "error_parts", "max_error", "rms", "table1"]
+__all__ = ["ErrorParts", "NORMS", "eq15", "error_parts", "max_error", "rms", "table1"]
 
 
 def _as2d(e: np.ndarray) -> np.ndarray:
