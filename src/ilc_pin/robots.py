@@ -20,7 +20,7 @@ from .errors import RobotLoadError
 if TYPE_CHECKING:  # Pinocchio only when a robot is loaded: the CLI's --help lists these names
     from .robot import Robot
 
-__all__ = ["EXAMPLE_ROBOTS", "ExampleRobot", "example_robot_dir", "load_example_robot"]
+__all__ = ["EXAMPLE_ROBOTS", "ExampleRobot", "example_robot_dir", "example_robot_urdf", "load_example_robot"]
 
 
 @dataclass(frozen=True)
@@ -111,6 +111,15 @@ def example_robot_dir() -> Path:
             idx = len(parts) - 1 - parts[::-1].index("robots")
             return path.parents[len(parts) - 1 - idx - 1]
     raise RobotLoadError("example-robot-data", "the installed distribution contains no robots folder")
+
+
+def example_robot_urdf(name: str) -> tuple[Path, tuple[str, ...]]:
+    """``(URDF path, package dirs)`` of the example-robot-data arm ``name``: the file to read and
+    the folder its ``package://example-robot-data/...`` mesh URIs resolve in."""
+    if name not in EXAMPLE_ROBOTS:
+        raise RobotLoadError(name, f"unknown robot; known: {', '.join(EXAMPLE_ROBOTS)}")
+    robots = example_robot_dir()
+    return robots / EXAMPLE_ROBOTS[name].urdf, (str(robots.parents[1]),)
 
 
 def load_example_robot(

@@ -1,4 +1,5 @@
-"""``ilc-pin wear NOMINAL.urdf -o WORN.urdf``: a worn twin of a robot description.
+"""``ilc-pin wear NOMINAL.urdf -o WORN.urdf`` (or ``--robot NAME``): a worn twin of a robot
+description.
 
 ``--scale JOINT=FACTOR`` multiplies the translation of JOINT's origin (the preceding link),
 ``--offset JOINT=dx,dy,dz`` adds to it [m], ``--zero-offset JOINT=RAD`` turns a revolute joint's
@@ -11,11 +12,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..robots import EXAMPLE_ROBOTS, example_robot_urdf
+
 __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("nominal", metavar="NOMINAL.urdf", help="the nominal robot description")
+    parser.add_argument("nominal", nargs="?", metavar="NOMINAL.urdf", help="the nominal robot description")
+    parser.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="an example-robot-data arm as the nominal instead: " + ", ".join(EXAMPLE_ROBOTS),
+    )
     parser.add_argument(
         "-o", "--output", required=True, metavar="WORN.urdf", help="where to write the worn URDF"
     )
@@ -55,16 +63,24 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import ConfigurationError
     from ..wear import make_wear_spec, write_worn_urdf
 
+    if (args.nominal is None) == (args.robot is None):
+        raise ConfigurationError("give the nominal as NOMINAL.urdf or as --robot NAME (one of them)")
+    nominal = args.nominal if args.robot is None else example_robot_urdf(args.robot)[0]
     spec = make_wear_spec(args.scale, args.offset, args.random, args.seed, args.zero_offset)
     if spec.empty:
         raise ConfigurationError("nothing to wear: give --scale, --offset, --zero-offset or --random")
-    if Path(args.output).absolute() == Path(args.nominal).absolute():
+    if Path(args.output).absolute() == Path(nominal).absolute():
         raise ConfigurationError(f"-o {args.output} would overwrite the nominal file; choose another name")
-    worn = write_worn_urdf(args.nominal, args.output, spec, name=args.name)
+    worn = write_worn_urdf(nominal, args.output, spec, name=args.name)
     print(f"wrote {args.output} (robot {worn.name!r}): {len(worn.changes)} joint origins changed")
     for c in worn.changes:
         before = " ".join(f"{v:+.6f}" for v in c.before)
         after = " ".join(f"{v:+.6f}" for v in c.after)
         turned = f", turned {1000 * c.zero:+.3f} mrad about its axis" if c.zero else ""
         print(f"  {c.joint}: xyz {before} -> {after}  (moved {1000 * c.delta:.3f} mm{turned})")
+    if args.robot is not None:
+        print(
+            f"meshes: package:// URIs of example-robot-data, found with --robot {args.robot} as the nominal "
+            f"(ilc-pin run --robot {args.robot} --actual {args.output}) or with --package-dir"
+        )
     return 0
