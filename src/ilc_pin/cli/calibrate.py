@@ -24,6 +24,7 @@ from ..calibration import Calibration, Finding, Parameter, calibrate, difference
 from ..errors import ConfigurationError, OutputError
 from ..files import to_jsonable, write_bytes_atomic, write_json_atomic
 from ..robot import Robot, load_robot
+from ..robots import EXAMPLE_ROBOTS, example_robot_urdf
 from ..runs.session import RunSession
 from ..wear import patch_urdf
 from .flags import pick_trials
@@ -46,6 +47,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "from a measurement campaign (instead of RUN_DIR): markers on a link, measured by a tracker"
     )
     campaign.add_argument("--nominal", metavar="URDF", help="the nominal robot description")
+    campaign.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="an example-robot-data arm as the nominal: " + ", ".join(EXAMPLE_ROBOTS),
+    )
     campaign.add_argument(
         "--data",
         metavar="CAMPAIGN.csv",
@@ -210,6 +216,12 @@ def _print(cal: Calibration, task: str, truth_change: np.ndarray | None) -> None
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.robot is not None:  # the campaign form's nominal, by name
+        if args.nominal is not None or args.run_dir is not None:
+            raise ConfigurationError(
+                "--robot NAME names a campaign's nominal: give it instead of --nominal URDF, without RUN_DIR"
+            )
+        args.nominal = str(example_robot_urdf(args.robot)[0])
     if _form(args) == "campaign":
         from .calibrate_campaign import run_campaign
 

@@ -1,5 +1,6 @@
-"""``ilc-pin sim-campaign --actual WORN.urdf --markers-on LINK -o CAMPAIGN.csv``: a simulated
-measurement campaign, for trying ``ilc-pin calibrate --data``.
+"""``ilc-pin sim-campaign --actual WORN.urdf --markers-on LINK -o CAMPAIGN.csv`` (or ``--robot
+NAME``, an example-robot-data arm): a simulated measurement campaign, for trying ``ilc-pin
+calibrate --data``.
 
 Draws ``--postures`` postures uniformly within the joint limits of the chain to ``LINK`` (seeded by
 ``--seed``), puts the markers ``--marker X,Y,Z`` (in LINK's frame [m]; default three markers a few
@@ -18,6 +19,7 @@ import numpy as np
 
 from ..errors import ConfigurationError
 from ..robot import load_robot
+from ..robots import EXAMPLE_ROBOTS, example_robot_urdf
 
 __all__ = ["DEFAULT_BASE", "DEFAULT_MARKERS", "add_arguments", "parse_base", "parse_vector", "run"]
 
@@ -26,7 +28,12 @@ DEFAULT_MARKERS = ("0.05,0,0.02", "-0.03,0.04,0.03", "0,-0.05,0.06")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--actual", required=True, metavar="WORN.urdf", help="the robot measured (its truth)")
+    parser.add_argument("--actual", metavar="WORN.urdf", help="the robot measured (its truth)")
+    parser.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="an example-robot-data arm as the robot measured: " + ", ".join(EXAMPLE_ROBOTS),
+    )
     parser.add_argument("--markers-on", required=True, metavar="LINK", help="the link carrying the markers")
     parser.add_argument("-o", "--output", required=True, metavar="CAMPAIGN.csv", help="the file to write")
     parser.add_argument(
@@ -77,16 +84,21 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigurationError(f"--postures {args.postures}: a campaign needs at least 3 postures")
     if not (np.isfinite(args.noise) and args.noise >= 0):
         raise ConfigurationError(f"--noise {args.noise}: SIGMA must be a finite number >= 0 [m]")
+    if (args.actual is None) == (args.robot is None):
+        raise ConfigurationError(
+            "give the robot measured as --actual WORN.urdf or as --robot NAME (one of them)"
+        )
+    actual = args.actual if args.robot is None else example_robot_urdf(args.robot)[0]
     base = parse_base(args.base)
     markers = np.array([parse_vector("--marker X,Y,Z", m, 3) for m in (args.marker or DEFAULT_MARKERS)])
-    robot = load_robot(args.actual, args.markers_on)
+    robot = load_robot(actual, args.markers_on)
     rng = np.random.default_rng(args.seed)
     theta = random_postures(robot, args.postures, rng)
     y = predict_markers(robot, theta, base, markers)
     y = y + rng.normal(0.0, args.noise, y.shape)
     written = write_campaign(args.output, robot.joint_names, theta, y)
     print(
-        f"wrote {written}: {args.postures} postures of {robot.name} ({args.actual}), {len(markers)} markers "
+        f"wrote {written}: {args.postures} postures of {robot.name} ({actual}), {len(markers)} markers "
         f"on {args.markers_on}, noise {args.noise:g} m, seed {args.seed}"
     )
     print(f"truth: base {args.base} (x,y,z [m], roll,pitch,yaw [rad]) in the tracker's frame")
