@@ -63,11 +63,32 @@ def _chain(urdf: URDFModel, robot: Robot) -> list[dict[str, Any]]:
     return chain[::-1]
 
 
-def describe(robot: Robot, urdf_path: Path, urdf: URDFModel | None = None) -> dict[str, Any]:
+def tool_pose(robot: Robot, q, label: str) -> dict[str, Any]:
+    """The end-effector's pose at joints ``q``: position [m] and unit quaternion (x, y, z, w), the
+    columns of a pose reference CSV."""
+    import numpy as np
+    import pinocchio as pin
+
+    q = np.asarray(q, dtype=float)
+    xyzquat = pin.SE3ToXYZQUAT(robot.placement(q))
+    return {
+        "label": label,
+        "q": q,
+        "xyz": xyzquat[:3],
+        "quaternion": xyzquat[3:],
+        "within_limits": robot.within_bounds(q),
+    }
+
+
+def describe(
+    robot: Robot, urdf_path: Path, urdf: URDFModel | None = None, example: str | None = None
+) -> dict[str, Any]:
     """The facts ``ilc-pin info`` prints, as plain data (``urdf``: the file's links and joints,
-    read from ``urdf_path`` when not given)."""
+    read from ``urdf_path`` when not given; ``example``: the example-robot-data name, whose home
+    posture is the start)."""
     import numpy as np
 
+    from ..runs.experiment import auto_start
     from ..urdf_reader import read_urdf
 
     urdf = read_urdf(urdf_path) if urdf is None else urdf
@@ -97,6 +118,8 @@ def describe(robot: Robot, urdf_path: Path, urdf: URDFModel | None = None) -> di
         "fixed_joints": [j.name for j in urdf.joints if j.type == "fixed"],
         "chain": chain,
         "reach": float(sum(c["length"] for c in chain)),
+        "tool_at_start": tool_pose(robot, *auto_start(robot, example)),
+        "tool_at_zero": tool_pose(robot, np.zeros(robot.nq), "the URDF's zero"),
         "frames": frames,
     }
 
@@ -131,6 +154,19 @@ def _print_text(info: dict[str, Any]) -> None:
             f"length {c['length']:.4f} m  (sum {cum:.4f} m)"
         )
     print(f"sum of link lengths to the end-effector: {info['reach']:.4f} m")
+    for key, where in (
+        ("tool_at_start", "at the start of 'ilc-pin run' ({label}: {q})"),
+        ("tool_at_zero", "at {label} ({q})"),
+    ):
+        pose = info[key]
+        q = ", ".join(f"{v:.4g}" for v in pose["q"]) + (
+            "" if pose["within_limits"] else "; outside the limits"
+        )
+        print(
+            f"tool {info['ee']!r} {where.format(label=pose['label'], q=q)}: "
+            f"xyz {' '.join(f'{v:+.4f}' for v in pose['xyz'])} m, "
+            f"quaternion x y z w {' '.join(f'{v:+.4f}' for v in pose['quaternion'])}"
+        )
     print("frames (--ee candidates): " + ", ".join(f["name"] for f in info["frames"]))
 
 
@@ -155,7 +191,7 @@ def run(args: argparse.Namespace) -> int:
         path = Path(args.urdf)
         urdf = read_urdf(path)  # a malformed joint: our one-line error, before Pinocchio's
         robot = load_robot(path, args.ee)
-    info = describe(robot, path, urdf)
+    info = describe(robot, path, urdf, example=args.robot)
     if args.json:
         print(json.dumps(to_jsonable(info), indent=2))
     else:

@@ -58,6 +58,7 @@ __all__ = [
     "DEFAULTS_ROBOT",
     "Experiment",
     "PAPER_START",
+    "auto_start",
     "build_experiment",
 ]
 
@@ -282,6 +283,16 @@ def _start(s: dict[str, Any], task: Task, robot: Robot, limited: Robot) -> tuple
         if not lo <= v <= hi:
             raise ConfigurationError(f"--start: joint {name} = {v} is outside its limits [{lo}, {hi}]")
     return q, "given"
+
+
+def auto_start(robot: Robot, name: str | None = None) -> tuple[np.ndarray, str]:
+    """The start ``ilc-pin run --start auto`` takes on ``robot`` (``name``: its example-robot-data
+    name, if any) with the default task, and how it was chosen (``ilc-pin info`` shows the tool
+    there, to write a reference around)."""
+    task = make_task(
+        (EXAMPLE_ROBOTS[name].task if name in EXAMPLE_ROBOTS else None) or DEFAULTS_ROBOT["task"]
+    )
+    return _start({"start": "auto", "robot": name}, task, robot, robot)
 
 
 def _check_task_fits(task: Task, robot: Robot, start: np.ndarray, reference: np.ndarray) -> None:
