@@ -448,3 +448,72 @@ def test_the_local_cluster_listens_on_the_loopback_only():
     finally:
         client.close()
         cluster.close()
+
+
+def test_the_plots_keep_equal_series_side_by_side(tmp_path, monkeypatch):
+    """Four (law, noise) series with the same values (every run converged in 3 trials): each is
+    drawn, with its own marker, at its gains offset sideways by at most 2.5 % of the gain range
+    (none on top of another); the values are the groups'."""
+    import ilc_pin.studies.summary as summary
+
+    rows = [
+        {
+            "law": law,
+            "noise": noise,
+            "gamma": gamma,
+            "trials": 3,
+            "converged": True,
+            "true_max": 1e-7,
+            "violations": 0,
+        }
+        for law in ("paper", "model")
+        for noise in (0.0, 2e-5)
+        for gamma in (0.8, 1.0, 1.2)
+        for _ in range(2)
+    ]
+    figures = {}
+    monkeypatch.setattr(summary, "_save", lambda fig, path: figures.setdefault(path.name, fig) and path)
+    summary.write_plots(rows, tmp_path)
+    for name in ("trials_vs_gamma.png", "success_rate.png"):
+        lines = figures[name].axes[0].get_lines()
+        assert len(lines) == 4
+        assert len({ln.get_marker() for ln in lines}) == 4
+        xs = [tuple(ln.get_xdata()) for ln in lines]
+        assert len(set(xs)) == 4  # no two series at the same places
+        for x in xs:
+            np.testing.assert_allclose(x, [0.8, 1.0, 1.2], atol=0.025 * 0.4 + 1e-12)
+        expected = 3.0 if name == "trials_vs_gamma.png" else 100.0
+        assert all(np.all(ln.get_ydata() == expected) for ln in lines)
+    lines = figures["error_floor.png"].axes[0].get_lines()
+    assert len(lines) == 6 and len({tuple(ln.get_xdata()) for ln in lines}) == 6
+
+
+def test_progress_shows_rows_rate_and_time_left_after_a_few_seconds():
+    """Nothing in the first 3 s; then, without a terminal, a line every 10 s: the rows so far
+    (before the first: the time waited), the rate over the invocation, the time left at it."""
+    import io
+
+    from ilc_pin.cli.study import Progress
+
+    now = [100.0]
+    out = io.StringIO()
+    progress = Progress(8, 0, stream=out, tty=False, clock=lambda: now[0])
+    for t in (101.0, 102.9):
+        now[0] = t
+        progress.tick()
+    assert out.getvalue() == ""
+    now[0] = 104.0
+    progress.tick()
+    assert out.getvalue() == "study: 0/8 rows after 4 s (the workers start up first)\n"
+    now[0] = 105.0
+    progress(2)
+    progress.tick()  # 1 s after the last line: not yet
+    now[0] = 115.0
+    progress.tick()
+    rate = 2 / 15
+    left = 6 / rate
+    assert out.getvalue().splitlines()[-1] == (
+        f"study: 2/8 rows, {rate:.2g} rows/s, {int(left // 60)}:{int(left % 60):02d} left"
+    )
+    assert len(out.getvalue().splitlines()) == 2
+    progress.close()

@@ -15,6 +15,7 @@ import os
 import signal
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ from ..errors import ConfigurationError
 from ..runs.settings import merge, normalise
 from .flags import add_robot_arguments, add_stopping_arguments, add_task_arguments
 
-__all__ = ["add_arguments", "run"]
+__all__ = ["Progress", "add_arguments", "run"]
 
 EPILOG = """\
 twin k: every chain parameter of the nominal perturbed, drawn from numpy default_rng((SEED, k)):
@@ -107,31 +108,81 @@ def _settings(args: argparse.Namespace) -> dict[str, Any]:
     return merge({key: normalise(key, getattr(args, key, None)) for key in _RUN_KEYS})
 
 
-class _Bar:
-    """``study [######    ] 120/400 rows, 3.1 rows/s, 1:30 left`` on stderr when it is a terminal."""
+class Progress:
+    """Rows done, rate and time left on ``stream`` (stderr) while a study works.
 
-    def __init__(self, total: int, done: int):
-        self.total, self.done, self.start, self.first = total, done, time.monotonic(), done
-        self.enabled = sys.stderr.isatty()
+    Nothing for the first :attr:`FIRST` seconds (a short study prints no progress); then, on a
+    terminal, one line redrawn every second (``study [######    ] 120/400 rows, 3.1 rows/s, 1:30
+    left``); otherwise a line every :attr:`PERIOD` seconds. Before the first row: the rows done and
+    the time so far (the cluster starts, the workers build their models and kernels). The rate
+    is over this invocation's wall time. :meth:`tick` draws (a thread started by :meth:`start`
+    calls it every second); ``clock`` is the time source [s].
+    """
+
+    FIRST, PERIOD = 3.0, 10.0
+
+    def __init__(self, total: int, done: int, stream=None, tty: bool | None = None, clock=time.monotonic):
+        self.stream = stream or sys.stderr
+        self.tty = self.stream.isatty() if tty is None else tty
+        self.total, self.done, self.first = total, done, done
+        self.clock = clock
+        self.begin = clock()
+        self.shown = None  # when the last line was written
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def line(self) -> str:
+        """The progress text now."""
+        elapsed = self.clock() - self.begin
+        if self.done == self.first:
+            return f"study: {self.done}/{self.total} rows after {elapsed:.0f} s (the workers start up first)"
+        rate = (self.done - self.first) / max(elapsed, 1e-9)
+        left = (self.total - self.done) / rate
+        bar = f"[{'#' * int(30 * self.done / self.total):<30}] " if self.tty else ""
+        return (
+            f"study: {bar}{self.done}/{self.total} rows, {rate:.2g} rows/s, "
+            f"{int(left // 60)}:{int(left % 60):02d} left"
+        )
+
+    def tick(self) -> None:
+        """Write the line when it is due."""
+        with self._lock:
+            now = self.clock()
+            if now - self.begin < self.FIRST:
+                return
+            if self.tty:
+                self.stream.write(f"\r{self.line()}\x1b[K")
+            elif self.shown is None or now - self.shown >= self.PERIOD:
+                self.stream.write(self.line() + "\n")
+            else:
+                return
+            self.shown = now
+            self.stream.flush()
 
     def __call__(self, n: int) -> None:
-        self.done += n
-        if not self.enabled:
-            return
-        rate = (self.done - self.first) / max(1e-9, time.monotonic() - self.start)
-        left = (self.total - self.done) / rate if rate > 0 else float("nan")
-        filled = int(30 * self.done / self.total)
-        eta = f", {int(left // 60)}:{int(left % 60):02d} left" if math.isfinite(left) else ""
-        sys.stderr.write(
-            f"\rstudy [{'#' * filled}{' ' * (30 - filled)}] {self.done}/{self.total} rows, "
-            f"{rate:.1f} rows/s{eta}\x1b[K"
-        )
-        sys.stderr.flush()
+        """``n`` more rows are done."""
+        with self._lock:
+            self.done += n
+
+    def start(self) -> Progress:
+        def loop() -> None:
+            while not self._stop.wait(1.0):
+                self.tick()
+
+        self._thread = threading.Thread(target=loop, name="ilc-pin-study-progress", daemon=True)
+        self._thread.start()
+        return self
 
     def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\r\x1b[K")
-            sys.stderr.flush()
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join()
+        with self._lock:
+            if self.tty and self.shown is not None:
+                self.stream.write("\r\x1b[K")
+                self.stream.flush()
+            self.shown = None
 
 
 def _raise_interrupt(signum, frame) -> None:
@@ -226,7 +277,7 @@ def _compute(args, spec, rows, store, total) -> None:
     from ..studies.engine import run_rows
 
     workers = args.workers if args.workers is not None else (None if args.scheduler else os.cpu_count() or 1)
-    bar = _Bar(total, len(store.rows))
+    bar = Progress(total, len(store.rows)).start()
 
     def on_batch(result: dict[str, Any]) -> None:
         store.add(result["rows"])
@@ -258,7 +309,7 @@ def _compute(args, spec, rows, store, total) -> None:
         raise
     finally:
         signal.signal(signal.SIGTERM, old)
-    bar.close()
+        bar.close()
     where = args.scheduler or f"a local cluster of {report.workers} workers"
     print(
         f"dask:    {report.tasks} tasks on {where}: {report.compute_s:.1f} s of runs in "

@@ -20,7 +20,7 @@ import numpy as np
 
 from ..files import write_bytes_atomic, write_text_atomic
 
-__all__ = ["Group", "groups", "summary_markdown", "write_plots", "write_summary"]
+__all__ = ["Group", "dodged", "groups", "summary_markdown", "write_plots", "write_summary"]
 
 
 @dataclass(frozen=True)
@@ -111,8 +111,35 @@ def summary_markdown(
     return "\n".join(lines) + "\n"
 
 
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
+LINESTYLES = ("-", "--", "-.", ":")
+DODGE = 0.015  # each series is offset sideways by this share of the x range, so none hides another
+
+
+def dodged(xs: Sequence[float], k: int, n: int, span: float) -> np.ndarray:
+    """The x positions of series ``k`` of ``n``: ``xs`` shifted by ``(k - (n - 1) / 2) DODGE
+    span`` (``span``: the axis' x range, or 1 for a single value), so that series with equal
+    values stay side by side instead of on top of each other."""
+    return np.asarray(xs, dtype=float) + (k - (n - 1) / 2) * DODGE * span
+
+
+def _style(k: int) -> dict[str, Any]:
+    return {
+        "marker": MARKERS[k % len(MARKERS)],
+        "linestyle": LINESTYLES[k % len(LINESTYLES)],
+        "markersize": 6,
+    }
+
+
+def _span(values: Sequence[float]) -> float:
+    values = [v for v in values if np.isfinite(v)]
+    return (max(values) - min(values)) if len(values) > 1 and max(values) > min(values) else 1.0
+
+
 def write_plots(rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
-    """``trials_vs_gamma.png``, ``success_rate.png``, ``error_floor.png`` in ``out``."""
+    """``trials_vs_gamma.png``, ``success_rate.png``, ``error_floor.png`` in ``out``: one series
+    per (law, noise) or (law, gamma), each with its own marker and line style, offset sideways
+    (:func:`dodged`) so that equal series stay visible."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -123,33 +150,37 @@ def write_plots(rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
     for g in gs:
         series.setdefault((g.law, g.noise), []).append(g)
     paths = []
+    span = _span([g.gamma for g in gs])
+    shifted = " (series offset sideways to stay visible)" if len(series) > 1 else ""
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for (law, noise), members in series.items():
-        gamma = [g.gamma for g in members]
+    for k, ((law, noise), members) in enumerate(series.items()):
+        gamma = dodged([g.gamma for g in members], k, len(series), span)
         median = [g.trials_median for g in members]
-        line = ax.plot(gamma, median, "o-", label=f"{law}, noise {noise:g}")[0]
+        line = ax.plot(gamma, median, label=f"{law}, noise {noise:g}", **_style(k))[0]
         ax.fill_between(
             gamma,
             [g.trials_p25 for g in members],
             [g.trials_p75 for g in members],
-            alpha=0.2,
+            alpha=0.15,
             color=line.get_color(),
         )
-    ax.set(xlabel="gamma", ylabel="trials to tolerance (converged runs)", title="Trials to converge")
+    ax.set(
+        xlabel="gamma" + shifted, ylabel="trials to tolerance (converged runs)", title="Trials to converge"
+    )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     paths.append(_save(fig, out / "trials_vs_gamma.png"))
 
     fig, ax = plt.subplots(figsize=(6, 4))
-    for (law, noise), members in series.items():
+    for k, ((law, noise), members) in enumerate(series.items()):
         ax.plot(
-            [g.gamma for g in members],
+            dodged([g.gamma for g in members], k, len(series), span),
             [100 * g.converged for g in members],
-            "o-",
             label=f"{law}, noise {noise:g}",
+            **_style(k),
         )
-    ax.set(xlabel="gamma", ylabel="runs converged [%]", ylim=(-5, 105), title="Success rate")
+    ax.set(xlabel="gamma" + shifted, ylabel="runs converged [%]", ylim=(-5, 105), title="Success rate")
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
     paths.append(_save(fig, out / "success_rate.png"))
@@ -158,11 +189,18 @@ def write_plots(rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
     by_gamma: dict[tuple[str, float], list[Group]] = {}
     for g in gs:
         by_gamma.setdefault((g.law, g.gamma), []).append(g)
-    for (law, gamma), members in by_gamma.items():
+    noise_span = _span([g.noise for g in gs])
+    for k, ((law, gamma), members) in enumerate(by_gamma.items()):
         members = sorted(members, key=lambda g: g.noise)
-        ax.plot([g.noise for g in members], [g.floor for g in members], "o-", label=f"{law}, gamma {gamma:g}")
+        ax.plot(
+            dodged([g.noise for g in members], k, len(by_gamma), noise_span),
+            [g.floor for g in members],
+            label=f"{law}, gamma {gamma:g}",
+            **_style(k),
+        )
     ax.set(
-        xlabel="measurement noise sigma",
+        xlabel="measurement noise sigma"
+        + (" (series offset sideways to stay visible)" if len(by_gamma) > 1 else ""),
         ylabel="median noise-free max error, last trial",
         title="Final error against noise",
     )
