@@ -113,8 +113,9 @@ class Progress:
 
     Nothing for the first :attr:`FIRST` seconds (a short study prints no progress); then, on a
     terminal, one line redrawn every second (``study [######    ] 120/400 rows, 3.1 rows/s, 1:30
-    left``); otherwise a line every :attr:`PERIOD` seconds. Before the first row: the rows done and
-    the time so far (the cluster starts, the workers build their models and kernels). The rate
+    left``); otherwise a line every :attr:`PERIOD` seconds, from the time the cluster answers
+    (before: a bad address is one line). Before the first row: the rows done and the time so far
+    (the workers build their models and kernels). The rate
     is over this invocation's wall time. :meth:`tick` draws (a thread started by :meth:`start`
     calls it every second); ``clock`` is the time source [s].
     """
@@ -277,11 +278,15 @@ def _compute(args, spec, rows, store, total) -> None:
     from ..studies.engine import run_rows
 
     workers = args.workers if args.workers is not None else (None if args.scheduler else os.cpu_count() or 1)
-    bar = Progress(total, len(store.rows)).start()
+    bar = Progress(total, len(store.rows))  # shown once the cluster answers (bad input: one line)
 
     def on_batch(result: dict[str, Any]) -> None:
         store.add(result["rows"])
         bar(len(result["rows"]))
+
+    def on_connected() -> None:
+        store.start({"workers": workers, "scheduler": args.scheduler, "batch": args.batch, "rows": len(rows)})
+        bar.start()
 
     old = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
@@ -292,9 +297,7 @@ def _compute(args, spec, rows, store, total) -> None:
             workers=workers,
             scheduler=args.scheduler,
             batch=args.batch,
-            on_connected=lambda: store.start(
-                {"workers": workers, "scheduler": args.scheduler, "batch": args.batch, "rows": len(rows)}
-            ),
+            on_connected=on_connected,
         )
     except KeyboardInterrupt:
         bar.close()
