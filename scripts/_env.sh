@@ -1,5 +1,6 @@
 # Shared set-up for ./scripts/demo and ./scripts/test: a .venv with the package installed.
-# Usage: source scripts/_env.sh [EXTRAS]   (e.g. "test"); re-installs only when pyproject.toml
+# Usage: source scripts/_env.sh EXTRAS   (e.g. "test", or "" for none: a sourced script without
+# arguments would see the caller's own); re-installs only when pyproject.toml
 # or the requested extras change. pip's and the compiler's output go to .venv/setup.log (shown
 # when a step fails); the terminal shows only what this script says.
 set -euo pipefail
