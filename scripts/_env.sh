@@ -16,7 +16,7 @@ _failed() {
   exit 1
 }
 if [ ! -x .venv/bin/python ]; then
-  echo "setting up .venv on first use (3 to 4 minutes on a 2-core machine; log: .venv/setup.log)" >&2
+  echo "setting up .venv on first use (1 to 3 minutes: pip, then a numba compile; log: .venv/setup.log)" >&2
   "$PY" -m venv .venv
   .venv/bin/python -m pip install -q --upgrade pip >>"$LOG" 2>&1 || _failed "upgrading pip"
 fi

@@ -24,11 +24,14 @@ EQ23_UPPER = np.array([math.pi / 2, math.pi / 2, math.pi / 5, math.pi / 10])  # 
 MAX_LINES = 250
 
 
-def test_the_readme_is_short_and_opens_with_the_two_set_up_commands():
+def test_the_readme_is_short_and_opens_with_the_set_up_commands_and_ilc_pin_on_path():
     lines = (ROOT / "README.md").read_text().splitlines()
     assert len(lines) <= MAX_LINES
-    assert lines[0] == "# ilc_pin" and lines[2] == "```bash" and lines[5] == "```"
-    assert [line.split()[0] for line in lines[3:5]] == ["./scripts/demo", "./scripts/test"]
+    assert lines[0] == "# ilc_pin" and lines[2] == "```bash" and lines[6] == "```"
+    assert [line.split()[0] for line in lines[3:6]] == ["./scripts/demo", "source", "./scripts/test"]
+    assert (
+        lines[4].split()[:2] == ["source", ".venv/bin/activate"] and "puts ilc-pin on your PATH" in lines[4]
+    )
     for script in ("demo", "test", "docs"):  # the scripts it names exist and run
         path = ROOT / "scripts" / script
         assert path.is_file() and path.stat().st_mode & 0o111, path
@@ -41,6 +44,48 @@ def test_the_set_up_commands_do_what_their_comments_say():
     assert "then the worn 4-link arm learns the figure-eight" in first and "exec ilc-pin demo" in demo
     assert "with the test, bench and docs extras, then runs the test suite" in first
     assert '_env.sh" test,bench,dask,docs' in test and "python -m pytest" in test and "-m venv .venv" in env
+    # the demo says where ilc-pin is when it is not on the caller's PATH (python -m venv makes
+    # bin/activate); pip's and numba's output go to the log, not the terminal
+    assert 'echo "$ILC_PIN_HINT"' in demo and "source .venv/bin/activate" in env
+    assert env.count('>>"$LOG" 2>&1') == 4 and "| grep" not in env
+
+
+def test_the_set_up_script_shows_only_its_own_lines(tmp_path):
+    """scripts/_env.sh with a pip that prints setuptools' banners and warnings: the terminal shows
+    the script's own lines; the noise is in .venv/setup.log; a failure shows the log's tail."""
+    import shutil
+    import subprocess
+
+    root = tmp_path / "checkout"
+    (root / "scripts").mkdir(parents=True)
+    shutil.copy(ROOT / "scripts" / "_env.sh", root / "scripts" / "_env.sh")
+    (root / "pyproject.toml").write_text("[project]\nname = 'x'\n")
+    fake = root / ".venv" / "bin"
+    fake.mkdir(parents=True)
+    (fake / "python").write_text(
+        "#!/bin/sh\n"
+        'case "$*" in *"pip install"*) echo "  !!"; echo "   ****** Please be careful ******"; '
+        'echo "WARNING: Location ignored" >&2; [ -n "$FAIL" ] && exit 1; exit 0;; esac\nexit 0\n'
+    )
+    (fake / "python").chmod(0o755)
+    script = f'source "{root}/scripts/_env.sh" ""; echo "PATH-HINT: $ILC_PIN_HINT"'
+    done = subprocess.run(
+        ["bash", "-c", script], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.splitlines()[:2] == [
+        "installing ilc_pin and its dependencies (pip)...",
+        "compiling the IK kernels (numba, once per installation)...",
+    ]
+    assert "!!" not in done.stderr + done.stdout and "WARNING" not in done.stderr
+    assert "!!" in (root / ".venv" / "setup.log").read_text()
+    assert "source .venv/bin/activate" in done.stdout
+    (root / ".venv" / ".ilc_pin_installed").unlink()
+    failed = subprocess.run(
+        ["bash", "-c", script], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin", "FAIL": "1"}
+    )
+    assert failed.returncode == 1 and "pip install -e '.' failed; the last lines of" in failed.stderr
+    assert "Please be careful" in failed.stderr  # the log's tail, when it matters
 
 
 def test_every_relative_link_and_image_of_the_readme_exists():
