@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 
 import numpy as np
+import pytest
 from run_outputs import PLOTS, capture_plots, check_plots, check_replay
 
 from ilc_pin.bundled import bundled_urdf
@@ -174,5 +175,6 @@ def test_the_pose_table_gives_position_in_mm_and_orientation_in_mrad_as_status_d
             want = 1e3 * np.array(
                 [dist.max(), np.sqrt(np.mean(dist**2)), angle.max(), np.sqrt(np.mean(angle**2))]
             )
-            np.testing.assert_allclose([float(v) for v in row[1:]], want, rtol=5e-4)
+            for shown, value in zip(row[1:], want, strict=True):  # "<1e-06": below 1 nm or 1 nrad
+                assert value < 1e-6 if shown == "<1e-06" else float(shown) == pytest.approx(value, rel=5e-4)
     assert 1e3 * np.sqrt(np.mean(angle**2)) < 1e3 * 0.003  # trial 2 learnt most of the 3 mrad

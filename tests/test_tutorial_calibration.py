@@ -40,6 +40,17 @@ def test_the_calibration_commands_print_what_the_page_says(checkout, capsys):
     found = re.search(r"(\d+) of (\d+) parameter directions determined", out)
     assert f"({found.group(1)} of {found.group(2)} directions;" in section
     assert "valid near the recorded trajectory; record a wider one for a full calibration" in out
+    # the answer first: the lines the page quotes, right after what is calibrated
+    answer = out.splitlines()[
+        1 : out.splitlines().index(
+            "joint                    param    nominal   estimate     change   std err  determined      truth"
+        )
+    ]
+    assert answer[0] == "changed beyond its uncertainty (3 standard errors):"
+    flat = PAGE.flat("From one run")
+    for quoted in re.findall(r"`(joint\d [^`]*mm)`", flat):
+        assert any(line.startswith(f"  {quoted}") for line in answer), (quoted, answer)
+    assert len(re.findall(r"`(joint\d [^`]*mm)`", flat)) == 3
     error = re.search(r"nominal rms ([\d.]+) mm .* calibrated rms ([\d.]+) mm", out)
     nominal, calibrated = float(error.group(1)), float(error.group(2))
     assert f"{nominal:.1f} mm -> {calibrated:.3f} mm" in section

@@ -21,9 +21,15 @@ def format_status_counts(counts: dict[str, int]) -> str:
     return ", ".join(f"{_SHORT.get(k, k)} {v}" for k, v in sorted(counts.items())) or "-"
 
 
+RESOLUTION = 1e-9  # [m or rad]: smaller errors are round-off (1 nm, 1 nrad), shown as "<1e-06"
+
+
 def _mm(value: float) -> str:
-    """A length [m] in mm, or an angle [rad] in mrad, to 4 significant digits."""
-    return "-" if value != value else f"{1e3 * value:#.4g}"
+    """A length [m] in mm, or an angle [rad] in mrad, to 4 significant digits; below
+    :data:`RESOLUTION` ``<1e-06`` (the digits of round-off differ between processes)."""
+    if value != value:
+        return "-"
+    return f"<{1e3 * RESOLUTION:.0e}" if value < RESOLUTION else f"{1e3 * value:#.4g}"
 
 
 class TrialTable:
