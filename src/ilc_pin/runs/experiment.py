@@ -18,7 +18,9 @@ gamma             0.9                              1
 ================  ===============================  ========================================
 
 Always: stop when ``max_j ||e(j)||`` (``metric = "max"``) is below 1e-6 or after 20 trials. The
-start configuration seeds trial 1's IK and is the rest posture of the IK's cost (Eq. 9).
+start configuration seeds trial 1's IK and is the rest posture of the IK's cost (Eq. 9). With a
+robot, a default circle the nominal cannot reach from the default start gets another start, then
+a smaller radius, or a refusal (:func:`fit_defaults_to_reach`).
 :func:`build_experiment` checks everything before anything is written; bad input raises an
 :class:`~ilc_pin.errors.IlcPinError` naming the problem.
 """
@@ -26,31 +28,37 @@ start configuration seeds trial 1's IK and is the rest posture of the IK's cost 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from ..bundled import bundled_urdf
+from ..dynamics import ServoSettings, parse_servo
 from ..errors import ConfigurationError
 from ..files import to_jsonable
 from ..gains import Gain, make_gain, make_schedule
+from ..ilc import Timing
+from ..limits import RateLimits
+from ..reach import check_reach, reaches_every_sample
 from ..robot import Robot, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
 from ..task import (
     WELL_CONDITIONED,
     Task,
+    chain_text,
     conditioning,
-    fitting_task,
+    fitting_advice,
     generic_rank,
     make_task,
     motion_deficit,
 )
 from ..wear import parse_wear_spec, wear_urdf
 from .directory import sha256_bytes, sha256_file
-from .reference import reference_from_settings
+from .reference import centre_setting, reference_from_settings
+from .timed import timed_reference
 
 __all__ = [
     "DEFAULTS_COMMON",
@@ -60,6 +68,7 @@ __all__ = [
     "PAPER_START",
     "auto_start",
     "build_experiment",
+    "fit_defaults_to_reach",
 ]
 
 PAPER_START = 1e-3
@@ -95,6 +104,25 @@ class Experiment:
     noise: float = 0.0  # simulated measurement noise of the built-in plant [m, rad]
     seed: int = 0  # its seed
     plant: str = "sim"  # "sim" (the actual URDF), "cmd" (--plant-cmd) or "manual" (ilc-pin record)
+    times: np.ndarray | None = None  # (N,) [s]: a timed reference's sample times (None: untimed)
+    rates: RateLimits | None = None  # the joint velocity / acceleration limits of a timed run
+    servo: ServoSettings | None = None  # the simulated robot's joint servo (--servo), or quasi-static
+    retimer: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
+
+    def retime(self, duration: float) -> tuple[np.ndarray, np.ndarray]:
+        """The reference and its times at another ``duration`` [s]: a built-in one re-sampled at
+        its rate along the quintic law, a CSV one with its times scaled (a timed run only)."""
+        if self.retimer is None:
+            assert self.times is not None
+            return self.reference, self.times * (duration / float(self.times[-1]))
+        return self.retimer(duration)
+
+    @property
+    def timing(self) -> Timing | None:
+        """The times and rate limits of a timed run (the learner keeps them), ``None`` if untimed."""
+        if self.times is None or self.rates is None:
+            return None
+        return Timing(self.times, self.rates)
 
     @property
     def external(self) -> bool:
@@ -129,12 +157,22 @@ class Experiment:
                 # only when not the default, so that runs made before these settings resume
                 **({"law": self.law} if self.law != "paper" else {}),
                 **({"noise": self.noise, "seed": self.seed} if self.noise else {}),
+                **({"servo": self.servo.to_text()} if self.servo is not None else {}),
                 **(
                     {"gamma_schedule": self.resolved["gamma_schedule"]}
                     if self.resolved.get("gamma_schedule")
                     else {}
                 ),
                 **({"plant": "external"} if self.external else {}),
+                **(
+                    {
+                        "times_sha256": sha256_bytes(np.ascontiguousarray(self.times, dtype="<f8").tobytes()),
+                        "velocity_limits": self.rates.velocity,
+                        "acceleration_limits": self.rates.acceleration,
+                    }
+                    if self.times is not None and self.rates is not None
+                    else {}
+                ),
             }
         )
 
@@ -200,9 +238,11 @@ def _load_models(s: dict[str, Any], profile: str, tmp: Path) -> tuple[Robot, Rob
         spec_w = parse_wear_spec(s["wear"])
         if spec_w.empty:
             raise ConfigurationError(
-                f"--wear {s['wear']!r} changes nothing; give --scale, --offset or --random"
+                f"--wear {s['wear']!r} changes nothing; give --scale, --offset, --random, --mass-scale or "
+                "--payload"
             )
-        worn = wear_urdf(nominal_path, spec_w, absolute_meshes=True)
+        # a --payload goes to the tool's link unless --payload-link names another
+        worn = wear_urdf(nominal_path, spec_w, absolute_meshes=True, tool_frame=nominal.frame_name)
         actual_xml = worn.xml
         actual_path = tmp / "actual.urdf"
         actual_path.write_bytes(worn.xml)
@@ -231,37 +271,48 @@ BEND_FRACTIONS = (0.125, 0.25, 0.5)
 """How far ``--start auto`` bends a singular middle: these fractions of each half-range."""
 
 
-def _middle_start(task: Task, robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
-    """The middle of each joint range (continuous joints: 0; one bound only: that bound); when
-    its :func:`~ilc_pin.task.conditioning` is below :data:`~ilc_pin.task.WELL_CONDITIONED`, the
-    best conditioned of the middle bent by ``f`` of each half-range (``f`` in
+def _bent_starts(robot: Robot, limited: Robot) -> tuple[np.ndarray, list[tuple[np.ndarray, float]]]:
+    """The middle of each joint range (continuous joints: 0; one bound only: that bound) and its
+    bent variants ``(q, f)``: the middle moved by ``f`` of each half-range (``f`` in
     :data:`BEND_FRACTIONS`; continuous joints: of pi) with the signs ``+ + + ...``, ``- - - ...``,
-    ``+ - + ...`` or ``- + - ...`` joint by joint (the first best in that order; the middle unless
-    one is better): at least a quarter of each range from its bounds."""
+    ``+ - + ...`` and ``- + - ...`` joint by joint, in that order, projected onto the bounds."""
     lo, hi = limited.lower, limited.upper
     bounded = np.isfinite(lo) & np.isfinite(hi)
     mid = np.where(np.isfinite(lo), lo, 0.0)
     mid[bounded] = (lo[bounded] + hi[bounded]) / 2  # continuous joints (unbounded): 0
     mid = np.where(~np.isfinite(lo) & np.isfinite(hi), hi, mid)
     mid = robot.clip(mid)
+    half = np.where(bounded, (hi - lo) / 2, np.where(np.isinf(lo) & np.isinf(hi), np.pi, 0.0))
+    alternate = (-1.0) ** np.arange(robot.nq)
+    bent = [
+        (robot.clip(mid + f * signs * half), f)
+        for f in BEND_FRACTIONS
+        for signs in (np.ones(robot.nq), -np.ones(robot.nq), alternate, -alternate)
+    ]
+    return mid, bent
+
+
+def _bent_label(fraction: float, why: str = "away from a singularity") -> str:
+    return f"middle of each joint range, bent {why} (by {50 * fraction:g} % of each range)"
+
+
+def _middle_start(task: Task, robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
+    """The middle of each joint range (:func:`_bent_starts`); when its
+    :func:`~ilc_pin.task.conditioning` is below :data:`~ilc_pin.task.WELL_CONDITIONED`, the best
+    conditioned of its bent variants (the first best in their order; the middle unless one is
+    better): at least a quarter of each range from its bounds."""
+    mid, bent = _bent_starts(robot, limited)
     best = conditioning(task, limited, mid)
     if best >= WELL_CONDITIONED:
         return mid, "middle of each joint range"
-    half = np.where(bounded, (hi - lo) / 2, np.where(np.isinf(lo) & np.isinf(hi), np.pi, 0.0))
-    alternate = (-1.0) ** np.arange(robot.nq)
     chosen, fraction = mid, None
-    for f in BEND_FRACTIONS:
-        for signs in (np.ones(robot.nq), -np.ones(robot.nq), alternate, -alternate):
-            q = robot.clip(mid + f * signs * half)
-            value = conditioning(task, limited, q)
-            if value > best:
-                chosen, best, fraction = q, value, f
+    for q, f in bent:
+        value = conditioning(task, limited, q)
+        if value > best:
+            chosen, best, fraction = q, value, f
     if fraction is None:
         return mid, "middle of each joint range"
-    return (
-        chosen,
-        f"middle of each joint range, bent away from a singularity (by {50 * fraction:g} % of each range)",
-    )
+    return chosen, _bent_label(fraction)
 
 
 def _start(s: dict[str, Any], task: Task, robot: Robot, limited: Robot) -> tuple[np.ndarray, str]:
@@ -295,23 +346,101 @@ def auto_start(robot: Robot, name: str | None = None) -> tuple[np.ndarray, str]:
     return _start({"start": "auto", "robot": name}, task, robot, robot)
 
 
-def _check_task_fits(task: Task, robot: Robot, start: np.ndarray, reference: np.ndarray) -> None:
+def _check_task_fits(
+    task: Task, robot: Robot, start: np.ndarray, reference: np.ndarray, normal: str | None = None
+) -> None:
     """Refuse a task with more dimensions than the chain gives tool motions
     (:func:`~ilc_pin.task.generic_rank`) when the reference asks, from a non-singular start, for
     motions the joints do not give (to first order, more than 5 % of a sample's displacement); a
-    degenerate but consistent task (the planar arm's pose) passes."""
+    degenerate but consistent task (the planar arm's pose, a position circle in the plane of a
+    planar chain) passes. The refusal names the chain's frozen joints and what fits
+    (:func:`~ilc_pin.task.fitting_advice`; ``normal``: the circle's plane asked for)."""
     generic = generic_rank(task, robot)
     if generic >= task.dim:
         return
     rank, outside = motion_deficit(task, robot, start, reference)
     if rank < generic or outside <= 0.05:  # a singular start says nothing; the trials will tell
         return
-    fit = fitting_task(task, robot)
     raise ConfigurationError(
         f"the {task.name} task asks for {task.dim} independent tool motions and the chain to "
-        f"{robot.frame_name!r} gives only {generic} ({robot.nq} joints): the reference asks for motions "
-        "they do not give "
-        f"({outside:.0%} of a sample's displacement)" + (f"; use --task {fit}" if fit else "")
+        f"{robot.frame_name!r} gives only {generic} ({chain_text(robot)}): the reference asks for motions "
+        f"they do not give ({outside:.0%} of a sample's displacement); {fitting_advice(task, robot, normal)}"
+    )
+
+
+RADIUS_HALVINGS = 3
+"""How often a default radius is halved to fit a chain's reach: 0.05 m down to 6.25 mm."""
+
+
+def fit_defaults_to_reach(
+    s: dict[str, Any],
+    defaults: dict[str, Any],
+    profile: str,
+    task: Task,
+    robot: Robot,
+    limited: Robot,
+    chosen: tuple[np.ndarray, str, np.ndarray, str],
+    r: dict[str, Any],
+    tol: float,
+) -> tuple[np.ndarray, str, np.ndarray, str]:
+    """``chosen = (start, how it was chosen, reference, its description)``, or, when a default
+    decided them and the nominal cannot reach every sample from that start
+    (:func:`~ilc_pin.reach.check_reach`, residual above ``tol``), the first pair that it can
+    reach: the default radius (a circle, figure-eight or pointing target around the start tool
+    position without ``--radius``) halved up to :data:`RADIUS_HALVINGS` times, and for each radius
+    the start (``--start auto``) then the middle of the ranges and its bent variants
+    (:func:`_bent_starts`) from the best conditioned. A chain of a few centimetres (a finger),
+    a straight leg at the edge of its reach or an arm bent against its limits gets a reference
+    it can follow; when none fits, one line says what to give. Given ``--radius`` or ``--start``,
+    only the other one is fitted, and when that is not enough both stand as given; with
+    ``--center``, a CSV reference or the paper's profile nothing is changed (``r``, the resolved
+    settings, follows the changes).
+
+    The test of reach is the one function a check before trial 1 of any reference can share:
+    :func:`~ilc_pin.reach.check_reach`."""
+    start, start_label, reference, label = chosen
+    kind = r["reference"]
+    around_start = (
+        profile == "robot"  # the paper's runs keep the paper's settings
+        and kind in ("circle", "figure8", "pointing")
+        and centre_setting(s, profile, task, kind) == "start"
+    )
+    adjust_radius = around_start and s["radius"] is None
+    adjust_start = around_start and s["start"] == "auto"
+    if not (adjust_radius or adjust_start):
+        return chosen
+    reach = check_reach(robot, task, reference, start, tol)
+    if reach.ok:
+        return chosen
+    radius = float(r["radius"])
+    radii = [radius / 2**k for k in range(RADIUS_HALVINGS + 1)] if adjust_radius else [radius]
+    starts = [(start, start_label)]
+    if adjust_start:
+        mid, bent = _bent_starts(robot, limited)
+        others = [(mid, "middle of each joint range")]
+        others += [(q, _bent_label(f, "to keep the reference within reach")) for q, f in bent]
+        others = [(q, text) for q, text in others if not np.allclose(q, start)]
+        others.sort(key=lambda item: -conditioning(task, limited, item[0]))  # stable: ties keep their order
+        starts += others
+    for value in radii:
+        for q, text in starts:
+            trial = {**s, "radius": value}
+            candidate = reference_from_settings(trial, defaults, profile, task, robot, q, {})[0]
+            if not reaches_every_sample(robot, task, candidate[::4], q, tol):  # a quick look first
+                continue
+            if not check_reach(robot, task, candidate, q, tol).ok:
+                continue
+            candidate, label, _ = reference_from_settings(trial, defaults, profile, task, robot, q, r)
+            if value != radius:
+                label += f" (the default {radius:g} m is beyond the chain's reach)"
+            return q, text, candidate, label
+    if not (adjust_radius and adjust_start):  # the user chose the start or the radius: it stands
+        return chosen
+    raise ConfigurationError(
+        f"the {kind} of radius {radius:g} m around the start tool position: {reach.unreachable.size} of "
+        f"{len(reference)} samples are out of the reach of the chain to {robot.frame_name!r} from the start, "
+        f"{start_label} (IK residual above --tol {tol:g}), and some from every other start --start auto "
+        f"tries, at every radius down to {radii[-1]:g} m; give --radius, --start or --reference FILE"
     )
 
 
@@ -368,9 +497,10 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         "gamma": gamma if not s["gamma_schedule"] else s["gamma_schedule"],
         "gamma_schedule": s["gamma_schedule"],
     }
-    reference, label = reference_from_settings(s, defaults, profile, task, ik_robot, start, r)
+    reference, label, times, rates, retimer = timed_reference(s, defaults, profile, task, ik_robot, start, r)
+    servo = _servo(s, plant, times)
     gain.value(reference[:1], reference[:1], task.dim)  # a per-component gain of the wrong size fails now
-    _check_task_fits(task, ik_robot, start, reference)
+    _check_task_fits(task, ik_robot, start, reference, r.get("normal"))
     max_trials = s["max_trials"] if s["max_trials"] is not None else defaults["max_trials"]
     tol = s["tol"] if s["tol"] is not None else defaults["tol"]
     metric = s["metric"] or defaults["metric"]
@@ -378,6 +508,17 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         raise ConfigurationError(f"--max-trials must be >= 1, got {max_trials}")
     if not (math.isfinite(tol) and tol > 0):
         raise ConfigurationError(f"--tol must be a finite number > 0, got {tol}")
+    chosen = (start, start_label, reference, label)
+    fitted = fit_defaults_to_reach(s_start, defaults, profile, task, ik_robot, limited, chosen, r, tol)
+    if fitted is not chosen:
+        start, start_label, reference, label = fitted
+        r.update(start=to_jsonable(start), start_from=start_label)
+        if times is not None:  # the same times along the fitted circle: the re-timing follows it
+            fit = {**s, "radius": r["radius"]}
+            reference, _, times, rates, retimer = timed_reference(
+                fit, defaults, profile, task, ik_robot, start, r
+            )
+        _check_task_fits(task, ik_robot, start, reference, r.get("normal"))
     r.update(
         profile=profile,
         nominal=str(nominal_path),
@@ -394,6 +535,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         noise=noise,
         seed=s["seed"] or 0,
         plant=plant,
+        servo=None if servo is None else servo.to_text(),
     )
     return Experiment(
         settings=s,
@@ -416,4 +558,25 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         noise=noise,
         seed=s["seed"] or 0,
         plant=plant,
+        times=times,
+        rates=rates,
+        retimer=retimer,
+        servo=servo,
     )
+
+
+def _servo(s: dict[str, Any], plant: str, times) -> ServoSettings | None:
+    """``--servo`` parsed, for a timed run on the simulated robot; ``None`` without it."""
+    if s["servo"] is None:
+        return None
+    servo = parse_servo(s["servo"])
+    if plant != "sim":
+        raise ConfigurationError(
+            "--servo simulates the actual robot's dynamics; your robot has its own (drop it)"
+        )
+    if times is None:
+        raise ConfigurationError(
+            "--servo needs a timed reference (--duration, or a reference CSV with a t column): "
+            "the servo runs on the reference's clock"
+        )
+    return servo
