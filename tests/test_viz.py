@@ -661,9 +661,9 @@ def test_replay_stores_each_mesh_file_once_and_splits_the_multi_material_ones(tm
     """The UR5 replay with its nominal ghost: each mesh file (or each part of a split one) is
     stored once in the page's table and both the robot and the ghost name the same entries; a
     file whose scene has several meshes, one in several materials (shoulder, upper arm, wrists:
-    meshcat's viewer draws nothing of those), is sent as one part per mesh instance, each with a
-    single mesh, together holding every mesh of the file; the page is the mesh files plus the
-    viewer's JavaScript plus at most 0.4 MB."""
+    meshcat's viewer draws nothing of the multi-material one), is sent as one part per mesh
+    instance, each with a single mesh, together holding every mesh of the file; the page is the
+    mesh files plus the viewer's JavaScript plus at most 0.4 MB."""
     import json
     import xml.etree.ElementTree as ET
 

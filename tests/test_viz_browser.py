@@ -462,7 +462,7 @@ def urdf_visuals(robot, q) -> dict[str, tuple[str, int, np.ndarray, np.ndarray]]
 # Per drawn visual under robot/<link>/<name>: triangles of its three.js meshes, their vertices'
 # bounding box in the ilc_pin root frame (the robot's world frame) and on screen (NDC), and the
 # materials three.js would draw each group with that are not materials (a list nested in the
-# list: what meshcat's merge of a multi-material COLLADA file made, drawn as nothing).
+# list: what meshcat's merge of a multi-material COLLADA file made, whose group three.js skips).
 JS_MESHES = """(root) => {
     viewer.scene.updateMatrixWorld(true);
     const cam = viewer.camera;
@@ -598,7 +598,7 @@ def test_replay_of_an_example_arm_draws_every_visual_framed_and_clear_of_the_leg
     Pinocchio loads them; every part with a real material; hiding it changes pixels), the camera
     sees every vertex of the robot and the paths, and the legend covers none of them. The UR5's
     shoulder, upper arm and wrists are COLLADA files with several meshes, one of them in two
-    materials (meshcat's viewer used to draw nothing of them)."""
+    materials (meshcat's viewer used to draw nothing of that mesh: the joint rings)."""
     robot, ghost, task, reference, trials = arm_run(arm, tmp_path)
     path = tmp_path / f"{arm}.html"
     write_replay_html(path, robot, task, reference, trials, nominal=ghost, hold=0.1)

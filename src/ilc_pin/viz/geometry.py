@@ -4,9 +4,10 @@ Meshes are sent as their files (COLLADA with its own materials, STL, OBJ); the b
 them. One trap of meshcat 0.3.2's viewer: a COLLADA file whose scene holds several meshes, one of
 which has several materials (UR5's ``shoulder.dae``: a body in one colour, a two-colour ring),
 is merged into one geometry whose material list nests the multi-material mesh's list, and three.js
-draws nothing of it. :func:`dae_parts` splits such a file into one document per mesh instance;
-each part is a single mesh, which the viewer keeps with its own materials, and the parts of one
-visual are drawn together as one three.js group.
+draws nothing of that mesh (the UR5's joint rings: 4190 of the shoulder's 13492 triangles, 8380 of
+the upper arm's 29436, 3380 of each wrist's 14074). :func:`dae_parts` splits such a file into one
+document per mesh instance; each part is a single mesh, which the viewer keeps with its own
+materials, and the parts of one visual are drawn together as one three.js group.
 """
 
 from __future__ import annotations
