@@ -10,10 +10,13 @@ tests/test_calibration.py; the performance table holds recorded benchmark runs (
 
 from __future__ import annotations
 
+import importlib.metadata
 import math
 import re
+import xml.etree.ElementTree as ET
 
 import numpy as np
+import pytest
 from conftest import ROOT
 from mdpage import Page, commands, options
 
@@ -24,11 +27,14 @@ EQ23_UPPER = np.array([math.pi / 2, math.pi / 2, math.pi / 5, math.pi / 10])  # 
 MAX_LINES = 250
 
 
-def test_the_readme_is_short_and_opens_with_the_two_set_up_commands():
+def test_the_readme_is_short_and_opens_with_the_set_up_commands_and_ilc_pin_on_path():
     lines = (ROOT / "README.md").read_text().splitlines()
     assert len(lines) <= MAX_LINES
-    assert lines[0] == "# ilc_pin" and lines[2] == "```bash" and lines[5] == "```"
-    assert [line.split()[0] for line in lines[3:5]] == ["./scripts/demo", "./scripts/test"]
+    assert lines[0] == "# ilc_pin" and lines[2] == "```bash" and lines[6] == "```"
+    assert [line.split()[0] for line in lines[3:6]] == ["./scripts/demo", "source", "./scripts/test"]
+    assert (
+        lines[4].split()[:2] == ["source", ".venv/bin/activate"] and "puts ilc-pin on your PATH" in lines[4]
+    )
     for script in ("demo", "test", "docs"):  # the scripts it names exist and run
         path = ROOT / "scripts" / script
         assert path.is_file() and path.stat().st_mode & 0o111, path
@@ -41,6 +47,48 @@ def test_the_set_up_commands_do_what_their_comments_say():
     assert "then the worn 4-link arm learns the figure-eight" in first and "exec ilc-pin demo" in demo
     assert "with the test, bench and docs extras, then runs the test suite" in first
     assert '_env.sh" test,bench,dask,docs' in test and "python -m pytest" in test and "-m venv .venv" in env
+    # the demo says where ilc-pin is when it is not on the caller's PATH (python -m venv makes
+    # bin/activate); pip's and numba's output go to the log, not the terminal
+    assert 'echo "$ILC_PIN_HINT"' in demo and "source .venv/bin/activate" in env
+    assert env.count('>>"$LOG" 2>&1') == 4 and "| grep" not in env
+
+
+def test_the_set_up_script_shows_only_its_own_lines(tmp_path):
+    """scripts/_env.sh with a pip that prints setuptools' banners and warnings: the terminal shows
+    the script's own lines; the noise is in .venv/setup.log; a failure shows the log's tail."""
+    import shutil
+    import subprocess
+
+    root = tmp_path / "checkout"
+    (root / "scripts").mkdir(parents=True)
+    shutil.copy(ROOT / "scripts" / "_env.sh", root / "scripts" / "_env.sh")
+    (root / "pyproject.toml").write_text("[project]\nname = 'x'\n")
+    fake = root / ".venv" / "bin"
+    fake.mkdir(parents=True)
+    (fake / "python").write_text(
+        "#!/bin/sh\n"
+        'case "$*" in *"pip install"*) echo "  !!"; echo "   ****** Please be careful ******"; '
+        'echo "WARNING: Location ignored" >&2; [ -n "$FAIL" ] && exit 1; exit 0;; esac\nexit 0\n'
+    )
+    (fake / "python").chmod(0o755)
+    script = f'source "{root}/scripts/_env.sh" ""; echo "PATH-HINT: $ILC_PIN_HINT"'
+    done = subprocess.run(
+        ["bash", "-c", script], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin"}
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.splitlines()[:2] == [
+        "installing ilc_pin and its dependencies (pip)...",
+        "compiling the IK kernels (numba, once per installation)...",
+    ]
+    assert "!!" not in done.stderr + done.stdout and "WARNING" not in done.stderr
+    assert "!!" in (root / ".venv" / "setup.log").read_text()
+    assert "source .venv/bin/activate" in done.stdout
+    (root / ".venv" / ".ilc_pin_installed").unlink()
+    failed = subprocess.run(
+        ["bash", "-c", script], capture_output=True, text=True, env={"PATH": "/usr/bin:/bin", "FAIL": "1"}
+    )
+    assert failed.returncode == 1 and "pip install -e '.' failed; the last lines of" in failed.stderr
+    assert "Please be careful" in failed.stderr  # the log's tail, when it matters
 
 
 def test_every_relative_link_and_image_of_the_readme_exists():
@@ -137,3 +185,38 @@ def test_the_performance_table_is_the_recorded_run_its_ratios_computed_from_its_
         computed = theirs / ours if row["ratio"].endswith("faster") else ours / theirs
         assert abs(computed - ratio) <= 0.051 * max(1.0, ratio / 10), (row, computed)
     assert "2026-12-16" in README.section("Performance")  # dated
+
+
+@pytest.mark.slow
+def test_the_robot_table_counts_what_the_collection_does():
+    """Every count of the example-robot-data table, from tests/zoo.py's pass over the installed
+    collection (one per process, shared with tests/test_zoo.py)."""
+    import zoo
+    from test_zoo import check
+
+    version = importlib.metadata.version("example-robot-data")
+    table = README.table("| example-robot-data")
+    rows = {r[f"example-robot-data {version}"].replace("`", ""): int(r["URDF files"]) for r in table}
+    files = zoo.urdf_files()
+    outcomes = {rel: check(rel) for rel in files}
+    refused = [rel for rel, cause in outcomes.items() if cause == "task"]
+    hinted = [zoo.hinted(rel) for rel in refused]
+    assert rows == {
+        "in the collection": len(files),
+        "ilc-pin info FILE exits 0": sum(zoo.outcome(rel).info_code == 0 for rel in files),
+        "the worn twin converges; its learnt joints put the worn tool on the reference": sum(
+            cause == "converged" for cause in outcomes.values()
+        ),
+        "refused before trial 1 in one line: the chain cannot do the task": len(refused),
+        "of these, the --task position --normal y the refusal suggests converges": sum(
+            run is not None and run.converged and "--normal" in run.flags for run in hinted
+        ),
+        "refused in one line: no movable joint, or no robot name (ur3.urdf is empty)": sum(
+            cause in ("no movable joint", "not a URDF") for cause in outcomes.values()
+        ),
+        "stopped without converging": sum(
+            zoo.outcome(rel).run is not None and zoo.outcome(rel).run.code == 1 for rel in files
+        ),
+    }
+    empty = ET.parse(zoo.ROBOTS / "ur_description" / "urdf" / "ur3.urdf").getroot()
+    assert empty.tag == "robot" and len(empty) == 0  # "ur3.urdf is empty": no link, no joint

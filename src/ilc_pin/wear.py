@@ -356,6 +356,8 @@ def wear_urdf(
         UnknownWearLink: a link of ``spec`` is not in the file (the line lists its links; a
             :class:`ConfigurationError`).
         ConfigurationError: a link to mass-scale without mass; a payload whose link is ambiguous.
+        ConfigurationError: a ``--scale`` joint whose origin has no translation (scaling it would
+            change nothing), naming the joints of its branch that have one.
     """
     path = Path(nominal)
     tree = read_urdf_tree(path)
@@ -365,6 +367,13 @@ def wear_urdf(
     for joint in list(spec.scale) + list(spec.offset) + list(spec.zero_offset):
         if joint not in joints:
             raise UnknownWearJoint(joint, names, str(path))
+    for joint, factor in spec.scale.items():
+        if not np.any(joints[joint].xyz):
+            raise ConfigurationError(
+                f"--scale {joint}={factor:g}: the origin of {joint!r} is at its parent link's frame (xyz 0 0 "
+                "0), so scaling it changes nothing; joints of its branch with a link to scale: "
+                f"{', '.join(_branch_links(model, joint)) or 'none'}"
+            )
     rng = np.random.default_rng(spec.seed)
     noise = {j: rng.normal(0.0, spec.sigma, 3) for j in names} if spec.sigma > 0 else {}
     changes: dict[str, tuple[np.ndarray, float]] = {}
@@ -385,6 +394,26 @@ def wear_urdf(
         tree.getroot(), model, spec.mass_scale, spec.payload, spec.payload_link, tool_frame=tool_frame
     )
     return _patch(path, tree, model, changes, worn_name, out_dir, absolute_meshes, links)
+
+
+def _branch_links(model: URDFModel, joint: str, most: int = 6) -> list[str]:
+    """Up to ``most`` joints above and below ``joint`` in the tree whose origin has a translation
+    (what ``--scale`` can lengthen), nearest first: ``'LF_KFE (0.285 m)'``."""
+    by_child = {j.child: j for j in model.joints}
+    below: dict[str, list] = {}
+    for j in model.joints:
+        below.setdefault(j.parent, []).append(j)
+    start = next(j for j in model.joints if j.name == joint)
+    found = []
+    up = by_child.get(start.parent)
+    frontier = list(below.get(start.child, []))
+    while (up is not None or frontier) and len(found) < most:
+        for j in ([up] if up is not None else []) + frontier:
+            if np.any(j.xyz) and len(found) < most:
+                found.append(f"{j.name} ({float(np.linalg.norm(j.xyz)):.3g} m)")
+        up = by_child.get(up.parent) if up is not None else None
+        frontier = [k for j in frontier for k in below.get(j.child, [])]
+    return found
 
 
 def _rpy(rotation: np.ndarray) -> np.ndarray:

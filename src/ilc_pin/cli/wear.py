@@ -1,4 +1,5 @@
-"""``ilc-pin wear NOMINAL.urdf -o WORN.urdf``: a worn twin of a robot description.
+"""``ilc-pin wear NOMINAL.urdf -o WORN.urdf`` (or ``--robot NAME``): a worn twin of a robot
+description.
 
 ``--scale JOINT=FACTOR`` multiplies the translation of JOINT's origin (the preceding link),
 ``--offset JOINT=dx,dy,dz`` adds to it [m], ``--zero-offset JOINT=RAD`` turns a revolute joint's
@@ -13,11 +14,18 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ..robots import EXAMPLE_ROBOTS, example_robot_urdf
+
 __all__ = ["add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("nominal", metavar="NOMINAL.urdf", help="the nominal robot description")
+    parser.add_argument("nominal", nargs="?", metavar="NOMINAL.urdf", help="the nominal robot description")
+    parser.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="an example-robot-data arm as the nominal instead: " + ", ".join(EXAMPLE_ROBOTS),
+    )
     parser.add_argument(
         "-o", "--output", required=True, metavar="WORN.urdf", help="where to write the worn URDF"
     )
@@ -76,6 +84,9 @@ def run(args: argparse.Namespace) -> int:
     from ..errors import ConfigurationError
     from ..wear import make_wear_spec, write_worn_urdf
 
+    if (args.nominal is None) == (args.robot is None):
+        raise ConfigurationError("give the nominal as NOMINAL.urdf or as --robot NAME (one of them)")
+    nominal = args.nominal if args.robot is None else example_robot_urdf(args.robot)[0]
     spec = make_wear_spec(
         args.scale,
         args.offset,
@@ -90,9 +101,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigurationError(
             "nothing to wear: give --scale, --offset, --zero-offset, --random, --mass-scale or --payload"
         )
-    if Path(args.output).absolute() == Path(args.nominal).absolute():
+    if Path(args.output).absolute() == Path(nominal).absolute():
         raise ConfigurationError(f"-o {args.output} would overwrite the nominal file; choose another name")
-    worn = write_worn_urdf(args.nominal, args.output, spec, name=args.name)
+    worn = write_worn_urdf(nominal, args.output, spec, name=args.name)
     inertials = f", {len(worn.links)} link inertials changed" if worn.links else ""
     print(f"wrote {args.output} (robot {worn.name!r}): {len(worn.changes)} joint origins changed{inertials}")
     for c in worn.changes:
@@ -103,4 +114,9 @@ def run(args: argparse.Namespace) -> int:
     for link in worn.links:
         com = " ".join(f"{v:+.6f}" for v in link.com[1])
         print(f"  {link.link}: mass {link.mass[0]:.6g} -> {link.mass[1]:.6g} kg, centre of mass {com} m")
+    if args.robot is not None:
+        print(
+            f"meshes: package:// URIs of example-robot-data, found with --robot {args.robot} as the nominal "
+            f"(ilc-pin run --robot {args.robot} --actual {args.output}) or with --package-dir"
+        )
     return 0
