@@ -436,11 +436,15 @@ class Learner:
 
     def _stop(self) -> tuple[str, str] | None:
         last = self.trials[-1]
+        # a lagging robot's floor (its sag before the servo answers, unmodelled dynamics) ends a
+        # dynamic-law run the way the noise ends a noisy one: by the plateau rule
+        floored = self.noisy or getattr(self.law, "name", "") == "dynamic"
+        floor = "the noise" if self.noisy else "the floor of what the commands can correct"
         stop = stop_reason(
             [t.e_norm for t in self.trials], self.tol, self.patience, unmeasured=last.unmeasured,
-            noisy=self.noisy, plateau=self.plateau,
+            noisy=floored, plateau=self.plateau, floor=floor,
         )  # fmt: skip
-        if stop is not None and stop[0] == PLATEAU:
+        if stop is not None and stop[0] == PLATEAU and self.noisy:
             robot, task = self.solver.robot, self.task
             sigma = noise_level(self.trials, lambda theta: np.array([task.measure(robot, q) for q in theta]))
             if sigma is not None:

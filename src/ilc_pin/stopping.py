@@ -48,11 +48,13 @@ def stop_reason(
     noisy: bool = False,
     plateau: float | None = 0.2,
     window: int = 3,
+    floor: str = "the noise",
 ) -> tuple[str, str] | None:
     """``(status, reason)`` when a run with these per-trial errors must stop, else ``None``.
 
     ``unmeasured``: samples of the last trial without a measurement (no convergence while any);
-    ``noisy``: the measurements carry noise (the plateau rule, and divergence beyond noise);
+    ``noisy``: the measurements carry noise, or the error has another floor (the plateau rule, and
+    divergence beyond it); ``floor``: what the plateau's reason calls that floor;
     ``plateau``: the fraction the error must drop by over ``window`` trials (``None``: no
     plateau rule)."""
     last = errors[-1]
@@ -68,7 +70,7 @@ def stop_reason(
     flat = flat and min(errors[-window:]) > (1.0 - plateau) * min(errors[:-window])
     if noisy and flat:
         return PLATEAU, (
-            f"no improvement beyond the noise over the last {window} trials "
+            f"no improvement beyond {floor} over the last {window} trials "
             f"(best {min(errors[-window:]):.3g}, before them {min(errors[:-window]):.3g})"
             + unmeasured_note(last, tol, unmeasured)
         )

@@ -15,7 +15,10 @@ import argparse
 import sys
 import tempfile
 
+import numpy as np
+
 from ..errors import ConfigurationError
+from ..norms import error_parts
 from ..runs.external import print_next_step, receive, send
 from ..runs.session import RunSession
 from ..runs.table import TrialTable
@@ -39,7 +42,10 @@ def run(args: argparse.Namespace) -> int:
                 "nothing to record"
             )
         record = receive(session, args.measured)
-        TrialTable(law=session.experiment.law != "paper", measured=True)(record)
+        trials = session.trials
+        previous = float(np.nanmax(error_parts(trials[-2].e).position)) if len(trials) > 1 else None
+        law = session.experiment.law
+        TrialTable(law=law != "paper", measured=True, forecast=law == "dynamic", previous=previous)(record)
         if session.stop is None:
             print_next_step(session, send(session))
             return 0

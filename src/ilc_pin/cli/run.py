@@ -238,7 +238,12 @@ def _describe(exp: Experiment, out: Path, resuming: bool) -> None:
         )
     print(f"start:   {exp.resolved['start_from']}: {np.round(exp.start, 4).tolist()}")
     metric = _METRIC_NAMES.get(exp.metric, exp.metric)
-    law = "" if exp.law == "paper" else "Eq. 14 on the model identified from the trials so far, "
+    law = {
+        "paper": "",
+        "model": "Eq. 14 on the model identified from the trials so far, ",
+        "dynamic": "norm-optimal ILC on the lifted model of a servo identified from the trials (the "
+        "dynamic law), ",
+    }[exp.law]
     print(
         f"learn:   {law}gamma {exp.resolved['gamma']}; stop when the {metric} < {exp.tol:g} "
         f"{_metric_unit(exp.metric, exp.task.name)} or after {exp.max_trials} trials"
@@ -302,7 +307,9 @@ def run(args: argparse.Namespace) -> int:
                 session.start()
                 _describe(exp, session.out, resuming=session.resumed)
                 _singularity_warning(exp)
-                session.observers.append(TrialTable(law=exp.law != "paper", measured=exp.external))
+                session.observers.append(
+                    TrialTable(law=exp.law != "paper", measured=exp.external, forecast=exp.law == "dynamic")
+                )
                 if viewer is not None:
                     session.observers.append(_Guarded(viewer, "viewer"))
                 for record in session.trials:  # the resumed trials, shown again (not written again)

@@ -111,7 +111,11 @@ def run(args: argparse.Namespace) -> int:
             f"{listed(timed['velocity_limits'])}; acceleration limits [rad/s^2 or m/s^2]: "
             f"{listed(timed['acceleration_limits'])}"
         )
-    table = TrialTable(law=any(t.law != "paper" for t in trials), measured=external)
+    table = TrialTable(
+        law=any(t.law != "paper" for t in trials),
+        measured=external,
+        forecast=any(t.forecast is not None for t in trials),
+    )
     for record in trials:
         table(record)
     if not trials:

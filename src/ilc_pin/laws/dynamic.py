@@ -40,6 +40,7 @@ import numpy as np
 
 from ..dynamics import ServoPlant
 from ..ik import IKSolver
+from ..norms import error_parts
 from .kinematic import Plan
 from .lifted import ik_sensitivity, joint_response, lifted_model
 from .servo_fit import estimate_delay, identify_servo
@@ -123,7 +124,7 @@ class DynamicLaw:
             du *= MAX_STEP * worst / largest
             step *= MAX_STEP * worst / largest
         predicted_e = ((e - g @ du) * weight).reshape(-1, task.dim)  # the next error, if G were exact
-        predicted = float(np.linalg.norm(predicted_e, axis=1).max(initial=0.0))
+        predicted = largest_position_error(predicted_e)
         contraction = float(np.linalg.norm(np.eye(len(e)) - gain @ gw, 2))  # ||I - L G||_2
         u = np.array([task.measure(robot, q) for q in last.theta])
         steps = du.reshape(-1, task.dim)
@@ -159,14 +160,14 @@ class DynamicLaw:
         branches and limits, the servo's nonlinearity)."""
         task = nominal.task
         measured = ~np.isnan(last.e).any(axis=1)
-        current = float(np.linalg.norm(last.e[measured], axis=1).max(initial=0.0))
+        current = largest_position_error(last.e[measured])
         base = simulate(last.theta)
         best = None
         for scale in LINE_SEARCH:
             y_des = np.array([task.correct(uj, scale * sj) for uj, sj in zip(u, steps, strict=True)])
             solved = self.planner(nominal, y_des)
             change = task.errors(simulate(solved[0]), base)
-            predicted = float(np.linalg.norm((last.e - change)[measured], axis=1).max(initial=0.0))
+            predicted = largest_position_error((last.e - change)[measured])
             if best is None or predicted < best[2]:
                 best = (y_des, solved, predicted, scale)
             if predicted < current:
@@ -256,6 +257,14 @@ def step_factor(trials: Sequence) -> float:
         else:
             break
     return 0.5**k
+
+
+def largest_position_error(e: np.ndarray) -> float:
+    """The largest position error [m] of the errors ``e`` (N, m) (:func:`~ilc_pin.norms.error_parts`:
+    the pose task's exact distance; the orientation is the IK's second concern here)."""
+    if len(e) == 0:
+        return 0.0
+    return float(np.nanmax(error_parts(e).position, initial=0.0))
 
 
 def _averaged(psi: np.ndarray) -> np.ndarray:

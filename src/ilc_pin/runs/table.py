@@ -39,16 +39,29 @@ class TrialTable:
     error [mm] and Table 1's mean L1 norm [mm]; the pose task: the largest and the rms position
     error [mm] and orientation error [mrad] (:func:`ilc_pin.norms.error_parts`); then active
     bounds (sample-joint pairs at a limit), limit violations, IK statuses; with ``measured``, the
-    samples measured; with ``law``, the learning law that made the trial's desired poses
+    samples measured; with ``forecast``, the max error the learning law predicted for the trial
+    [mm] and the predicted and measured ratios of the largest position error to the last trial's
+    (``previous`` [m] before the first row printed: a contraction the law's model promised,
+    beside the one it got); with ``law``, the learning law that made the trial's desired poses
     (``paper``, ``model``, or the fallback and its reason). The trial files keep the norms in the
     task's units (m, a twist for poses): ``--tol`` applies to those.
     """
 
-    def __init__(self, stream: TextIO | None = None, *, law: bool = False, measured: bool = False):
+    def __init__(
+        self,
+        stream: TextIO | None = None,
+        *,
+        law: bool = False,
+        measured: bool = False,
+        forecast: bool = False,
+        previous: float | None = None,
+    ):
         self.stream = stream or sys.stdout
         self.law = law  # add the learning law column (what made each trial's desired poses)
         self.measured = measured  # add the count of measured samples (a real robot's tracker)
+        self.forecast = forecast  # add the law's prediction beside what the trial measured
         self._printed_header = False
+        self._previous: float | None = previous  # the last trial's largest position error [m]
 
     @staticmethod
     def header(pose: bool) -> str:
@@ -65,7 +78,10 @@ class TrialTable:
         pose = parts.orientation is not None
         if not self._printed_header:
             print(
-                self.header(pose) + ("  measured" if self.measured else "") + ("  law" if self.law else ""),
+                self.header(pose)
+                + ("  measured" if self.measured else "")
+                + ("  predicted [mm] ratio pred/meas" if self.forecast else "")
+                + ("  law" if self.law else ""),
                 file=self.stream,
             )
             self._printed_header = True
@@ -85,7 +101,19 @@ class TrialTable:
             f"{trial.index:>5} {gamma:>7} {errors} {trial.active_bounds:>6} {trial.violations:>4}  "
             f"{format_status_counts(trial.ik_status)}"
             + (f"  {len(trial.theta) - trial.unmeasured}/{len(trial.theta)}" if self.measured else "")
+            + (f"  {self._forecast(trial)}" if self.forecast else "")
             + (f"  {trial.law}" if self.law else ""),
             file=self.stream,
             flush=True,
         )
+        self._previous = float(np.nanmax(parts.position, initial=0.0))
+
+    def _forecast(self, trial: TrialRecord) -> str:
+        """``predicted [mm]`` and ``predicted/measured`` ratios to the last trial's max error, or
+        dashes (trial 1, a law without a forecast)."""
+        predicted = (trial.forecast or {}).get("predicted")
+        if predicted is None or not self._previous:
+            return f"{'-':>14} {'-':>15}"
+        measured = float(np.nanmax(error_parts(trial.e).position, initial=0.0))
+        ratio = f"{predicted / self._previous:.3g}/{measured / self._previous:.3g}"
+        return f"{_mm(predicted):>14} {ratio:>15}"
