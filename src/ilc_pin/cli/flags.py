@@ -114,6 +114,12 @@ def add_task_arguments(parser: argparse.ArgumentParser) -> None:
         "within the joint velocity and acceleration limits",
     )
     g.add_argument("--rate", metavar="HZ", help="samples per second of a timed reference (default 100)")
+    g.add_argument(
+        "--hold",
+        metavar="S",
+        help="a timed reference rests S seconds at its end (the robot settles there: a lagging servo's last "
+        "samples learn better)",
+    )
 
 
 METRIC_HELP = (

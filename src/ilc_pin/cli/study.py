@@ -59,6 +59,7 @@ _RUN_KEYS = (
     "metric",
     "duration",
     "rate",
+    "hold",
     "velocity_limits",
     "velocity_scale",
     "acceleration_limits",

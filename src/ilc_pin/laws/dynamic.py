@@ -114,7 +114,7 @@ class DynamicLaw:
         gw = g * weight[:, None]
         lam = LAMBDA * float(np.linalg.norm(g, 2)) ** 2
         gain = np.linalg.solve(g.T @ gw + lam * np.eye(len(e)), gw.T)  # L
-        du = gain @ e
+        du = _hold_the_tail(gain @ e, g, task.dim)
         if self.parts.qfilter:
             du = _zero_phase_lowpass(du.reshape(-1, task.dim), self.t, 2.0 * servo.bandwidth_hz).ravel()
         step = step_factor(trials)
@@ -257,6 +257,24 @@ def step_factor(trials: Sequence) -> float:
         else:
             break
     return 0.5**k
+
+
+TAIL = 0.1
+"""An input whose effect on the measured samples (its column of ``G``) is below this share of the
+median input's is beyond what a trial observes (the last commands of a lagging robot)."""
+
+
+def _hold_the_tail(du: np.ndarray, g: np.ndarray, m: int) -> np.ndarray:
+    """``du`` (N m,) with the samples after the last observable one (:data:`TAIL`) given its
+    correction: their own is what the model's regularisation makes of nothing (the measured
+    samples do not see them), and it would move the robot where no measurement looks."""
+    reach = np.linalg.norm(g, axis=0).reshape(-1, m).max(axis=1)  # (N,) per sample
+    seen = np.flatnonzero(reach >= TAIL * float(np.median(reach)))
+    if seen.size == 0 or seen[-1] == len(reach) - 1:
+        return du
+    out = du.reshape(-1, m).copy()
+    out[seen[-1] + 1 :] = out[seen[-1]]
+    return out.ravel()
 
 
 def largest_position_error(e: np.ndarray) -> float:

@@ -59,14 +59,21 @@ def estimate_delay(commanded: np.ndarray, measured: np.ndarray, t: np.ndarray, m
     ``max_lag``) that maximises the correlation of their velocities (finite differences, summed
     over the coordinates; rows with NaN left out), refined between samples by a parabola through
     the peak and its neighbours. On a uniform grid it recovers a pure delay to a fraction of a
-    sample; for a servo it is the delay plus the servo's own lag."""
+    sample; for a servo it is the delay plus the servo's own lag. The correlation of each shift
+    is normalised by the norms of its overlap (raw sums favour the shortest shifts)."""
     dt = float(np.median(np.diff(t)))
     vc = np.diff(commanded, axis=0) / np.diff(t)[:, None]
     vm = np.diff(measured, axis=0) / np.diff(t)[:, None]
     ok = np.isfinite(vc).all(axis=1) & np.isfinite(vm).all(axis=1)
     vc, vm = np.where(ok[:, None], vc, 0.0), np.where(ok[:, None], vm, 0.0)
     lags = range(0, max(1, min(int(max_lag / dt), len(vc) // 2)) + 1)
-    score = np.array([float(np.sum(vc[: len(vc) - k] * vm[k:])) for k in lags])
+
+    def score_at(k: int) -> float:  # the normalised correlation over the overlap of the shift
+        a, b = vc[: len(vc) - k], vm[k:]
+        norm = math.sqrt(float(np.sum(a * a)) * float(np.sum(b * b)))
+        return float(np.sum(a * b)) / norm if norm > 0 else 0.0
+
+    score = np.array([score_at(k) for k in lags])
     best = int(np.argmax(score))
     shift = float(best)
     if 0 < best < len(score) - 1:

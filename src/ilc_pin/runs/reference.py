@@ -49,7 +49,8 @@ def centre_setting(s: dict[str, Any], profile: str, task: Task, kind: str) -> An
 
 def _timed(s: dict[str, Any], kind: str) -> tuple[np.ndarray | None, np.ndarray | None]:
     """``(t (N,) [s], path parameter (N,) in [0, 1])`` of a built-in reference with a
-    ``duration`` (the quintic law), or ``(None, None)`` for an untimed one."""
+    ``duration`` (the quintic law; then ``hold`` seconds at rest at its end, on the same grid), or
+    ``(None, None)`` for an untimed one."""
     if s.get("duration") is None:
         if s.get("rate") is not None:
             raise ConfigurationError("--rate needs --duration (the time of one pass of the reference)")
@@ -61,8 +62,12 @@ def _timed(s: dict[str, Any], kind: str) -> tuple[np.ndarray | None, np.ndarray 
     if s.get("samples") is not None:
         raise ConfigurationError("give either --samples or --duration (with --rate), not both")
     rate = s["rate"] if s.get("rate") is not None else DEFAULT_RATE
-    t = sample_times(float(s["duration"]), rate)
-    return t, quintic(t / t[-1])
+    hold = float(s.get("hold") or 0.0)
+    if not (math.isfinite(hold) and hold >= 0):
+        raise ConfigurationError(f"--hold must be a duration >= 0 [s], got {hold:g}")
+    duration = float(s["duration"])
+    t = sample_times(duration + hold, rate) if hold else sample_times(duration, rate)
+    return t, quintic(t / duration)
 
 
 def reference_from_settings(

@@ -78,6 +78,7 @@ KEYS: dict[str, Key] = {
     "gamma_schedule": Key("str"),
     "duration": Key("duration"),
     "rate": Key("float"),
+    "hold": Key("float"),
     "velocity_limits": Key("joints"),
     "velocity_scale": Key("float"),
     "acceleration_limits": Key("joints"),
