@@ -25,10 +25,12 @@ GANTRY = """<?xml version="1.0"?>
 <robot name="gantry">
   <link name="base"/>
   <link name="carriage">
-    <inertial><origin xyz="0 0 0"/><mass value="2"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0"/><mass value="2"/>
+      <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
   </link>
   <link name="head">
-    <inertial><origin xyz="0 0 0"/><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
+    <inertial><origin xyz="0 0 0"/><mass value="1"/>
+      <inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial>
   </link>
   <link name="tool"/>
   <joint name="x" type="prismatic"><parent link="base"/><child link="carriage"/><axis xyz="1 0 0"/>
@@ -58,9 +60,10 @@ def test_the_estimated_delay_is_a_known_pure_delay(delay):
     """A signal and its copy ``delay`` late (interpolated exactly): the estimate is within a tenth
     of a sample (1 ms at 100 Hz)."""
     t = np.arange(0.0, 1.0, 0.01)
-    signal = lambda s: np.column_stack(
-        [np.sin(2 * np.pi * 1.3 * s) * np.exp(-s), np.cos(2 * np.pi * 0.7 * s)]
-    )  # noqa: E731
+
+    def signal(s):
+        return np.column_stack([np.sin(2 * np.pi * 1.3 * s) * np.exp(-s), np.cos(2 * np.pi * 0.7 * s)])
+
     estimate = estimate_delay(signal(t), signal(t - delay), t)
     assert abs(estimate - delay) < 1e-3
 
