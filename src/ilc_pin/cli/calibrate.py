@@ -215,6 +215,40 @@ def _print(cal: Calibration, task: str, truth_change: np.ndarray | None) -> None
         )
 
 
+DYNAMIC_LAG = 1e-5
+"""[m or rad] A timed run whose identified servo puts the tool farther than this from where it
+was commanded has dynamics in its measurements."""
+
+
+def _calibration_pairs(exp, trials) -> tuple[list, str | None]:
+    """``[(commanded joints, measured)]`` to calibrate from, and a line for a timed run.
+
+    A timed run's robot may lag its commands: then what it measured mixes the servo's lag, the sag
+    of links heavier than the model and the kinematics. Calibrating at the commands would sell the
+    lag as link lengths; calibrating at the joints an identified servo model gives was tried and
+    sells the sag as zero offsets (measured: a Panda with 10 % heavier links, the 4.86 Hz servo
+    identified to 96 %, a 16 s sweep: the "calibrated" model 32 mm rms away from the robot, the
+    nominal 7 mm). So a run whose servo lags (:func:`~ilc_pin.laws.servo_fit.servo_joints`) is
+    refused, with the way to calibrate; a timed run whose robot reaches its commands is
+    calibrated as an untimed one."""
+    pairs = [(t.theta, t.y) for t in trials]
+    if exp.times is None:
+        return pairs, None
+    from ..laws.servo_fit import servo_joints
+
+    found = servo_joints(exp.nominal, exp.task, exp.times, pairs)
+    if found.lag <= DYNAMIC_LAG:
+        return pairs, "a timed run whose robot reaches its commands: calibrated as a quasi-static one"
+    servo = found.fit.settings
+    raise ConfigurationError(
+        f"the robot of this timed run lags its commands (by up to {1e3 * found.lag:.3g} mm at the tool: the "
+        f"servo identified from its trials, {servo.bandwidth_hz:.3g} Hz, damping {servo.damping:.2g}, delay "
+        f"{1e3 * servo.delay:.3g} ms): its measurements mix the servo's lag and sag with the kinematics, "
+        "and no calibration from them tells link lengths apart; calibrate from a slow trial (untimed, or a "
+        "--duration several times longer)"
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     if args.robot is not None:  # the campaign form's nominal, by name
         if args.nominal is not None or args.run_dir is not None:
@@ -237,7 +271,8 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigurationError(f"{args.run_dir}: the run has no finished trial to calibrate from")
         if Path(out).absolute() == exp.nominal_urdf.absolute():
             raise ConfigurationError(f"-o {out} would overwrite the nominal URDF; choose another name")
-        cal = calibrate(exp.nominal, exp.task, [(t.theta, t.y) for t in trials])
+        pairs, timed_note = _calibration_pairs(exp, trials)
+        cal = calibrate(exp.nominal, exp.task, pairs)
         truth_change = None
         report: dict[str, Any] = {}
         if args.truth:
@@ -248,6 +283,8 @@ def run(args: argparse.Namespace) -> int:
             f"calibrating {exp.nominal.name} ({exp.nominal_urdf}) from {len(trials)} trials of "
             f"{args.run_dir} ({exp.task.name} measurements of {exp.nominal.frame_name!r})"
         )
+        if timed_note:
+            print(timed_note)
         _print(cal, exp.task.name, truth_change)
         name = f"{exp.nominal.name}_calibrated"
         urdf = patch_urdf(exp.nominal_urdf, cal.origin_changes(), name=name, out_dir=out.parent)

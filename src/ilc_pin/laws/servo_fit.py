@@ -31,7 +31,15 @@ from ..dynamics import ServoPlant, ServoSettings
 from ..robot import Robot
 from ..task import Task
 
-__all__ = ["BANDWIDTHS", "PAIRS", "ServoFit", "estimate_delay", "identify_servo"]
+__all__ = [
+    "BANDWIDTHS",
+    "PAIRS",
+    "ServoFit",
+    "ServoJoints",
+    "estimate_delay",
+    "identify_servo",
+    "servo_joints",
+]
 
 PAIRS = 3
 """The trial-to-trial changes the fit uses: the three largest."""
@@ -41,17 +49,23 @@ BANDWIDTHS = (0.5, 1.0, 2.0, 3.5, 6.0, 10.0, 17.0, 30.0)
 
 _BOUNDS = ((math.log(0.2), 0.05, 0.0), (math.log(60.0), 4.0, 0.5))  # (log HZ, ZETA, DELAY [s])
 
+STATIC = 1.05
+"""The robot reaches its commands when what the kinematics leave unexplained is within this
+factor of the best servo's misfit (the servo explains nothing of it)."""
+
 
 @dataclass(frozen=True)
 class ServoFit:
     """An identified servo: its ``settings``, the residual ``rms`` [task units] of the fit and
     the share of the fitted signal it explains, ``explained = 1 - rms / rms(signal)``, the signal
-    being what the kinematic part alone (the linear map) leaves unexplained (1: all, 0: no better
-    than a robot without dynamics)."""
+    being what the kinematic part alone leaves unexplained (1: all, 0: no better than a robot
+    without dynamics), and ``static``: no servo does better than a robot that reaches its
+    commands (:data:`STATIC`)."""
 
     settings: ServoSettings
     rms: float
     explained: float
+    static: bool = False
 
 
 def estimate_delay(commanded: np.ndarray, measured: np.ndarray, t: np.ndarray, max_lag: float = 0.5) -> float:
@@ -171,7 +185,9 @@ def identify_servo(
     scale = float(np.sqrt(np.mean(signal**2))) if signal.size else 0.0
     explained = 1.0 - rms / scale if scale > 0 else 1.0
     settings = ServoSettings(math.exp(fit.x[0]), float(fit.x[1]), float(fit.x[2]))
-    return ServoFit(settings, rms, explained)
+    # a robot that reaches its commands: no servo explains more than the kinematics alone
+    static = scale <= STATIC * max(rms, 1e-300) or scale <= 1e-12
+    return ServoFit(settings, rms, explained, static)
 
 
 class _KinematicRegressor:
@@ -190,3 +206,36 @@ class _KinematicRegressor:
         targets = np.array([self.task.measure(self.model.robot, q) for q in theta])
         _, jac = self.model.residuals(self.task, theta, targets, True)
         return jac
+
+
+@dataclass(frozen=True)
+class ServoJoints:
+    """Where an identified servo put the joints of each trial: ``joints`` (one (N, nq) array per
+    trial) [rad or m], the ``fit``, and ``lag``: the largest distance [task units] between the
+    nominal tool at the commands and at those joints (how far the servo model says the tool was
+    from where it was commanded)."""
+
+    joints: list[np.ndarray]
+    fit: ServoFit
+    lag: float
+
+
+def servo_joints(
+    nominal: Robot, task: Task, t: np.ndarray, trials: Sequence[tuple[np.ndarray, np.ndarray]]
+) -> ServoJoints:
+    """The servo identified from ``trials`` (:func:`identify_servo`) run on each trial's commands
+    on the nominal model: the joints at the sample times, from which the kinematics can be
+    calibrated without selling the servo's lag as link lengths."""
+    fit = identify_servo(nominal, task, t, trials)
+    if fit.static:
+        return ServoJoints([np.array(theta, dtype=float) for theta, _ in trials], fit, 0.0)
+    plant = ServoPlant(nominal, nominal, task, t, fit.settings)
+    joints, lag = [], 0.0
+    for theta, _ in trials:
+        plant.execute(theta)
+        q = plant.last_q.copy()
+        joints.append(q)
+        commanded = np.array([task.measure(nominal, x) for x in theta])
+        reached = np.array([task.measure(nominal, x) for x in q])
+        lag = max(lag, float(np.linalg.norm(task.errors(commanded, reached), axis=1).max()))
+    return ServoJoints(joints, fit, lag)
