@@ -59,6 +59,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="instead: whole ilc-pin processes against their floors and a SciPy SLSQP ILC "
         "(medians of --repeats)",
     )
+    parser.add_argument(
+        "--fast",
+        action="store_true",
+        help="instead: learning at speed on the simulated servo (the Panda's circle in 0.8 s and 0.5 s, the "
+        "paper's arm), trials to 0.1 and 0.01 mm per law and with each part of the dynamic law off",
+    )
+    parser.add_argument(
+        "--cases", metavar="C1,C2", help="--fast: only these cases (panda-0.8, panda-0.5, planar-8)"
+    )
     parser.add_argument("--json", metavar="FILE", help="also write the table as JSON")
 
 
@@ -73,6 +82,21 @@ def run(args: argparse.Namespace) -> int:
         print(format_product(report))
         if args.json:
             write_json_atomic(args.json, report)
+            print(f"wrote {args.json}")
+        return 0
+    if args.fast:
+        from dataclasses import asdict
+
+        from ..bench.fast import CASES, bench_fast, format_fast
+
+        cases = [c.strip() for c in (args.cases or ",".join(CASES)).split(",") if c.strip()]
+        unknown = [c for c in cases if c not in CASES]
+        if unknown or not cases:
+            raise ConfigurationError(f"--cases {args.cases!r}: choose among {', '.join(CASES)}")
+        results = bench_fast(cases, log=log)
+        print(format_fast(results))
+        if args.json:
+            write_json_atomic(args.json, [asdict(r) for r in results])
             print(f"wrote {args.json}")
         return 0
     if args.laws:
