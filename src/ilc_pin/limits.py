@@ -41,6 +41,7 @@ __all__ = [
     "RateBoxes",
     "RateLimits",
     "RateViolation",
+    "joint_rates",
     "make_rate_limits",
     "parse_joint_values",
     "rate_violations",
@@ -142,6 +143,17 @@ def _velocities(theta: np.ndarray, t: np.ndarray) -> np.ndarray:
     return v
 
 
+def joint_rates(theta, t) -> tuple[np.ndarray, np.ndarray]:
+    """The velocities and accelerations the limits are checked on (the module docstring):
+    ``v`` (N-1, nq), ``v_j`` at ``t_j`` for j = 1 .. N-1 [rad/s or m/s], and ``a`` (N, nq),
+    ``a_j`` at ``t_j`` for j = 0 .. N-1 [rad/s^2 or m/s^2], of the commands ``theta`` (N, nq) at
+    the times ``t`` (N,) [s] (the robot at rest before the first sample and after the last)."""
+    theta, t = np.asarray(theta, dtype=float), np.asarray(t, dtype=float)
+    _, he = _steps(t)
+    v = _velocities(theta, t)
+    return v[1:-1], np.diff(v, axis=0) / he[:, None]
+
+
 @dataclass(frozen=True)
 class RateViolation:
     """The worst excess of a trajectory over its limits: ``kind`` ("velocity" or
@@ -164,11 +176,8 @@ def rate_violations(theta, t, limits: RateLimits) -> tuple[int, RateViolation | 
     """The number of (sample, joint) values of ``theta`` (N, nq) beyond its velocity or
     acceleration limits (the differences of the module docstring, the exact limits) and the
     worst of them (largest ratio), or ``(0, None)``."""
-    theta, t = np.asarray(theta, dtype=float), np.asarray(t, dtype=float)
-    _, he = _steps(t)
-    v = _velocities(theta, t)
-    acc = np.diff(v, axis=0) / he[:, None]  # (N, nq)
-    vel = v[1:-1]  # (N-1, nq), sample j = 1..N-1
+    t = np.asarray(t, dtype=float)
+    vel, acc = joint_rates(theta, t)  # (N-1, nq) at samples 1..N-1; (N, nq)
     count, worst = 0, None
     for kind, values, limit, first in (
         ("velocity", vel, limits.velocity, 1),
@@ -190,11 +199,8 @@ def time_scale_needed(theta, t, limits: RateLimits) -> float:
     """The smallest factor ``k`` by which every time of ``t`` must be multiplied for ``theta``
     (N, nq) to keep its limits (velocities scale as ``1/k``, accelerations as ``1/k^2``):
     ``max(max |v| / v_max, sqrt(max |a| / a_max))``; at most 1 when it keeps them already."""
-    theta, t = np.asarray(theta, dtype=float), np.asarray(t, dtype=float)
-    _, he = _steps(t)
-    v = _velocities(theta, t)
-    acc = np.diff(v, axis=0) / he[:, None]
-    k_v = float(np.max(np.abs(v[1:-1]) / limits.velocity, initial=0.0))
+    vel, acc = joint_rates(theta, t)
+    k_v = float(np.max(np.abs(vel) / limits.velocity, initial=0.0))
     k_a = float(np.max(np.abs(acc) / limits.acceleration, initial=0.0))
     return max(k_v, math.sqrt(k_a))
 
