@@ -17,6 +17,7 @@ from ilc_pin import viz
 from ilc_pin.viz import plots
 
 PLOTS = ("errors.png", "paths.png", "joints.png")
+TIMED_PLOTS = ("errors_t.png", "rates.png")  # added for a timed run
 REPLAY_FPS = inspect.signature(viz.write_replay_html).parameters["fps"].default
 
 
@@ -151,10 +152,15 @@ def _animated(anim: dict, group: str) -> dict[str, dict]:
     }
 
 
-def _check_motion(nodes: dict, model, trials, n: int) -> list[int]:
+def _check_motion(nodes: dict, model, trials, n: int, times=None) -> list:
     """Every link's keys: each sample of each trial at ``model``'s pose, then a rest on the last
-    sample; the first frame of each trial (the same for every link)."""
+    sample; the first frame of each trial (the same for every link). Untimed: sample ``j`` at
+    frame ``start + j``, the next trial one frame after the rest; timed (``times`` (N,) [s], a
+    clip of 1 frame per second): sample ``j`` at ``start + t_j``, the next trial one replay frame
+    (1 / :data:`REPLAY_FPS` s) after the rest."""
     assert nodes
+    offsets = np.arange(n) if times is None else np.asarray(times, float)
+    step = 1 if times is None else 1.0 / REPLAY_FPS
     all_starts = set()
     for link, tracks in nodes.items():
         keys = _pose_keys(tracks)
@@ -164,36 +170,48 @@ def _check_motion(nodes: dict, model, trials, n: int) -> list[int]:
             starts.append(start)
             for j, q in enumerate(trial.theta):
                 frame, pose = keys[k * (n + 1) + j]
-                assert frame == start + j, (link, trial.index, j)
+                if times is None:
+                    assert frame == start + j, (link, trial.index, j)
+                else:
+                    assert abs(frame - (start + offsets[j])) <= 1e-9, (link, trial.index, j)
                 np.testing.assert_allclose(pose, model.link_placements(q)[link].homogeneous, atol=1e-9)
             rest_frame, rest = keys[k * (n + 1) + n]
-            assert rest_frame > start + n - 1, link
+            assert rest_frame > start + offsets[-1], link
             np.testing.assert_allclose(
                 rest, model.link_placements(trial.theta[-1])[link].homogeneous, atol=1e-9
             )
-            start = rest_frame + 1
+            if k + 1 < len(trials):
+                following = keys[(k + 1) * (n + 1)][0]
+                assert abs(following - (rest_frame + step)) <= 1e-9, link
+                start = following
         all_starts.add(tuple(starts))
     assert len(all_starts) == 1
     return list(all_starts.pop())
 
 
-def check_replay(path: Path, robot, task, reference, trials, nominal=None) -> None:
+def check_replay(path: Path, robot, task, reference, trials, nominal=None, times=None) -> None:
     """The HTML replay at ``path`` animates exactly ``trials``: every link (and ghost link) of every
     sample of every trial at the pose Pinocchio gives for the trial's joints, the limit markers on
     the trial's active bounds, one measured path per trial through the trial's samples, shown from
-    the trial's first frame on."""
+    the trial's first frame on; a timed run's (``times``) on its sample times, with the tool
+    markers (:func:`check_timed_replay`), an untimed one a frame per sample without them."""
     html = path.read_text()
     assert re.search(r"<script[^>]+src=|<link[^>]+href=", html) is None, "no external resources"
     state = scene_state(decode_commands(html))
     command = state["__animation__"]
     anim = clips(command)
-    assert {entry["clip"]["fps"] for entry in command["animations"]} == {REPLAY_FPS}
+    assert {entry["clip"]["fps"] for entry in command["animations"]} == {REPLAY_FPS if times is None else 1}
     n = len(reference)
-    starts = _check_motion(_animated(anim, "robot"), robot, trials, n)
+    starts = _check_motion(_animated(anim, "robot"), robot, trials, n, times)
     if nominal is None:
         assert _animated(anim, "ghost") == {}
     else:
-        assert _check_motion(_animated(anim, "ghost"), nominal, trials, n) == starts
+        assert _check_motion(_animated(anim, "ghost"), nominal, trials, n, times) == starts
+    tools = {p.rsplit("/", 1)[1]: t for p, t in anim.items() if p.startswith(f"{ROOT}/tool/")}
+    if times is None:
+        assert tools == {} and not any(p.startswith(f"{ROOT}/tool") for p in state)
+    else:
+        _check_tools(tools, task, trials, starts, times)
     # the limit markers are on exactly where the trial's joints sit at a bound
     markers = [p for p in anim if re.fullmatch(rf"{re.escape(ROOT)}/robot/[^/]+/limit_[^/]+", p)]
     assert sorted(p.rsplit("/limit_", 1)[1] for p in markers) == sorted(robot.joint_names)
@@ -201,7 +219,9 @@ def check_replay(path: Path, robot, task, reference, trials, nominal=None) -> No
         joint = robot.joint_names.index(p.rsplit("/limit_", 1)[1])
         visible = {key["time"]: key["value"] for key in anim[p][".visible"]}
         for start, trial in zip(starts, trials, strict=True):
-            assert [visible[start + j] for j in range(n)] == list(trial.active_mask[:, joint]), p
+            at = [start + j for j in range(n)] if times is None else [start + t for t in times]
+            shown = [visible[min(visible, key=lambda f, a=a: abs(f - a))] for a in at]
+            assert shown == list(trial.active_mask[:, joint]), p
     # one measured path per trial, through the trial's samples, shown from the trial's start on
     drawn = sorted(
         p.rsplit("/", 1)[1] for p in state if re.fullmatch(rf"{re.escape(ROOT)}/paths/trial_\d+", p)
@@ -209,9 +229,13 @@ def check_replay(path: Path, robot, task, reference, trials, nominal=None) -> No
     assert drawn == [f"trial_{t.index:03d}" for t in trials]
     for k, (start, trial) in enumerate(zip(starts, trials, strict=True)):
         name = f"{ROOT}/paths/trial_{trial.index:03d}"
-        np.testing.assert_allclose(
-            points_of(state[name])[:: viz.POINTS_PER_SEGMENT], _planar(task, trial.y), atol=1e-6
-        )
+        y, points = _planar(task, trial.y), points_of(state[name])
+        if np.isfinite(y).all():
+            np.testing.assert_allclose(points[:: viz.POINTS_PER_SEGMENT], y, atol=1e-6)
+        else:  # an occluded sample: left out, with its segments; every measured one drawn
+            assert np.isfinite(points).all()
+            seen = y[np.isfinite(y).all(axis=1)]
+            assert np.linalg.norm(seen[:, None] - points[None], axis=2).min(axis=1).max() < 1e-6
         visible = {key["time"]: key["value"] for key in anim[name][".visible"]}
         assert visible[start] is True and (k == 0 or visible[0] is False)
     # and the page rests on the last sample of the last trial
@@ -220,3 +244,75 @@ def check_replay(path: Path, robot, task, reference, trials, nominal=None) -> No
         np.testing.assert_allclose(
             state[f"{ROOT}/robot/{link}"]["transform"], last[link].homogeneous, atol=1e-9
         )
+
+
+def check_timed_replay(path: Path, robot, task, reference, trials, times, nominal=None) -> None:
+    """:func:`check_replay` of a timed run: its sample times ``times`` (N,) [s]."""
+    check_replay(path, robot, task, reference, trials, nominal=nominal, times=times)
+
+
+def _check_tools(tools: dict, task, trials, starts, times) -> None:
+    """A timed replay's tool markers: at each sample of each trial (``start + t_j``), the measured
+    one at the trial's measured tool position (no key, and hidden, where it was not measured),
+    the desired one at ``y_des``; both also at the rest after the trial."""
+    assert set(tools) == {"measured", "desired"}
+    n = len(times)
+    for name, tracks in tools.items():
+        keys = sorted(tracks[".position"], key=lambda k: k["time"])
+        frames = np.array([k["time"] for k in keys])
+        values = np.array([k["value"] for k in keys])
+        at = 0
+        for start, trial in zip(starts, trials, strict=True):
+            points = _planar(task, trial.y if name == "measured" else trial.y_des)
+            for j in range(n):
+                if np.isnan(points[j]).any():
+                    assert np.abs(frames - (start + times[j])).min() > 1e-9, (name, trial.index, j)
+                    continue
+                assert abs(frames[at] - (start + times[j])) <= 1e-9, (name, trial.index, j)
+                np.testing.assert_allclose(values[at], points[j], atol=1e-9)
+                at += 1
+            if not np.isnan(points[-1]).any():  # the rest on the last sample
+                np.testing.assert_allclose(values[at], points[-1], atol=1e-9)
+                at += 1
+        assert at == len(keys), name
+
+
+def check_timed_plots(drawn: dict, trials, reference, task, robot, times, velocity, acceleration) -> None:
+    """The timed run's two plots were drawn from ``trials`` at ``times`` (N,) [s]: errors_t.png
+    each trial's distance to the reference at each sample [mm] (NaN where not measured; for
+    poses, the angle [mrad] apart), rates.png the last trial's velocities (the difference
+    quotients) and, when any joint has one, accelerations against the limits ``velocity``,
+    ``acceleration`` (nq,) (inf: none; red lines at +-limit)."""
+    assert set(TIMED_PLOTS) <= set(drawn)
+    ref = np.asarray(reference, float)
+    width = 2 if task.name == "xy" else 3
+    panels = drawn["errors_t.png"].axes
+    assert len(panels) == (2 if task.name == "pose" else 1)
+    for p, ax in enumerate(panels):
+        lines = ax.get_lines()
+        assert ax.get_xlabel() == "t [s]" and ax.get_yscale() == "log"
+        assert [ln.get_label() for ln in lines] == [f"trial {t.index}" for t in trials]
+        for line, trial in zip(lines, trials, strict=True):
+            if p == 0:
+                expected = 1e3 * np.linalg.norm(trial.y[:, :width] - ref[:, :width], axis=1)
+            else:
+                expected = 1e3 * np.array(
+                    [_angle(a, b) for a, b in zip(trial.y[:, 3:], ref[:, 3:], strict=True)]
+                )
+            np.testing.assert_array_equal(line.get_xdata(), times)
+            np.testing.assert_allclose(
+                line.get_ydata(), np.where(expected > 0, expected, np.nan), rtol=1e-7, atol=1e-9
+            )
+    last = trials[-1].theta
+    v = np.diff(last, axis=0) / np.diff(times)[:, None]
+    columns = 2 if np.isfinite(acceleration).any() else 1
+    axes = drawn["rates.png"].axes
+    assert len(axes) == columns * robot.nq
+    for j in range(robot.nq):
+        ax = axes[j * columns]
+        trace = [ln for ln in ax.get_lines() if len(ln.get_xdata()) == len(times) - 1]
+        assert len(trace) == 1 and ax.get_ylabel().startswith(robot.joint_names[j])
+        np.testing.assert_allclose(trace[0].get_xdata(), times[1:])
+        np.testing.assert_allclose(trace[0].get_ydata(), v[:, j], rtol=1e-9, atol=1e-12)
+        edges = sorted(float(ln.get_ydata()[0]) for ln in ax.get_lines() if ln not in trace)
+        assert edges == ([-velocity[j], velocity[j]] if np.isfinite(velocity[j]) else [])

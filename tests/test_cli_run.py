@@ -302,9 +302,17 @@ def test_viewer_flags_call_the_viewer_api(tmp_path, capsys, monkeypatch):
     class FakeViewer:
         url = "http://127.0.0.1:7999/static/"
 
-        def __init__(self, robot, task, reference, nominal=None, url=None, ghost=True, postures=None):
+        def __init__(
+            self, robot, task, reference, nominal=None, url=None, ghost=True, postures=None, times=None
+        ):
             calls["init"] = dict(
-                robot=robot, task=task, reference=reference, nominal=nominal, url=url, ghost=ghost
+                robot=robot,
+                task=task,
+                reference=reference,
+                nominal=nominal,
+                url=url,
+                ghost=ghost,
+                times=times,
             )
 
         def __call__(self, trial):
@@ -313,13 +321,13 @@ def test_viewer_flags_call_the_viewer_api(tmp_path, capsys, monkeypatch):
         def close(self):
             calls["closed"] += 1
 
-    def fake_html(path, robot, task, reference, trials, nominal=None):
-        calls["html"] = (path, robot.name, len(trials), nominal)
+    def fake_html(path, robot, task, reference, trials, nominal=None, times=None):
+        calls["html"] = (path, robot.name, len(trials), nominal, times)
         path.write_text("<html></html>")
         return path
 
-    def fake_plots(directory, trials, reference, task, robot):
-        calls["plots"] = (directory, len(trials), task.name, robot.name)
+    def fake_plots(directory, trials, reference, task, robot, timing=None):
+        calls["plots"] = (directory, len(trials), task.name, robot.name, timing)
         return []
 
     monkeypatch.setattr(ilc_pin.viz, "LiveViewer", FakeViewer)
@@ -331,10 +339,12 @@ def test_viewer_flags_call_the_viewer_api(tmp_path, capsys, monkeypatch):
     init = calls["init"]
     assert init["robot"].name == "planar_4link_worn" and init["nominal"].name == "planar_4link_nominal"
     assert init["url"] == "tcp://127.0.0.1:6123" and init["ghost"] is False and init["task"].name == "xy"
+    assert init["times"] is None  # an untimed run: a frame per sample, no tool markers
     n = _manifest(tmp_path / "r")["summary"]["trials"]
     assert calls["trials"] == list(range(1, n + 1)) and calls["closed"] == 1
     assert calls["html"][1:3] == ("planar_4link_worn", n) and calls["html"][3].name == "planar_4link_nominal"
-    assert calls["plots"][1:] == (n, "xy", "planar_4link_worn")
+    assert calls["html"][4] is None
+    assert calls["plots"][1:] == (n, "xy", "planar_4link_worn", None)
 
 
 def test_viewer_is_closed_when_the_run_is_interrupted(tmp_path, capsys, monkeypatch):

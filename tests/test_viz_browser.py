@@ -439,6 +439,57 @@ def test_replay_html_renders_offline_from_file(page, tmp_path):
 
 
 # ---------------------------------------------------------------------------- example arms' meshes
+JS_TOOLS_AT = """(t) => {
+    viewer.animator.pause();
+    viewer.animator.seek(t);
+    const out = {};
+    for (const name of ["measured", "desired"]) {
+        const o = ilcNode(["meshcat", "ilc_pin", "tool", name]).object;
+        out[name] = [o.position.x, o.position.y, o.position.z];
+    }
+    out.duration = Math.max(...viewer.animator.actions.map((a) => a._clip.duration));
+    return out;
+}"""
+
+
+@pytest.mark.slow
+def test_a_timed_replay_plays_on_the_sample_times_in_chromium(page, tmp_path):
+    """meshcat's viewer plays a timed replay's keys at their times in seconds: seeked to ``t_j``
+    of a trial, the tool markers sit at the trial's measured and desired tool of sample ``j``, and
+    halfway in time between two uneven samples, halfway between them; the animation lasts the
+    trials' durations and holds."""
+    result = run_ilc(IKSolver(NOM4, TASK), KinematicPlant(WORN4, TASK), REF, 0.9, tol=0.0, max_trials=2)
+    steps = 0.02 * (1.0 + 0.5 * np.sin(np.arange(len(REF) - 1)))  # 10 to 30 ms
+    times = np.concatenate([[0.0], np.cumsum(steps)])
+    fps, hold = 30.0, 0.3
+    path = write_replay_html(
+        tmp_path / "timed.html",
+        WORN4,
+        TASK,
+        REF,
+        result.trials,
+        nominal=NOM4,
+        fps=fps,
+        hold=hold,
+        times=times,
+    )
+    page.goto(path.resolve().as_uri())
+    page.evaluate(JS_HELPERS)
+    page.wait_for_function("() => viewer.animator.actions.length > 0")
+    second = times[-1] + hold + 1 / fps  # trial 2 starts there [s]
+    for k, trial in enumerate(result.trials):
+        start = k * second
+        y, y_des = (np.column_stack([a[:, :2], np.zeros(len(a))]) for a in (trial.y, trial.y_des))
+        for j in (3, 30, 57):
+            at = page.evaluate(JS_TOOLS_AT, start + float(times[j]))
+            np.testing.assert_allclose(at["measured"], y[j], atol=1e-5)
+            np.testing.assert_allclose(at["desired"], y_des[j], atol=1e-5)
+            between = page.evaluate(JS_TOOLS_AT, start + float(times[j] + times[j + 1]) / 2)
+            np.testing.assert_allclose(between["measured"], (y[j] + y[j + 1]) / 2, atol=1e-5)
+    assert at["duration"] == pytest.approx(second + times[-1] + hold, abs=1e-5)
+    assert page.errors == []
+
+
 def urdf_visuals(robot, q) -> dict[str, tuple[str, int, np.ndarray, np.ndarray]]:
     """Visual name -> (link, triangles, lower and upper corner of its world bounding box [m]) at
     ``q``, from the URDF's meshes as Pinocchio (coal, through assimp) loads them: the oracle of

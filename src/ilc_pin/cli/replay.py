@@ -4,9 +4,10 @@ Reads the run (nothing in it is written): its robots, reference and finished tri
 the self-contained page of :func:`ilc_pin.viz.write_replay_html`, the same as ``ilc-pin run
 --html``. A simulated run draws its actual robot with the nominal model as the ghost; a run on a
 real robot (``--plant manual``, ``--plant-cmd``) draws the nominal model at the commanded joints,
-with the measured paths. Exit 2 with one line for a directory that is not a run, a run without
-finished trials, a mesh that cannot be found (give ``--package-dir`` or set
-``ROS_PACKAGE_PATH``), or a file that cannot be written.
+with the measured paths. A timed run plays in real time (each trial's sample ``j`` at its
+``t_j``), with markers at the measured and the desired tool. Exit 2 with one line for a
+directory that is not a run, a run without finished trials, a mesh that cannot be found (give
+``--package-dir`` or set ``ROS_PACKAGE_PATH``), or a file that cannot be written.
 """
 
 from __future__ import annotations
@@ -46,7 +47,13 @@ def run(args: argparse.Namespace) -> int:
             raise ConfigurationError(f"{args.run_dir}: the run has no finished trial to replay")
         robot, nominal = drawn_robots(exp, args.package_dir)
         written = write_replay_html(
-            out, robot, exp.task, exp.reference, trials, nominal=None if args.no_ghost else nominal
+            out,
+            robot,
+            exp.task,
+            exp.reference,
+            trials,
+            nominal=None if args.no_ghost else nominal,
+            times=exp.times,
         )
     drawn = (
         f"the nominal model {robot.name} at the commanded joints, the measured paths"
@@ -55,6 +62,8 @@ def run(args: argparse.Namespace) -> int:
         + ("" if nominal is None or args.no_ghost else f", the nominal {nominal.name} as a ghost")
     )
     count = f"{len(trials)} trial{'s' if len(trials) != 1 else ''}"
+    if exp.times is not None:
+        drawn += f"; in real time ({exp.times[-1]:g} s a trial), the measured tool behind the desired one"
     print(f"replay:  {written} ({count} of {args.run_dir}: {drawn})")
     print(f"open:    {written.resolve().as_uri()}")
     return 0

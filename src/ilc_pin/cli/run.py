@@ -166,6 +166,7 @@ def _open_viewer(exp: Experiment, s: dict[str, Any]):
         url=s["viz_url"],
         ghost=not s["no_ghost"],
         postures=exp.start[None, :],
+        times=exp.times,
     )
 
 
@@ -363,10 +364,12 @@ def _extras(exp: Experiment, s: dict[str, Any], trials: list[TrialRecord]) -> No
         from ..viz import write_replay_html
 
         actual, nominal = drawn_robots(exp, s["package_dir"])
-        path = write_replay_html(Path(s["html"]), actual, exp.task, exp.reference, trials, nominal=nominal)
+        path = write_replay_html(
+            Path(s["html"]), actual, exp.task, exp.reference, trials, nominal=nominal, times=exp.times
+        )
         print(f"replay:  {path} (open {path.resolve().as_uri()})")
     if s["plots"] and trials:
         from ..viz.plots import write_run_plots
 
-        paths = write_run_plots(Path(s["plots"]), trials, exp.reference, exp.task, exp.actual)
+        paths = write_run_plots(Path(s["plots"]), trials, exp.reference, exp.task, exp.actual, exp.timing)
         print(f"plots:   {', '.join(str(p) for p in paths)}")

@@ -31,8 +31,11 @@ class LiveViewer:
     draws the trial's measured path (colour ramp first -> last, the latest highlighted), its
     desired path, sends a browser-side animation of the robot through the trial's samples at
     ``fps`` frames per second (the robot rests at the last sample) and marks the joints at a
-    limit. Nothing waits for a browser; when the server stops answering within ``timeout``
-    seconds the viewer prints one line to ``stream`` and switches itself off.
+    limit. A timed run (``times``: the sample times ``t`` (N,) [s] of the reference) plays each
+    trial in real time, sample ``j`` at ``t_j``, with two markers: the measured tool ``y(t_j)``
+    behind the desired one ``y_des(t_j)`` (the lag of a servo). Nothing waits for a browser;
+    when the server stops answering within ``timeout`` seconds the viewer prints one line to
+    ``stream`` and switches itself off.
 
     Attributes:
         url: the web page to open (``http://127.0.0.1:<port>/static/``).
@@ -52,6 +55,7 @@ class LiveViewer:
         timeout: float = 10.0,
         stream: TextIO | None = None,
         postures: np.ndarray | None = None,
+        times: np.ndarray | None = None,
     ):
         mc = import_meshcat()
         if not (fps > 0 and math.isfinite(fps)):
@@ -73,7 +77,15 @@ class LiveViewer:
             self.url = self._window.web_url
             self.zmq_url = zmq_url
             self._scene = Scene(
-                mc, mc.Visualizer(window=self._window), robot, task, reference, nominal, ghost, postures
+                mc,
+                mc.Visualizer(window=self._window),
+                robot,
+                task,
+                reference,
+                nominal,
+                ghost,
+                postures,
+                times,
             )
             self._alive = True
             self._guard(self._scene.build)
@@ -106,10 +118,12 @@ class LiveViewer:
     def _show(self, trial: TrialRecord) -> None:
         scene = self._scene
         scene.draw_trials(self._trials)
-        anim = self._scene.mc.animation.Animation(default_framerate=self.fps)
-        scene.animate_trial(anim, trial, 0)
+        timeline = scene.timeline(self.fps, 0.0)
+        anim = self._scene.mc.animation.Animation(default_framerate=timeline.fps)
+        scene.animate_trial(anim, trial, 0, timeline)
         scene.vis.set_animation(anim, play=True, repetitions=1)
         scene.set_pose(trial.theta[-1], trial.active_mask[-1])
+        scene.set_tools(trial, len(trial.theta) - 1)
 
     def replay(self, trials: Sequence[TrialRecord] | None = None, hold: float = 0.5) -> None:
         """Play every trial (default: those seen so far) one after the other in the browser."""

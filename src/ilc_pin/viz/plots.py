@@ -1,6 +1,7 @@
 """PNG figures of a learning run (matplotlib's object API on the Agg canvas; no pyplot state).
 
-Three figures, each a pure function of the trial records, the reference and the robot's bounds:
+Three figures, each a pure function of the trial records, the reference and the robot's bounds,
+and two more for a timed run, of its sample times ``t`` and its joint rate limits as well:
 
 =============  ==========================================================================
 errors.png     the error per trial, log scale: the largest and the rms position error [mm]
@@ -10,6 +11,12 @@ paths.png      the reference and the measured path of every trial (x-y; plus x-z
 joints.png     each joint's trajectory per trial against the sample index, each panel
                scaled to that joint's motion; its limits drawn (red, the region beyond
                shaded grey) when in view, else written in the panel
+errors_t.png   timed runs: each trial's error at each sample against ``t`` [s], log scale:
+               the position error [mm]; the pose task: and the orientation error [mrad]
+rates.png      timed runs: the last trial's commanded joint velocities against ``t``, one
+               panel per joint, its limit ``+-v_max`` drawn (red, beyond it grey); beside
+               them the accelerations against their limits when any joint has one
+               (:func:`ilc_pin.limits.joint_rates`: the values the limits are checked on)
 =============  ==========================================================================
 
 Trials are coloured by a ramp from the first (pale) to the last (dark); the last trial is drawn
@@ -26,7 +33,8 @@ import numpy as np
 
 from ..errors import ConfigurationError, InvalidReference
 from ..files import ensure_dir, write_bytes_atomic
-from ..ilc import TrialRecord
+from ..ilc import Timing, TrialRecord
+from ..limits import joint_rates
 from ..norms import error_parts
 from ..robot import Robot
 from ..task import Task
@@ -34,9 +42,13 @@ from ..task import Task
 __all__ = [
     "error_figure",
     "error_series",
+    "error_time_figure",
+    "error_time_series",
     "joint_view",
     "joints_figure",
     "paths_figure",
+    "rate_view",
+    "rates_figure",
     "save",
     "write_run_plots",
 ]
@@ -232,6 +244,120 @@ def joints_figure(trials: Sequence[TrialRecord], robot: Robot):
     return fig
 
 
+def error_time_series(trials: Sequence[TrialRecord]) -> list[dict[int, np.ndarray]]:
+    """The series errors_t.png draws, per panel (the position error [mm]; the pose task: then
+    the orientation error [mrad], :func:`ilc_pin.norms.error_parts`): trial index -> its error at
+    each sample (N,), NaN where the sample was not measured or the error is 0 (a log axis cannot
+    show it)."""
+    parts = [error_parts(t.e) for t in trials]
+    names = ["position"] + (["orientation"] if parts[0].orientation is not None else [])
+    out = []
+    for name in names:
+        panel = {}
+        for trial, part in zip(trials, parts, strict=True):
+            values = 1e3 * getattr(part, name)
+            panel[trial.index] = np.where(values > 0, values, np.nan)
+        out.append(panel)
+    return out
+
+
+def _check_times(trials: Sequence[TrialRecord], times: np.ndarray) -> np.ndarray:
+    times = np.asarray(times, dtype=float).reshape(-1)
+    if len(times) != len(trials[0].theta):
+        raise InvalidReference(f"{len(times)} sample times for trials of {len(trials[0].theta)} samples")
+    return times
+
+
+def error_time_figure(trials: Sequence[TrialRecord], times: np.ndarray):
+    """Each trial's error against time (a timed run; ``times`` (N,) [s]): :func:`error_time_series`,
+    one line per trial on a log scale, one panel per unit (mm; for the pose task mm and mrad)."""
+    if not trials:
+        raise ConfigurationError("no trials to plot")
+    times = _check_times(trials, times)
+    panels = error_time_series(trials)
+    fig = _figure(6.4 if len(panels) == 1 else 10.4, 4.2)
+    colors = _trial_colors(len(trials))
+    for p, series in enumerate(panels):
+        ax = fig.add_subplot(1, len(panels), p + 1)
+        for k, (index, values) in enumerate(series.items()):
+            last = k == len(trials) - 1
+            ax.plot(times, values, color=colors[k], linewidth=2.0 if last else 1.0, label=f"trial {index}")
+        ax.set_yscale("log")
+        ax.set_xlabel("t [s]")
+        rotation = p == 1
+        ax.set_ylabel("orientation error [mrad]" if rotation else "position error [mm]")
+        ax.set_title(f"{'Orientation' if rotation else 'Position'} error against time, per trial")
+        ax.grid(True, which="both", alpha=0.3)
+        handles, labels = ax.get_legend_handles_labels()
+        keep = [0, len(trials) - 1] if len(trials) > 2 else list(range(len(labels)))
+        ax.legend([handles[i] for i in keep], [labels[i] for i in keep], fontsize="small")
+    return fig
+
+
+def rate_view(values: np.ndarray, limit: float) -> tuple[float, float]:
+    """The y-range of a rate panel: the values and, when finite, both limits ``+-limit``, padded
+    by 10 % of that span (at least 1e-3 on each side)."""
+    lo, hi = float(np.min(values)), float(np.max(values))
+    if np.isfinite(limit):
+        lo, hi = min(lo, -limit), max(hi, limit)
+    pad = max(0.1 * (hi - lo), 1e-3)
+    return lo - pad, hi + pad
+
+
+def _joint_unit(robot: Robot, j: int) -> str:
+    """``"m"`` for a prismatic joint of ``robot``'s chain, ``"rad"`` otherwise."""
+    joint = robot.model.joints[robot.model.getJointId(robot.joint_names[j])]
+    return "m" if joint.shortname().startswith("JointModelP") else "rad"
+
+
+def rates_figure(trial: TrialRecord, timing: Timing, robot: Robot):
+    """The commanded joint velocities of ``trial`` against ``t`` [s] (:func:`ilc_pin.limits.joint_rates`:
+    ``v_j`` at ``t_j``, j >= 1) [rad/s or m/s], one panel per joint, each velocity limit
+    ``+-v_max`` a red line with the region beyond it grey (``no limit`` written where there is
+    none); when any joint has an acceleration limit, a second column: the accelerations ``a_j``
+    at ``t_j`` [rad/s^2 or m/s^2] against their limits, the joints without one left blank."""
+    nq = trial.theta.shape[1]
+    if nq != robot.nq:
+        raise ConfigurationError(f"trials have {nq} joints but robot {robot.name} has {robot.nq}")
+    times = _check_times([trial], timing.t)
+    velocity, acceleration = joint_rates(trial.theta, times)
+    limits = timing.limits
+    accel = bool(np.isfinite(limits.acceleration).any())
+    columns = 2 if accel else 1
+    fig = _figure(7.0 * columns, 1.7 * nq + 0.8)
+    axes = fig.subplots(nq, columns, sharex=True, squeeze=False)
+    kinds = [("velocity", times[1:], velocity, limits.velocity, "/s")]
+    if accel:
+        kinds.append(("acceleration", times, acceleration, limits.acceleration, "/s²"))
+    for c, (kind, t, values, bound, per) in enumerate(kinds):
+        drawn = []
+        for j in range(nq):
+            ax = axes[j, c]
+            limit = float(bound[j])
+            if kind == "acceleration" and not np.isfinite(limit):
+                ax.axis("off")
+                ax.text(0.5, 0.5, f"{robot.joint_names[j]}: no acceleration limit", transform=ax.transAxes,
+                        ha="center", va="center", fontsize="small", color="0.35")  # fmt: skip
+                continue
+            bottom, top = rate_view(values[:, j], limit)
+            if np.isfinite(limit):
+                for edge, beyond in ((-limit, (bottom, -limit)), (limit, (limit, top))):
+                    ax.axhspan(*beyond, color=LIMIT_GREY, zorder=0)
+                    ax.axhline(edge, color=LIMIT_RED, linewidth=1.0, zorder=1)
+            else:
+                ax.text(0.99, 0.04, f"no {kind} limit", transform=ax.transAxes, ha="right",
+                        va="bottom", fontsize="x-small", color="0.35")  # fmt: skip
+            ax.plot(t, values[:, j], color=_trial_colors(1)[0], linewidth=1.5, zorder=2)
+            ax.set_ylim(bottom, top)
+            ax.set_ylabel(f"{robot.joint_names[j]} [{_joint_unit(robot, j)}{per}]", fontsize="small")
+            ax.grid(True, alpha=0.3)
+            drawn.append(ax)
+        drawn[0].set_title(f"Commanded joint {kind} of trial {trial.index} (red: its limit)")
+        drawn[-1].set_xlabel("t [s]")
+        drawn[-1].tick_params(labelbottom=True)  # the panels below it may be blank
+    return fig
+
+
 def save(fig, path: str | Path) -> Path:
     """Write the figure ``fig`` as PNG to ``path`` atomically; the path."""
     buf = io.BytesIO()
@@ -245,8 +371,11 @@ def write_run_plots(
     reference: np.ndarray,
     task: Task,
     robot: Robot,
+    timing: Timing | None = None,
 ) -> list[Path]:
-    """Write ``errors.png``, ``paths.png`` and ``joints.png`` into ``directory``; their paths.
+    """Write ``errors.png``, ``paths.png`` and ``joints.png`` into ``directory``, and for a timed
+    run (``timing``: its sample times and joint rate limits) ``errors_t.png`` and ``rates.png``
+    (:func:`error_time_figure`, :func:`rates_figure` of the last trial); their paths.
 
     Raises:
         ConfigurationError: no trials, or trials with another number of joints than ``robot``.
@@ -259,5 +388,8 @@ def write_run_plots(
         "paths.png": paths_figure(trials, reference, task),
         "joints.png": joints_figure(trials, robot),
     }
+    if timing is not None:
+        figures["errors_t.png"] = error_time_figure(trials, timing.t)
+        figures["rates.png"] = rates_figure(trials[-1], timing, robot)
     directory = ensure_dir(directory)
     return [save(fig, directory / name) for name, fig in figures.items()]

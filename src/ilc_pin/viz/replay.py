@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -16,6 +15,7 @@ from ..task import Task
 from .page import PageRecorder
 from .scene import Scene, send_replay
 from .server import import_meshcat
+from .timeline import Timeline
 
 __all__ = ["write_replay_html"]
 
@@ -30,6 +30,7 @@ def write_replay_html(
     *,
     fps: float = 30.0,
     hold: float = 0.5,
+    times: np.ndarray | None = None,
 ) -> Path:
     """Write a self-contained HTML replay of ``trials`` (MeshCat's static page + animation).
 
@@ -42,23 +43,31 @@ def write_replay_html(
     the paths, clear of the legend. The MeshCat controls (top right, "Animations") play, pause
     and scrub it.
 
+    A timed run (``times``: the reference's sample times ``t`` (N,) [s]) plays in real time:
+    sample ``j`` of each trial at ``t_j`` after the trial's start (the clip's fps is 1, each key's
+    frame its time in seconds: :mod:`.timeline`), ``fps`` only setting the one-frame move between
+    trials; two markers run with it, the measured tool ``y(t_j)`` and the desired one
+    ``y_des(t_j)``, so that a servo's lag shows as the measured marker behind the desired one.
+
     Raises:
         ConfigurationError: no trials, or a nominal model with other joints.
+        InvalidReference: ``times`` that are not one increasing time from 0 per sample.
         RobotLoadError: a mesh that cannot be found (with the search path).
         OutputError: the file cannot be written.
     """
     trials = list(trials)
     if not trials:
         raise ConfigurationError("no trials to replay")
-    if not (fps > 0 and math.isfinite(fps)) or not (hold >= 0 and math.isfinite(hold)):
-        raise ConfigurationError(f"replay needs fps > 0 and hold >= 0, got fps={fps}, hold={hold}")
+    Timeline.make(fps, hold)  # bad fps or hold: refused before anything is done
     path = Path(path)
     ensure_dir(path.parent)
     mc = import_meshcat()
     page = PageRecorder()
     postures = np.vstack([t.theta for t in trials])
     vis = mc.Visualizer(window=page)
-    scene = Scene(mc, vis, robot, task, reference, nominal, nominal is not None, postures=postures)
+    scene = Scene(
+        mc, vis, robot, task, reference, nominal, nominal is not None, postures=postures, times=times
+    )
     scene.build()
     send_replay(scene, trials, fps, hold)
     return write_text_atomic(path, page.html(f"ilc_pin replay: {robot.name}, {len(trials)} trials"))

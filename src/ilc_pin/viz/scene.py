@@ -12,6 +12,9 @@ frame, the frame of :meth:`ilc_pin.robot.Robot.link_placements`)::
         paths/trial_<k>                    y of trial k, colour ramp pale -> dark blue
         paths/latest                       y of the latest trial (yellow, larger)
         paths/desired                      y_des of the latest trial: the corrected path the IK got
+        tool/measured, tool/desired        a timed run only: the measured tool y(t_j) (orange) and
+                                           the desired one y_des(t_j) (the desired path's colour),
+                                           animated in real time: the lag shows as their gap
     /Grid                                  the floor at the base's height, translated by -c too
     /Cameras/default/rotated/<object>/ilc_pin_legend   the legend, fixed to the camera (.legend)
 
@@ -21,6 +24,11 @@ placed relative to the origin: looking down ``z`` for planar arms; for 3-D robot
 view from beyond the paths, so that the arm reaches towards the camera. The camera frames the
 whole robot (and ghost) with the paths, clear of the legend (:func:`frame`): at rest for the
 live viewer (or at the postures it is given), at every sample of every trial for the replay.
+
+The animations run on a :class:`~.timeline.Timeline`: a sample per frame at ``fps`` for an untimed
+run, the trial's sample times ``t`` (real time) for a timed one. The robot is drawn at the
+commanded joints ``theta_j``: the joints a servo is told to reach at ``t_j``, not the lagging
+joints it reached (a run does not record those); the measured tool marker shows where the tool was.
 """
 
 from __future__ import annotations
@@ -36,9 +44,11 @@ from ..errors import ConfigurationError
 from ..ilc import TrialRecord
 from ..robot import Robot
 from ..task import Task
+from ..timing import check_times
 from .connection import Raw
 from .geometry import Visual, load_visuals, mesh_object, node_name, rgb_int
 from .legend import LEGEND_DEPTH, LegendRow, draw_legend, legend_layout
+from .timeline import Timeline
 
 __all__ = [
     "POINTS_PER_SEGMENT",
@@ -62,6 +72,8 @@ LATEST_RGB = (1.00, 0.80, 0.00)
 FIRST_TRIAL_RGB = (0.60, 0.75, 0.95)
 LAST_TRIAL_RGB = (0.05, 0.15, 0.50)
 LIMIT_RGB = (0.90, 0.05, 0.05)
+MEASURED_TOOL_RGB = (1.00, 0.45, 0.00)  # a timed run's measured tool marker; the desired one: DESIRED_RGB
+TOOL_MARKERS = ("measured", "desired")  # nodes tool/<name> of a timed run
 GHOST_RGBA = (0.55, 0.80, 1.00, 0.35)
 BACKGROUND_RGB = ((0.97, 0.97, 0.98), (0.72, 0.75, 0.82))  # top, bottom: light, for contrast
 REFERENCE_SCALE, LATEST_SCALE = 2.2, 1.4  # point sizes relative to the trial paths
@@ -71,7 +83,7 @@ ASPECT = 4 / 3  # the narrowest window (width / height) the framing assumes: 800
 FRAME_MARGIN = 0.05  # share of the half height kept free at the picture's edges
 LEGEND_GAP = 0.03  # share of the half height between the legend's panel and what is framed
 POINTS_PER_SEGMENT = 8  # paths are drawn as dense points: WebGL lines are 1 px wide
-PATH_ORDER = {"reference": 10, "trial": 11, "desired": 12, "latest": 13}  # three.js renderOrder
+PATH_ORDER = {"reference": 10, "trial": 11, "desired": 12, "latest": 13, "tool": 14}  # renderOrder
 GRID_CELLS = 15  # floor cells on each side of the base
 GRID_RGB = (0.53, 0.53, 0.53)  # meshcat's grid lines
 
@@ -85,12 +97,23 @@ def positions(task: Task, samples: np.ndarray) -> np.ndarray:
 
 
 def densify(points: np.ndarray, per_segment: int = POINTS_PER_SEGMENT) -> np.ndarray:
-    """Points along the polyline: ``per_segment`` evenly spaced per segment, plus the last one."""
+    """Points along the polyline: ``per_segment`` evenly spaced per segment, plus the last one.
+
+    A sample that is not finite (an occluded measurement, NaN) is left out with the two segments
+    that touch it, its neighbours kept: one NaN vertex makes three.js's bounding sphere NaN, and
+    the whole path is culled."""
+    ok = np.isfinite(points).all(axis=1)
     if len(points) < 2:
-        return points.copy()
+        return points[ok].copy()
     s = np.arange(per_segment) / per_segment
     seg = points[:-1, None, :] + s[None, :, None] * (points[1:] - points[:-1])[:, None, :]
-    return np.vstack([seg.reshape(-1, 3), points[-1:]])
+    if ok.all():
+        return np.vstack([seg.reshape(-1, 3), points[-1:]])
+    keep = np.zeros(seg.shape[:2], dtype=bool)  # (N - 1, per_segment)
+    keep[ok[:-1] & ok[1:]] = True
+    keep[ok[:-1], 0] = True  # a sample before a gap (0 * NaN is NaN: put the sample back)
+    seg[:, 0] = points[:-1]
+    return np.vstack([seg[keep], points[-1:][ok[-1:]]])
 
 
 def ramp(k: int, count: int) -> tuple[float, float, float]:
@@ -280,13 +303,20 @@ class Scene:
         nominal: Robot | None,
         ghost: bool,
         postures: np.ndarray | None = None,
+        times: np.ndarray | None = None,
     ):
-        """``postures`` (N, nq): the joints the camera must frame the robot at (default: at rest)."""
+        """``postures`` (N, nq): the joints the camera must frame the robot at (default: at rest);
+        ``times`` (N,) [s]: a timed run's sample times (one per reference sample), ``None`` if untimed.
+
+        Raises:
+            ConfigurationError: a nominal model with other joints. InvalidReference: bad times.
+        """
         self.mc = mc
         self.vis = vis
         self.robot = robot
         self.task = task
         self.reference = task.validate(reference)
+        self.times = None if times is None else check_times(times, len(self.reference), "the replay's times")
         self.nominal = nominal if ghost else None
         if self.nominal is not None and self.nominal.joint_names != robot.joint_names:
             raise ConfigurationError(
@@ -301,6 +331,7 @@ class Scene:
         self.view = working_area(robot, task, self.reference, postures, bodies, self.legend_box())
         self.point_size = 0.008 * self.view.half_height
         self.marker_radius = float(np.clip(0.03 * self.view.half_height, 0.02, 0.15))
+        self.tool_radius = 0.018 * self.view.half_height  # [m]: a few mm apart still shows
         self.markers = self._marker_hosts(robot)
         self.links = sorted({v.link for v in self.visuals} | {host for host, _ in self.markers.values()})
         self.ghost_links = sorted({v.link for v in self.ghost_visuals})
@@ -323,6 +354,15 @@ class Scene:
 
     def path(self, *parts: str) -> str:
         return "/".join((ROOT, *parts))
+
+    @property
+    def timed(self) -> bool:
+        """Whether the run is timed: the trials play in real time, with the tool markers."""
+        return self.times is not None
+
+    def timeline(self, fps: float, hold: float) -> Timeline:
+        """The animation's clock: ``fps`` frames per second, or the run's sample times when timed."""
+        return Timeline.make(fps, hold, self.times)
 
     def build(self) -> None:
         """Camera, scene shift, robot, ghost, limit markers and the reference path."""
@@ -359,6 +399,16 @@ class Scene:
             node.set_transform(offset)
             node.set_property("visible", False)
         self.draw_path("reference", positions(self.task, self.reference), REFERENCE_RGB, REFERENCE_SCALE)
+        if self.timed:
+            for name, rgb in zip(TOOL_MARKERS, (MEASURED_TOOL_RGB, DESIRED_RGB), strict=True):
+                sphere = mg.Mesh(
+                    mg.Sphere(self.tool_radius),
+                    mg.MeshPhongMaterial(color=rgb_int(rgb), depthTest=False),
+                ).lower()
+                sphere["object"]["renderOrder"] = PATH_ORDER["tool"]  # over the paths they run along
+                node = self.vis[self.path("tool", name)]
+                node.window.send(Raw({"type": "set_object", "path": node.path.lower(), "object": sphere}))
+                node.set_property("visible", False)  # until a trial is shown
         self.set_pose(self.robot.neutral(), None)
 
     def legend_box(self) -> tuple[float, float]:
@@ -376,6 +426,9 @@ class Scene:
             LegendRow("desired", "desired (IK input)", (DESIRED_RGB,)),
             LegendRow("limit", "joint at a limit", (LIMIT_RGB,), sphere=True),
         ]
+        if self.timed:
+            rows.append(LegendRow("tool_measured", "measured tool at t", (MEASURED_TOOL_RGB,), sphere=True))
+            rows.append(LegendRow("tool_desired", "desired tool at t", (DESIRED_RGB,), sphere=True))
         if self.nominal is not None:
             rows.append(LegendRow("ghost", "nominal model", (GHOST_RGBA[:3],), opacity=GHOST_RGBA[3]))
         return rows
@@ -439,31 +492,72 @@ class Scene:
         self.draw_path("latest", positions(self.task, last.y), LATEST_RGB, LATEST_SCALE)
         self.draw_path("desired", positions(self.task, last.y_des), DESIRED_RGB)
 
-    def animate_trial(self, anim, trial: TrialRecord, start: int) -> int:
-        """Key frames ``start .. start + N - 1``: the robot (and ghost) through trial's samples."""
-        for j, q in enumerate(trial.theta):
-            frame = anim.at_frame(self.vis, start + j)
-            for link, pose in self.link_poses(q).items():
-                frame[self.path("robot", node_name(link))].set_transform(pose)
-            if self.nominal is not None:
-                for link, pose in self.ghost_poses(q).items():
-                    frame[self.path("ghost", node_name(link))].set_transform(pose)
+    def tool_positions(self, trial: TrialRecord) -> dict[str, np.ndarray]:
+        """The tool markers' positions (N, 3) [m] in ``trial``: measured ``y`` (NaN rows where a
+        sample was not measured) and desired ``y_des``."""
+        return {"measured": positions(self.task, trial.y), "desired": positions(self.task, trial.y_des)}
+
+    def set_tools(self, trial: TrialRecord, j: int) -> None:
+        """A timed run: the tool markers at sample ``j`` of ``trial`` (the measured one hidden
+        where the sample was not measured); nothing for an untimed run."""
+        if not self.timed:
+            return
+        for name, points in self.tool_positions(trial).items():
+            node = self.vis[self.path("tool", name)]
+            seen = bool(np.isfinite(points[j]).all())
+            if seen:
+                node.set_transform(_translation(points[j]))
+            node.set_property("visible", seen)
+
+    def key_pose(self, anim, key, trial: TrialRecord, j: int, tools: dict[str, np.ndarray] | None) -> None:
+        """The animation's key at frame ``key``: the robot (and ghost) at sample ``j`` of
+        ``trial``, and the tool markers at ``tools[name][j]`` (a timed run; ``None``: none)."""
+        frame = anim.at_frame(self.vis, key)
+        q = trial.theta[j]
+        for link, pose in self.link_poses(q).items():
+            frame[self.path("robot", node_name(link))].set_transform(pose)
+        if self.nominal is not None:
+            for link, pose in self.ghost_poses(q).items():
+                frame[self.path("ghost", node_name(link))].set_transform(pose)
+        for name, points in (tools or {}).items():
+            node = frame[self.path("tool", name)]
+            seen = bool(np.isfinite(points[j]).all())
+            if seen:  # an unmeasured sample: hidden, and no position key (NaN breaks three.js)
+                node.set_transform(_translation(points[j]))
+            node.set_property("visible", "boolean", seen)
+
+    def animate_trial(self, anim, trial: TrialRecord, start, timeline: Timeline):
+        """Key frames of ``trial`` from frame ``start`` on (``timeline.keys``): the robot (and
+        ghost) through its samples, the limit markers, and for a timed run the tool markers.
+        Returns the last key's frame."""
+        keys = timeline.keys(start, len(trial.theta))
+        tools = self.tool_positions(trial) if self.timed else None
+        for j, key in enumerate(keys):
+            self.key_pose(anim, key, trial, j, tools)
+            frame = anim.at_frame(self.vis, key)
             for k, (joint, (host, _)) in enumerate(self.markers.items()):
                 node = frame[self.path("robot", node_name(host), "limit_" + node_name(joint))]
                 node.set_property("visible", "boolean", bool(trial.active_mask[j, k]))
-        return start + len(trial.theta)
+        return keys[-1]
+
+
+def _translation(p: np.ndarray) -> np.ndarray:
+    pose = np.eye(4)
+    pose[:3, 3] = p
+    return pose
 
 
 def send_replay(scene: Scene, trials: Sequence[TrialRecord], fps: float, hold: float) -> None:
-    """One animation of all trials: the motion of trial k, a pause of ``hold`` seconds, trial k+1.
+    """One animation of all trials: the motion of trial k, a pause of ``hold`` seconds, trial k+1,
+    on the scene's :class:`~.timeline.Timeline` (a timed run in real time, from its ``t``).
 
     Path nodes switch on and off with the trial being played: trial k's measured path appears
     when trial k starts and stays, the highlighted copy and its desired path show only during
     trial k. The animation ends on the last trial's final sample.
     """
     mc = scene.mc
-    anim = mc.animation.Animation(default_framerate=fps)
-    hold_frames = max(1, int(round(hold * fps)))
+    timeline = scene.timeline(fps, hold)
+    anim = mc.animation.Animation(default_framerate=timeline.fps)
     count = len(trials)
     scene.vis[scene.path("paths", "latest")].delete()  # the live viewer's static copies
     scene.vis[scene.path("paths", "desired")].delete()
@@ -476,14 +570,11 @@ def send_replay(scene: Scene, trials: Sequence[TrialRecord], fps: float, hold: f
     frame = 0
     for trial in trials:
         starts.append(frame)
-        end = scene.animate_trial(anim, trial, frame)
-        last = anim.at_frame(scene.vis, end + hold_frames - 1)  # rest on the final sample
-        for link, pose in scene.link_poses(trial.theta[-1]).items():
-            last[scene.path("robot", node_name(link))].set_transform(pose)
-        if scene.nominal is not None:
-            for link, pose in scene.ghost_poses(trial.theta[-1]).items():
-                last[scene.path("ghost", node_name(link))].set_transform(pose)
-        frame = end + hold_frames
+        last = scene.animate_trial(anim, trial, frame, timeline)
+        rest = last + timeline.hold  # rest on the final sample
+        tools = scene.tool_positions(trial) if scene.timed else None
+        scene.key_pose(anim, rest, trial, len(trial.theta) - 1, tools)
+        frame = rest + timeline.step
     for i, trial in enumerate(trials):
         name = f"trial_{trial.index:03d}"
         stop = starts[i + 1] if i + 1 < count else None
@@ -497,3 +588,4 @@ def send_replay(scene: Scene, trials: Sequence[TrialRecord], fps: float, hold: f
     scene.vis.set_animation(anim, play=True, repetitions=1)
     last = trials[-1]
     scene.set_pose(last.theta[-1], last.active_mask[-1])
+    scene.set_tools(last, len(last.theta) - 1)
