@@ -100,8 +100,8 @@ def densify(points: np.ndarray, per_segment: int = POINTS_PER_SEGMENT) -> np.nda
     """Points along the polyline: ``per_segment`` evenly spaced per segment, plus the last one.
 
     A sample that is not finite (an occluded measurement, NaN) is left out with the two segments
-    that touch it, its neighbours kept: one NaN vertex makes three.js's bounding sphere NaN, and
-    the whole path is culled."""
+    that touch it, its neighbours kept: a NaN vertex makes three.js's bounding sphere NaN (an
+    error in the page's console for each such path, seen in chromium)."""
     ok = np.isfinite(points).all(axis=1)
     if len(points) < 2:
         return points[ok].copy()
