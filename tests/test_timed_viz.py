@@ -25,6 +25,7 @@ from ilc_pin.robot import load_robot
 from ilc_pin.task import PlanarTask
 from ilc_pin.trajectory import figure_eight
 from ilc_pin.viz import LiveViewer, write_replay_html
+from ilc_pin.viz.geometry import rgb_int
 from ilc_pin.viz.plots import error_time_figure, rates_figure, write_run_plots
 
 TASK = PlanarTask()
@@ -116,11 +117,17 @@ def test_a_timed_replay_plays_each_trial_at_its_sample_times_with_the_lag_shown(
     )
     np.testing.assert_allclose(state[ROOT + "/tool/desired"]["transform"][:3, 3], _positions(last.y_des)[-1])
     assert state[ROOT + "/tool/measured"]["props"]["visible"] is True
-    labels = {
-        k: v["textures"][0]["text"].strip() for k, v in legend_parts(state).items() if k.endswith("/label")
-    }
+    parts = legend_parts(state)
+    labels = {k: v["textures"][0]["text"].strip() for k, v in parts.items() if k.endswith("/label")}
     assert labels["tool_measured/label"] == "measured tool at t"
     assert labels["tool_desired/label"] == "desired tool at t"
+    for name in ("measured", "desired"):  # the marker in its legend colour, drawn over everything
+        material = state[f"{ROOT}/tool/{name}"]["object"]["materials"][0]
+        assert material["color"] == parts[f"tool_{name}/swatch_0"]["materials"][0]["color"]
+        assert material["depthTest"] is False and material["transparent"] is True  # after the ghost
+    desired_path = state[f"{ROOT}/paths/desired_trial_{trials[0].index:03d}"]["object"]["geometries"][0]
+    colour = np.frombuffer(desired_path["data"]["attributes"]["color"]["array"].data, np.float32)[:3]
+    assert state[ROOT + "/tool/desired"]["object"]["materials"][0]["color"] == rgb_int(colour)
 
 
 def test_an_untimed_replay_has_no_clock_and_no_tool_markers(trials, tmp_path):

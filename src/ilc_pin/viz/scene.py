@@ -406,6 +406,7 @@ class Scene:
                     mg.MeshPhongMaterial(color=rgb_int(rgb), depthTest=False),
                 ).lower()
                 sphere["object"]["renderOrder"] = PATH_ORDER["tool"]  # over the paths they run along
+                sphere["materials"][0]["transparent"] = True  # drawn after the ghost, not dimmed by it
                 node = self.vis[self.path("tool", name)]
                 node.window.send(Raw({"type": "set_object", "path": node.path.lower(), "object": sphere}))
                 node.set_property("visible", False)  # until a trial is shown
