@@ -60,6 +60,7 @@ nav:
       - Calibrating from the trials: tutorials/calibration.md
       - Calibrating from a tracker campaign: tutorials/campaign.md
       - A study on Dask: tutorials/study.md
+      - At speed: tutorials/at-speed.md
   - How-to:
       - Command line: howto/cli.md
       - Conventions and file formats: howto/conventions.md
@@ -67,6 +68,7 @@ nav:
       - The run directory: howto/run-directory.md
       - Exit codes: howto/exit-codes.md
       - Troubleshooting: howto/troubleshooting.md
+      - The learning law at speed: howto/dynamic-law.md
       - Writing these docs: howto/docs.md
   - API reference:
       - Overview: api/index.md

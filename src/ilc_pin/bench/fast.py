@@ -35,6 +35,8 @@ from ..norms import error_parts
 __all__ = ["CASES", "LAWS", "MAX_TRIALS", "bench_fast", "format_fast"]
 
 MAX_TRIALS = 10
+TOLERANCES = (2e-4, 1e-4, 5e-5, 1e-5)
+"""The errors [m] the table counts the trials to: the targets' 0.2 and 0.05 mm, and 0.1 and 0.01 mm."""
 HEAVIER = 1.1
 SERVO = "5,0.7,0.01"
 
@@ -135,7 +137,7 @@ def bench_fast(
             result = run_case(case, law, max_trials)
             out.append(result)
             if log is not None:
-                log(f"{case:10} {law:28} {_row(result)}")
+                log(f"{case:18} {law:28} {_row(result)}")
     return out
 
 
@@ -144,7 +146,7 @@ def _fmt_trials(n: int | None) -> str:
 
 
 def _row(r: FastResult) -> str:
-    reached = f"{_fmt_trials(r.trials_to(1e-4)):>6} {_fmt_trials(r.trials_to(1e-5)):>7}"
+    reached = " ".join(f"{_fmt_trials(r.trials_to(tol)):>6}" for tol in TOLERANCES)
     return (
         f"{1e3 * r.errors[0]:9.3g} {reached} {1e3 * r.floor:9.3g} {r.worst_rise:6.2f} {len(r.errors):>6} "
         f"{r.violations:>4}  {r.status} ({r.seconds:.0f} s)"
@@ -152,15 +154,16 @@ def _row(r: FastResult) -> str:
 
 
 def format_fast(results: list[FastResult]) -> str:
-    """The table: per case and law, trial 1's error [mm], trials to 0.1 mm and to 0.01 mm, the
+    """The table: per case and law, trial 1's error [mm], trials to each of :data:`TOLERANCES`, the
     floor (the best trial's error) [mm], the largest rise from one trial to the next, the trials
     run, the limit violations."""
     lines = [
         f"servo {SERVO} (HZ,ZETA,DELAY [s]); links {HEAVIER:g}x heavier; errors: the largest position "
         "error [mm]",
-        f"{'case':10} {'law':28} {'trial 1':>9} {'0.1 mm':>6} {'0.01 mm':>7} {'floor':>9} {'rise':>6} "
-        f"{'trials':>6} {'viol':>4}",
+        f"{'case':18} {'law':28} {'trial 1':>9} "
+        + " ".join(f"{f'{1e3 * tol:g} mm':>6}" for tol in TOLERANCES)
+        + f" {'floor':>9} {'rise':>6} {'trials':>6} {'viol':>4}",
     ]
     for r in results:
-        lines.append(f"{r.case + f' ({r.duration:g} s)':10} {r.law:28} {_row(r)}")
+        lines.append(f"{r.case + f' ({r.duration:g} s)':18} {r.law:28} {_row(r)}")
     return "\n".join(lines)

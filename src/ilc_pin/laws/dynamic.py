@@ -46,13 +46,13 @@ from .lifted import ik_sensitivity, joint_response, lifted_model
 from .servo_fit import estimate_delay, identify_servo
 
 __all__ = [
+    "DynamicLaw",
     "LAMBDA",
     "MAX_STEP",
     "OVERCONFIDENT",
+    "Parts",
     "TRUST",
     "TRUST_FIRST",
-    "DynamicLaw",
-    "Parts",
     "step_factor",
 ]
 
