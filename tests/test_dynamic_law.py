@@ -4,6 +4,8 @@ servo is not the one the law models."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -165,3 +167,31 @@ def test_the_dynamic_law_converges_where_eq14_at_the_same_sample_stalls(gantry):
             record = learner.learn(plant.execute(learner.plan()))
         finals[law] = float(np.linalg.norm(record.e, axis=1).max())
     assert finals["dynamic"] < 0.01 * finals["paper"]
+
+
+def test_with_noise_and_occluded_samples_the_law_settles_at_the_noise_floor(gantry):
+    """The gantry behind its servo, measured with 0.05 mm of noise and 5 samples of every trial
+    occluded (NaN): the occluded samples do not count and do not break the model, the error falls
+    to the noise floor (a few sigma) and the plateau rule stops the run."""
+    from ilc_pin.plant import NoisyPlant
+
+    task = PlanarTask()
+    t = sample_times(0.8, 50)
+    y = _circle(t, (0.1, 0.0), 0.2)
+    sigma = 5e-5
+    servo = ServoPlant(gantry, gantry, task, t, ServoSettings(4.0, 0.7, 0.02))
+    noisy = NoisyPlant(servo, task, sigma, seed=3)
+    limits = make_rate_limits(gantry)
+    learner = Learner(
+        IKSolver(gantry, task), y, 1.0, timing=Timing(t, limits), law="dynamic", max_trials=12, tol=1e-9,
+        noisy=True,
+    )  # fmt: skip
+    errors = []
+    while learner.stop is None:
+        measured = noisy.execute(learner.plan())
+        measured[[5, 17, 18, 30, 36]] = np.nan
+        record = learner.learn(measured)
+        assert record.unmeasured == 5
+        errors.append(float(np.nanmax(np.linalg.norm(record.e, axis=1))))
+    assert learner.stop[0] == "plateau"
+    assert errors[0] > 0.02 and min(errors) < 6 * sigma * math.sqrt(2)

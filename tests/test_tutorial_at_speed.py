@@ -22,7 +22,8 @@ COMMANDS = [
     "ilc-pin run --robot panda --task position --duration 0.35 --out runs/too-fast",
     "ilc-pin run --robot panda --task position --duration 0.8 --servo 5,0.7,0.01 --law paper --max-trials 4 "
     f'--wear "{WEAR}" --out runs/eq14',
-    f'ilc-pin run --robot panda --task position --duration 0.8 --servo 5,0.7,0.01 --wear "{WEAR}" --out runs/at-speed',
+    "ilc-pin run --robot panda --task position --duration 0.8 --servo 5,0.7,0.01 "
+    f'--wear "{WEAR}" --out runs/at-speed',
     "ilc-pin calibrate runs/at-speed -o calibrated.urdf",
 ]
 
@@ -80,7 +81,8 @@ def test_the_page_at_speed(checkout, capsys):
     errors = [float(r[2]) for r in _rows(out)]
     assert all(b <= a for a, b in zip(errors, errors[1:], strict=False))  # never above the trial before
     flat = PAGE.flat("Learning at speed")
-    assert f"From {errors[0]:.1f} mm to {errors[1]:.2f} mm in one correction, {errors[2]:.3f} mm in two" in flat
+    said = f"From {errors[0]:.1f} mm to {errors[1]:.2f} mm in one correction, {errors[2]:.3f} mm in two"
+    assert said in flat
     ratio = float(_rows(out)[2][-2].split("/")[1])
     assert f"shrink {round(1 / ratio)}-fold" in flat
     assert all(int(r[6]) == 0 for r in _rows(out))  # viol

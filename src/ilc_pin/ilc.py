@@ -444,7 +444,13 @@ class Learner:
             [t.e_norm for t in self.trials], self.tol, self.patience, unmeasured=last.unmeasured,
             noisy=floored, plateau=self.plateau, floor=floor,
         )  # fmt: skip
-        if stop is not None and stop[0] == PLATEAU and self.noisy:
+        # the noise estimate compares two trials through the nominal kinematics: not for a robot that lags
+        if (
+            stop is not None
+            and stop[0] == PLATEAU
+            and self.noisy
+            and getattr(self.law, "name", "") != "dynamic"
+        ):
             robot, task = self.solver.robot, self.task
             sigma = noise_level(self.trials, lambda theta: np.array([task.measure(robot, q) for q in theta]))
             if sigma is not None:
