@@ -195,3 +195,21 @@ def test_with_noise_and_occluded_samples_the_law_settles_at_the_noise_floor(gant
         errors.append(float(np.nanmax(np.linalg.norm(record.e, axis=1))))
     assert learner.stop[0] == "plateau"
     assert errors[0] > 0.02 and min(errors) < 6 * sigma * math.sqrt(2)
+
+
+@pytest.mark.slow
+def test_the_readme_at_speed_table_is_the_benchmark():
+    """Every row of the README's at-speed table, recomputed (``ilc-pin bench --fast``'s runs)."""
+    from conftest import ROOT
+
+    from ilc_pin.bench.fast import bench_fast, markdown_rows
+
+    readme = (ROOT / "README.md").read_text()
+    table = readme[readme.index("--8<-- [start:fast]") : readme.index("--8<-- [end:fast]")]
+    shown = [line for line in table.splitlines() if line.startswith("| Panda")]
+    results = bench_fast(("panda-0.8", "panda-0.5"), ("dynamic", "paper"))
+    assert shown == markdown_rows(results)
+    dynamic = {r.case: r for r in results if r.law == "dynamic"}
+    # the issue's targets: 0.05 mm within 5 trials at 0.8 s, 0.2 mm within 8 at 0.5 s, never 10 % worse
+    assert dynamic["panda-0.8"].trials_to(5e-5) <= 5 and dynamic["panda-0.5"].trials_to(2e-4) <= 8
+    assert all(r.worst_rise <= 1.1 and r.violations == 0 for r in dynamic.values())

@@ -167,3 +167,31 @@ def format_fast(results: list[FastResult]) -> str:
     for r in results:
         lines.append(f"{r.case + f' ({r.duration:g} s)':18} {r.law:28} {_row(r)}")
     return "\n".join(lines)
+
+
+CASE_NAMES = {
+    "panda-0.8": "Panda circle in 0.8 s",
+    "panda-0.5": "Panda circle in 0.5 s (at the velocity limits)",
+    "planar-8": "the paper's 4-link figure-eight (auto, 6.02 s)",
+}
+LAW_NAMES = {"dynamic": "dynamic", "paper": "Eq. 14"}
+
+
+def _length(value: float) -> str:
+    """[m] in mm: 4 decimals below 1 mm, 4 significant digits above."""
+    mm = 1e3 * value
+    return f"{mm:.4f} mm" if mm < 1 else f"{mm:.4g} mm"
+
+
+def markdown_rows(results: list[FastResult]) -> list[str]:
+    """The README's rows (``| case | law | trial 1 | to 0.2 mm | to 0.05 mm | floor | largest rise |
+    violations |``) of ``results``."""
+    rows = []
+    for r in results:
+        to = [_fmt_trials(r.trials_to(tol)) for tol in (2e-4, 5e-5)]
+        law = LAW_NAMES.get(r.law, r.law)
+        rows.append(
+            f"| {CASE_NAMES[r.case]} | {law} | {_length(r.errors[0])} | {to[0]} | {to[1]} | "
+            f"{_length(r.floor)} | {r.worst_rise:.2f} | {r.violations} |"
+        )
+    return rows

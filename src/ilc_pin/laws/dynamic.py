@@ -100,8 +100,9 @@ class DynamicLaw:
         servo = fit.settings
         if not self.parts.delay:
             servo = type(servo)(servo.bandwidth_hz, servo.damping, 0.0)
+        trusted = fit.explained >= (TRUST_FIRST if len(trials) == 1 else TRUST)
         label, lag = "dynamic", 0.0
-        if fit.explained >= (TRUST_FIRST if len(trials) == 1 else TRUST):
+        if trusted:
             g = self.model(nominal, last.theta, servo)
         else:  # the servo model does not explain the trials: a pure lag of the commands (a phase lead)
             commanded = np.array([task.measure(robot, q) for q in last.theta])
@@ -131,9 +132,7 @@ class DynamicLaw:
         y_des = np.array([task.correct(uj, sj) for uj, sj in zip(u, steps, strict=True)])
         solved = None
         if self.planner is not None:
-            simulate = self._simulator(
-                nominal, servo if label == "dynamic" else None, lag if label != "dynamic" else 0.0
-            )
+            simulate = self._simulator(nominal, servo if trusted else None, lag)
             y_des, solved, predicted, scale = self._line_search(nominal, last, u, steps, simulate)
             step *= scale
         return Plan(y_des, nominal, label, None, predicted, contraction, servo.to_text(), step, solved)
@@ -145,10 +144,13 @@ class DynamicLaw:
         if servo is not None:
             plant = ServoPlant(robot, robot, task, self.t, servo)
             return plant.execute
-        source = np.clip(
-            np.rint(np.interp(self.t - lag, self.t, np.arange(len(self.t)))).astype(int), 0, len(self.t) - 1
-        )
+        source = self._lagged(lag)
         return lambda theta: np.array([task.measure(robot, theta[j]) for j in source])
+
+    def _lagged(self, lag: float) -> np.ndarray:
+        """For each sample, the one nearest ``lag`` [s] before it (the first before the trial)."""
+        n = len(self.t)
+        return np.clip(np.rint(np.interp(self.t - lag, self.t, np.arange(n))).astype(int), 0, n - 1)
 
     def _line_search(self, nominal: IKSolver, last, u: np.ndarray, steps: np.ndarray, simulate):
         """The update ``u (+) s du`` for the first ``s`` of :data:`LINE_SEARCH` whose joints
@@ -191,8 +193,7 @@ class DynamicLaw:
         task, robot = nominal.task, nominal.robot
         n, nq = len(theta), robot.nq
         psi = np.zeros((n, nq, n, nq))
-        source = np.clip(np.rint(np.interp(self.t - lag, self.t, np.arange(n))).astype(int), 0, n - 1)
-        for i, j in enumerate(source):
+        for i, j in enumerate(self._lagged(lag)):
             psi[i, :, j, :] = np.eye(nq)
         jac = np.array([task.residual(robot, q, task.measure(robot, q))[1] for q in theta])
         return lifted_model(psi, jac, self._ik_sensitivities(nominal, theta))
