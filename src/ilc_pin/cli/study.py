@@ -90,7 +90,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--seed", metavar="S", type=int, default=0, help="the study's seed (twin k from (S, k))")
     g.add_argument("--gamma", metavar="G1,G2,...", help="gains (default: the run's default, 0.9 or 1)")
-    g.add_argument("--law", metavar="paper,model", default="paper", help="learning laws (default paper)")
+    g.add_argument(
+        "--law",
+        metavar="paper,model,dynamic",
+        help="learning laws (default: paper; dynamic for a timed reference)",
+    )
     g.add_argument(
         "--noise",
         metavar="S1,S2,...",
@@ -222,9 +226,11 @@ def run(args: argparse.Namespace) -> int:
         zero_offset_sigma=args.zero_offset_random,
         seed=args.seed,
         gammas=tuple(gammas),
-        laws=tuple(item.strip() for item in args.law.split(",")),
+        laws=tuple(item.strip() for item in (args.law or exp.law).split(",")),
         noises=tuple(parse_list("--noise", args.noise)),
     )
+    if "dynamic" in design.laws and exp.times is None:
+        raise ConfigurationError("--law dynamic is for a timed reference (--duration, or a reference with t)")
     from ..calibration import chain_parameters
     from ..studies.runner import make_spec
     from ..studies.store import StudyStore

@@ -31,8 +31,8 @@ from ..robot import Robot
 
 __all__ = ["LAWS", "Row", "StudyDesign", "parse_list", "twin_changes"]
 
-LAWS = ("paper", "model")
-"""The learning laws a study may sweep (:mod:`ilc_pin.laws`)."""
+LAWS = ("paper", "model", "dynamic")
+"""The learning laws a study may sweep (:mod:`ilc_pin.laws`; ``dynamic``: timed runs only)."""
 
 
 @dataclass(frozen=True)
@@ -102,7 +102,7 @@ class StudyDesign:
         wear_sigma: standard deviation of each origin coordinate's change [m].
         zero_offset_sigma: standard deviation of each revolute joint's zero offset [rad] (0: none).
         seed: the study's seed ``S`` (twin ``k`` from ``(S, k)``).
-        gammas, laws, noises: the sweep axes (gains; ``paper``/``model``; noise levels [m, rad]).
+        gammas, laws, noises: the sweep axes (gains; ``paper``/``model``/``dynamic``; noise levels [m, rad]).
     """
 
     robots: int
