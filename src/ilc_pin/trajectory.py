@@ -20,9 +20,13 @@ __all__ = [
     "circle",
     "figure_eight",
     "joint_sweep",
+    "line_vertices",
     "load_reference_csv",
     "minimum_jerk_phase",
     "pointing",
+    "polyline",
+    "square_vertices",
+    "stopping_at_vertices",
 ]
 
 DEFAULT_FIGURE8_CENTER = (1.25, 3.0)
@@ -168,3 +172,46 @@ def load_reference_csv(
     samples = arr[:, [header.index(c) for c in wanted]]
     t = arr[:, header.index("t")] if "t" in header else None
     return task.validate(samples), t
+
+
+def square_vertices(center, size: float, normal: str = "z") -> np.ndarray:
+    """The 5 vertices (5, 3) [m] of a closed square of side ``size`` around ``center`` in the plane
+    normal to ``normal``: from the corner ``center - size/2 (u + v)``, counter-clockwise about
+    ``normal`` (``u``, ``v`` the plane's axes), back to it."""
+    c = np.asarray(center, dtype=float).reshape(3)
+    u, v = np.eye(3)[list(PLANE_AXES[normal])]
+    h = 0.5 * float(size)
+    return np.array([c + h * (a * u + b * v) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1), (-1, -1))])
+
+
+def line_vertices(center, size: float, normal: str = "z") -> np.ndarray:
+    """The 2 ends (2, 3) [m] of a segment of length ``size`` through ``center`` along the first axis
+    of the plane normal to ``normal``."""
+    c = np.asarray(center, dtype=float).reshape(3)
+    u = np.eye(3)[PLANE_AXES[normal][0]]
+    return np.array([c - 0.5 * float(size) * u, c + 0.5 * float(size) * u])
+
+
+def polyline(vertices: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """Points (N, 3) [m] at the arc-length ``fraction`` (N,) in [0, 1] along ``vertices`` (K, 3)."""
+    vertices = np.asarray(vertices, dtype=float)
+    lengths = np.linalg.norm(np.diff(vertices, axis=0), axis=1)
+    cumulative = np.concatenate([[0.0], np.cumsum(lengths)])
+    s = np.clip(np.asarray(fraction, dtype=float), 0.0, 1.0) * cumulative[-1]
+    return np.column_stack([np.interp(s, cumulative, vertices[:, k]) for k in range(3)])
+
+
+def stopping_at_vertices(tau: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """The arc-length fraction (N,) at the time fraction ``tau`` (N,) in [0, 1] of a polyline
+    passed with a rest at every vertex: segment ``k`` takes the share of the time its length has
+    of the whole, along the quintic rest-to-rest law (:func:`ilc_pin.timing.quintic`), so that
+    the tool stops at each corner (no corner is turned at speed)."""
+    from .timing import quintic
+
+    lengths = np.linalg.norm(np.diff(np.asarray(vertices, dtype=float), axis=0), axis=1)
+    total = float(lengths.sum())
+    edges = np.concatenate([[0.0], np.cumsum(lengths)]) / total  # time and length shares agree
+    tau = np.clip(np.asarray(tau, dtype=float), 0.0, 1.0)
+    k = np.clip(np.searchsorted(edges, tau, side="right") - 1, 0, len(lengths) - 1)
+    local = (tau - edges[k]) / np.maximum(edges[k + 1] - edges[k], 1e-300)
+    return edges[k] + quintic(local) * (edges[k + 1] - edges[k])

@@ -97,10 +97,17 @@ def add_task_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--reference",
         metavar="NAME|FILE.csv",
-        help="figure8, circle, pointing, sweep (for calibrate), or a CSV with a header row",
+        help="figure8, circle, square, line, polyline, pointing, sweep (for calibrate), or a CSV with a "
+        "header row",
     )
     g.add_argument("--center", metavar="X,Y[,Z]|start|paper", help="centre of figure8/circle [m]")
     g.add_argument("--radius", metavar="R", help="circle radius / figure-eight half-width [m]")
+    g.add_argument("--size", metavar="L", help="square side / line length [m] (default 0.1)")
+    g.add_argument(
+        "--points",
+        metavar="'X,Y[,Z];...'",
+        help="polyline vertices [m], relative to --center (the start tool)",
+    )
     g.add_argument("--samples", metavar="N", help="samples of figure8/circle (default 61 / 100)")
     g.add_argument("--normal", choices=("x", "y", "z"), help="world axis normal to the figure's plane (z)")
     g.add_argument(

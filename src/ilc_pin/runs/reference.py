@@ -27,15 +27,29 @@ from ..trajectory import (
     circle,
     figure_eight,
     joint_sweep,
+    line_vertices,
     load_reference_csv,
     minimum_jerk_phase,
     pointing,
+    polyline,
+    square_vertices,
+    stopping_at_vertices,
 )
 from .settings import REFERENCE_NAMES
 
 __all__ = ["RADIUS_3D", "SAMPLES", "centre_setting", "reference_from_settings"]
 
-SAMPLES = {"figure8": 61, "circle": 100, "pointing": 1, "sweep": 200}
+SAMPLES = {
+    "figure8": 61,
+    "circle": 100,
+    "pointing": 1,
+    "sweep": 200,
+    "square": 101,
+    "line": 51,
+    "polyline": 101,
+}
+SIZE = 0.1
+"""Default side of the square and length of the line [m]."""
 RADIUS_3D = 0.05
 """Default size [m] of the circle / figure-eight around the start tool position."""
 
@@ -164,7 +178,9 @@ def reference_from_settings(
         raise InvalidReference(f"--samples must be >= 2 for {kind}, got {n}")
     r["samples"] = n
     u, v = PLANE_AXES[normal]
-    if kind == "circle":
+    if kind in POLYLINES:
+        pts, label = _polyline(s, kind, task, c, normal, n, times, f"{n} samples{timed}, {where}")
+    elif kind == "circle":
         pts = circle(c, radius, n, normal, phase=phase)
         label = f"circle of {n} samples{timed}, radius {radius:g} m {where}, normal {normal}"
     else:
@@ -187,6 +203,60 @@ def reference_from_settings(
         samples = np.hstack([pts, np.tile(quat, (n, 1))])
         label += ", orientation fixed at the start tool orientation"
     return task.validate(samples), label, times
+
+
+POLYLINES = ("square", "line", "polyline")
+
+
+def _vertices(s: dict[str, Any], kind: str, task: Task, c: np.ndarray, normal: str) -> tuple[np.ndarray, str]:
+    """The vertices (K, 3) [m] of a square (side ``size``), a line (length ``size``) or a polyline
+    (``points``: ``X,Y[,Z]`` vertices relative to the centre, separated by ``;`` or spaces), and
+    their description."""
+    if kind == "polyline":
+        if s.get("size") is not None:
+            raise ConfigurationError(
+                "--size is the square's side and the line's length; a polyline has --points"
+            )
+        text = s.get("points")
+        if not text:
+            raise ConfigurationError(
+                "--reference polyline needs --points 'X,Y[,Z];...' (vertices [m] relative to --center)"
+            )
+        need = 2 if task.name == "xy" else 3
+        vertices = []
+        for item in text.replace(";", " ").split():
+            try:
+                values = [float(v) for v in item.split(",")]
+            except ValueError:
+                values = []
+            if len(values) != need or not all(math.isfinite(v) for v in values):
+                form = "X,Y,Z" if need == 3 else "X,Y"
+                raise ConfigurationError(f"--points {text!r}: {item!r} is not {need} numbers [m] ({form})")
+            vertices.append(c + np.array([*values, 0.0][:3]))
+        vertices = np.array(vertices)
+        if len(vertices) < 2 or not (np.linalg.norm(np.diff(vertices, axis=0), axis=1) > 0).all():
+            raise ConfigurationError(
+                f"--points {text!r}: give two vertices or more, each apart from the one before"
+            )
+        return vertices, f"polyline of {len(vertices)} vertices"
+    size = s.get("size") if s.get("size") is not None else SIZE
+    if not (math.isfinite(size) and size > 0):
+        raise InvalidReference(f"--size must be a finite number > 0 [m], got {size}")
+    if kind == "square":
+        return square_vertices(c, size, normal), f"square of side {size:g} m"
+    return line_vertices(c, size, normal), f"line of {size:g} m"
+
+
+def _polyline(s, kind, task, c, normal, n, times, where: str) -> tuple[np.ndarray, str]:
+    """The samples (n, 3) of a square, line or polyline, with its label: at uniform arc length,
+    or (timed) stopping at every vertex (:func:`~ilc_pin.trajectory.stopping_at_vertices`)."""
+    vertices, what = _vertices(s, kind, task, c, normal)
+    if times is None:
+        fraction = np.linspace(0.0, 1.0, n)
+    else:
+        fraction = stopping_at_vertices(np.clip(times / float(s["duration"]), 0.0, 1.0), vertices)
+    stops = ", at rest at every vertex" if times is not None else ""
+    return polyline(vertices, fraction), f"{what}, {where}, normal {normal}{stops}"
 
 
 def _pointing(s, task: Task, tool, quat, radius: float, r: dict[str, Any]) -> tuple[np.ndarray, str]:

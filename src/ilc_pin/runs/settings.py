@@ -38,7 +38,7 @@ __all__ = [
     "normalise",
 ]
 
-REFERENCE_NAMES = ("figure8", "pointing", "circle", "sweep")
+REFERENCE_NAMES = ("figure8", "pointing", "circle", "sweep", "square", "line", "polyline")
 """Built-in references; any other ``reference`` value is the path of a CSV file."""
 
 
@@ -61,6 +61,8 @@ KEYS: dict[str, Key] = {
     "reference": Key("reference"),
     "center": Key("vector", choices=("start", "paper")),
     "radius": Key("float"),
+    "size": Key("float"),
+    "points": Key("str"),
     "samples": Key("int"),
     "normal": Key("str", choices=("x", "y", "z")),
     "target": Key("vector"),
