@@ -1,15 +1,58 @@
 """The ProxSuite QPs the IK reuses: one dense QP of a fixed shape (``init`` once, then
 ``update`` before every ``solve``: proxsuite 0.8 re-solved without ``update`` runs 10,000
 iterations and leaves the box, see NOTES.md), and many small equality-constrained QPs stacked
-block-diagonally into one sparse QP. This package's only ProxSuite import.
+block-diagonally into one sparse QP. This package's only ProxSuite import (:data:`proxqp`).
+
+Which ProxSuite: its portable build, not the AVX2 or AVX-512 one its package loads on a CPU that
+has them. Measured (proxsuite 0.8, an AVX-512 CPU): the vectorised builds return results that
+depend on where the QP's own buffers land in memory (of 300 random 6-variable box QPs, each solved
+by fresh QP objects at other heap addresses, 217 differed with the AVX-512 build and 170 with the
+AVX2 one, by up to 7e-10 at ``eps_abs = 1e-9``; with the portable build 0), and those addresses
+differ from process to process with what the process allocated before. The IK passed that on: a
+trial re-planned in another process moved a sample beyond the arm's reach (whose least-squares end
+point is known only to the solver's stopping tolerances) by 3.9e-8 rad, and ``ilc-pin record``
+refused the command it had written (10 of 20 fresh processes re-planned the issue's 150-pose
+sweep differently; with the portable build none does). With it a plan is the same, bit for bit,
+in every process that runs the same kernels (numpy or compiled, :mod:`~ilc_pin.ik.kernels.dispatch`:
+they differ by about 3e-10 rad). Its cost: none measured for the 6- to 7-variable QPs of one
+sample; the windowed QP of a timed trial (a few hundred variables) took 1.3-2.1 s against
+0.9-1.5 s for the Panda's 0.45 s circle on this loaded 2-core machine. :data:`PORTABLE` tells
+whether this process got it: it cannot when ``proxsuite`` was imported before ``ilc_pin.ik`` (a
+second build cannot be loaded beside the first).
 """
 
 from __future__ import annotations
 
-import numpy as np
-from proxsuite import proxqp
+import importlib
+import sys
+import types
 
-__all__ = ["ReusedQP", "SOLVED", "SparseBlocks", "dense_qp"]
+import numpy as np
+
+__all__ = ["PORTABLE", "ReusedQP", "SOLVED", "SparseBlocks", "dense_qp", "proxqp"]
+
+
+def _portable_proxqp():
+    """``(proxqp, portable)``: ProxSuite's ``proxqp`` from its portable build when ``proxsuite``
+    is not imported yet (its package then asks ``proxsuite.instructionset`` for AVX-512 and AVX2,
+    and is told neither), else from the build already loaded."""
+    name = "proxsuite.instructionset"
+    if "proxsuite" not in sys.modules:
+        probe = types.ModuleType(name)
+        probe.has_AVX512F = probe.has_AVX2 = lambda: False  # type: ignore[attr-defined]
+        sys.modules[name] = probe
+        try:
+            importlib.import_module("proxsuite")
+        finally:
+            if sys.modules.get(name) is probe:
+                del sys.modules[name]
+    package = importlib.import_module("proxsuite")
+    loaded = getattr(getattr(package, "_submodule", None), "__name__", "")
+    return package.proxqp, loaded.rpartition(".")[2] == "proxsuite_pywrap"
+
+
+proxqp, PORTABLE = _portable_proxqp()
+"""ProxSuite's ``proxqp`` module, and whether it is the portable build (see the module docstring)."""
 
 SOLVED = proxqp.QPSolverOutput.PROXQP_SOLVED
 

@@ -21,9 +21,9 @@ dense QP per iteration (a few hundred variables).
 from __future__ import annotations
 
 import numpy as np
-from proxsuite import proxqp
 
 from ..limits import RateBoxes, rate_violations
+from .qp import proxqp
 
 __all__ = ["MAX_WIDTH", "PAD", "refine_window"]
 
