@@ -35,7 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ConfigurationError, JointNotFound
+from .errors import ConfigurationError, JointNotFound, WiderLimits
+from .robot import looks_like_degrees
 
 __all__ = [
     "RateBoxes",
@@ -105,10 +106,14 @@ def make_rate_limits(
     velocity: Mapping[str, float] | None = None,
     velocity_scale: float | None = None,
     acceleration: Mapping[str, float] | None = None,
+    *,
+    allow_wider: bool = False,
 ) -> RateLimits:
     """The limits of ``robot``'s chain: the URDF's velocity limits (:func:`urdf_velocity_limits`),
     replaced joint by joint by ``velocity``, all times ``velocity_scale`` (in (0, 1]: a fraction
-    of them), and the acceleration limits ``acceleration`` (URDF has none: ``inf`` elsewhere)."""
+    of them), and the acceleration limits ``acceleration`` (URDF has none: ``inf`` elsewhere).
+    A ``velocity`` above the URDF's is refused (:class:`~ilc_pin.errors.WiderLimits`, saying
+    when it looks like degrees per second) unless ``allow_wider``."""
     names = list(robot.joint_names)
     vel = urdf_velocity_limits(robot)
     acc = np.full(robot.nq, np.inf)
@@ -116,7 +121,13 @@ def make_rate_limits(
         for joint, value in given.items():
             if joint not in names:
                 raise JointNotFound(joint, names)
-            target[names.index(joint)] = float(value)
+            k = names.index(joint)
+            if target is vel and float(value) > vel[k] and not allow_wider:
+                revolute = "P" not in robot.model.joints[robot.model.getJointId(joint)].shortname()[10:]
+                degrees = revolute and looks_like_degrees([float(value)])
+                raise WiderLimits("--velocity-limits", joint, (None, float(value)), (None, float(vel[k])),
+                                  "rad/s" if revolute else "m/s", degrees)  # fmt: skip
+            target[k] = float(value)
     if velocity_scale is not None:
         if not (math.isfinite(velocity_scale) and 0 < velocity_scale <= 1):
             raise ConfigurationError(

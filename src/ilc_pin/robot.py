@@ -43,9 +43,17 @@ from .errors import (
     JointNotFound,
     RobotLoadError,
     UnsupportedRobot,
+    WiderLimits,
 )
 
-__all__ = ["Robot", "find_frame", "load_robot", "parse_limit_overrides"]
+__all__ = [
+    "Robot",
+    "check_narrower",
+    "find_frame",
+    "load_robot",
+    "looks_like_degrees",
+    "parse_limit_overrides",
+]
 
 
 @dataclass(frozen=True, eq=False)
@@ -433,3 +441,31 @@ def _parse_angle(text: str) -> float:
     if math.isnan(value):
         raise ValueError(text)
     return value
+
+
+def looks_like_degrees(given: Sequence[float]) -> bool:
+    """Whether angles ``given`` [rad] look like degrees: one of them exceeds a full turn (2 pi) in
+    magnitude, which no joint's limit and few joints' velocity limits [rad/s] do."""
+    return max(abs(float(v)) for v in given) > 2 * math.pi
+
+
+def check_narrower(
+    robot: Robot, overrides: Mapping[str, tuple[float, float]], flag: str = "--limits"
+) -> None:
+    """Refuse (:class:`~ilc_pin.errors.WiderLimits`) an override ``(lo, hi)`` of ``overrides``
+    that is wider than ``robot``'s own bounds (the URDF's: an unbounded continuous joint takes
+    any), naming the joint, both ranges and, for a revolute joint, whether the numbers look like
+    degrees (:func:`looks_like_degrees`); ``JointNotFound`` for an unknown joint."""
+    names = robot.joint_names
+    for joint, (lo, hi) in overrides.items():
+        if joint not in names:
+            raise JointNotFound(joint, names)
+        k = names.index(joint)
+        urdf = (float(robot.lower[k]), float(robot.upper[k]))
+        if lo >= urdf[0] and hi <= urdf[1]:
+            continue
+        model = robot.model
+        kind = model.joints[model.getJointId(joint)].shortname() if model.existJointName(joint) else ""
+        revolute = "R" in kind.removeprefix("JointModel") and "P" not in kind.removeprefix("JointModel")
+        degrees = revolute and looks_like_degrees((lo, hi))
+        raise WiderLimits(flag, joint, (lo, hi), urdf, "rad" if revolute else "rad or m", degrees)

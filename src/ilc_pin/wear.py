@@ -13,6 +13,16 @@ Random wear draws ``n_J`` for every joint of the file in document order, three c
 joint, from ``numpy.random.default_rng(seed)``: the same seed gives the same worn robot. Joint
 rotations (``rpy``), axes, limits, meshes and every other element are not changed.
 
+Values beyond what a worn arm plausibly has are refused unless ``--force``
+(:func:`check_plausible`, :class:`~ilc_pin.errors.ImplausibleWear`): a zero offset above
+:data:`MAX_ZERO_OFFSET` (0.2 rad, 11.5 deg: an encoder is off by milliradians; 2 means degrees
+typed for radians), an offset above :data:`MAX_OFFSET` (5 % of the file's longest chain of joint
+origins, :func:`chain_length`: the ``--plausible`` default a measurement is held to, so a twin
+worn by more could not be measured; 3 means millimetres typed for metres), a scale outside
+:data:`SCALE_RANGE` (0.8-1.2: a link 20 % longer or shorter is another robot; 2 means a
+percentage typed for a factor), and a ``--random`` sigma whose typical offset ``sqrt(3) sigma``
+exceeds :data:`MAX_OFFSET`.
+
 ``--mass-scale LINK=F`` and ``--payload KG`` make a dynamically worn twin: heavier links and a
 tool load, written into the links' ``<inertial>`` elements by :mod:`ilc_pin.inertials` (where
 the formulas are).
@@ -39,15 +49,20 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ConfigurationError, JointNotFound, RobotLoadError
+from .errors import ConfigurationError, ImplausibleWear, JointNotFound, RobotLoadError
 from .inertials import LinkChange, check_inertials, wear_inertials
 from .urdf_reader import URDFModel, parse_urdf, read_urdf, read_urdf_tree, urdf_model
 
 __all__ = [
     "JointChange",
+    "MAX_OFFSET",
+    "MAX_ZERO_OFFSET",
+    "SCALE_RANGE",
     "UnknownWearJoint",
     "WearSpec",
     "WornURDF",
+    "chain_length",
+    "check_plausible",
     "load_urdf_model",
     "make_wear_spec",
     "parse_wear_spec",
@@ -55,6 +70,17 @@ __all__ = [
     "wear_urdf",
     "write_worn_urdf",
 ]
+
+
+MAX_ZERO_OFFSET = 0.2
+"""The largest ``--zero-offset`` [rad] accepted without ``--force``."""
+
+MAX_OFFSET = 0.05
+"""The largest ``--offset`` (its length), as a fraction of the file's longest chain, accepted
+without ``--force``; ``sqrt(3)`` times ``--random``'s sigma is held to it too."""
+
+SCALE_RANGE = (0.8, 1.2)
+"""The ``--scale`` factors accepted without ``--force``."""
 
 
 class UnknownWearJoint(JointNotFound):
@@ -79,6 +105,7 @@ class WearSpec:
         mass_scale: ``{link: F}``, factor on the link's mass and inertia tensor (> 0).
         payload: a point mass [kg] (>= 0) added at the origin of the payload link's frame.
         payload_link: the link that carries the payload (default: see the module's docstring).
+        force: accept values beyond what a worn arm plausibly has (:func:`check_plausible`).
     """
 
     scale: Mapping[str, float] = field(default_factory=dict)
@@ -89,6 +116,7 @@ class WearSpec:
     mass_scale: Mapping[str, float] = field(default_factory=dict)
     payload: float = 0.0
     payload_link: str | None = None
+    force: bool = False
 
     def __post_init__(self) -> None:
         for joint, factor in self.scale.items():
@@ -135,6 +163,8 @@ class WearSpec:
             out += ["--payload", repr(self.payload)]
         if self.payload_link is not None:
             out += ["--payload-link", self.payload_link]
+        if self.force:
+            out += ["--force"]
         return out
 
     def __str__(self) -> str:
@@ -210,9 +240,11 @@ def make_wear_spec(
     mass_scale: Sequence[str] = (),
     payload: float = 0.0,
     payload_link: str | None = None,
+    force: bool = False,
 ) -> WearSpec:
     """A :class:`WearSpec` from ``JOINT=FACTOR``, ``JOINT=DX,DY,DZ``, ``JOINT=RAD`` and
-    ``LINK=F`` items (each joint or link once per kind), a payload [kg] and its link."""
+    ``LINK=F`` items (each joint or link once per kind), a payload [kg] and its link, and
+    ``force`` (accept implausible values)."""
     scales = _per_joint(
         "--scale", scale, lambda t: _parse_joint_value("--scale", t, "JOINT=FACTOR, e.g. joint3=1.02")
     )
@@ -228,7 +260,9 @@ def make_wear_spec(
         lambda t: _parse_joint_value("--mass-scale", t, "LINK=FACTOR, e.g. link7=1.5"),
         "link",
     )
-    return WearSpec(scales, offsets, float(sigma), int(seed), zeros, masses, float(payload), payload_link)
+    return WearSpec(
+        scales, offsets, float(sigma), int(seed), zeros, masses, float(payload), payload_link, bool(force)
+    )
 
 
 def _per_joint(flag: str, items: Sequence[str], parse, what: str = "joint") -> dict:
@@ -261,19 +295,24 @@ def parse_wear_spec(spec: str | Sequence[str]) -> WearSpec:
     ``"--scale joint3=1.02 --offset joint6=0,0,0.003"`` (one string, split like a shell does) or
     the same as a list of tokens; ``--scale``, ``--offset``, ``--zero-offset`` and ``--mass-scale``
     repeat, ``--random SIGMA``, ``--seed N``, ``--payload KG`` and ``--payload-link LINK`` once each
-    (the last one counts), ``--flag=value`` works too.
+    (the last one counts), ``--flag=value`` works too; ``--force`` (no value) accepts implausible
+    values.
     """
     try:
         tokens = shlex.split(spec) if isinstance(spec, str) else list(spec)
     except ValueError as exc:
         raise ConfigurationError(f"invalid wear specification: {exc}") from None
     items: dict[str, list[str]] = {flag: [] for flag in _SPEC_FLAGS}
-    pos = 0
+    pos, force = 0, False
     while pos < len(tokens):
         flag, eq, value = tokens[pos].partition("=")
+        if flag == "--force" and not eq:
+            force, pos = True, pos + 1
+            continue
         if flag not in items:
             raise ConfigurationError(
-                f"invalid wear specification: unrecognized {tokens[pos]!r}; expected {', '.join(_SPEC_FLAGS)}"
+                f"invalid wear specification: unrecognized {tokens[pos]!r}; expected "
+                f"{', '.join(_SPEC_FLAGS)}, --force"
             )
         if not eq:
             pos += 1
@@ -294,7 +333,63 @@ def parse_wear_spec(spec: str | Sequence[str]) -> WearSpec:
         mass_scale=items["--mass-scale"],
         payload=payload,
         payload_link=items["--payload-link"][-1] if items["--payload-link"] else None,
+        force=force,
     )
+
+
+# ---------------------------------------------------------------------------- plausible wear
+def chain_length(model: URDFModel) -> float:
+    """The longest chain of the file [m]: the largest sum of joint-origin distances ``||t_J||``
+    from a root link to a leaf."""
+    below: dict[str, list] = {}
+    for joint in model.joints:
+        below.setdefault(joint.parent, []).append(joint)
+    children = {joint.child for joint in model.joints}
+    reach: dict[str, float] = {}
+    order = [link for link in model.links if link not in children]
+    stack = [(link, False) for link in order]
+    while stack:  # depth first, the children of a link before it
+        link, done = stack.pop()
+        if done:
+            reach[link] = max(
+                (float(np.linalg.norm(j.xyz)) + reach.get(j.child, 0.0) for j in below.get(link, [])),
+                default=0.0,
+            )
+            continue
+        stack.append((link, True))
+        stack += [(j.child, False) for j in below.get(link, []) if j.child not in reach]
+    return max((reach.get(link, 0.0) for link in order), default=0.0)
+
+
+def check_plausible(spec: WearSpec, model: URDFModel) -> None:
+    """Refuse (:class:`~ilc_pin.errors.ImplausibleWear`) a value of ``spec`` beyond what a worn arm
+    plausibly has (see the module docstring), unless ``spec.force``."""
+    if spec.force:
+        return
+    for joint, angle in spec.zero_offset.items():
+        if abs(angle) > MAX_ZERO_OFFSET:
+            what = f"an encoder offset of {math.degrees(angle):.1f} deg"
+            raise ImplausibleWear("--zero-offset", joint, angle, what, f"at most {MAX_ZERO_OFFSET:g} rad",
+                                  "degrees typed for radians?")  # fmt: skip
+    length = chain_length(model)
+    bound = (
+        f"at most {100 * MAX_OFFSET:g} % of the chain's {length:.3g} m, {1e3 * MAX_OFFSET * length:.1f} mm"
+    )
+    for joint, delta in spec.offset.items():
+        size = float(np.linalg.norm(delta))
+        if size > MAX_OFFSET * length:
+            what = f"the joint's origin moved by {1e3 * size:.1f} mm"
+            given = ",".join(f"{v:g}" for v in delta)
+            raise ImplausibleWear("--offset", joint, given, what, bound, "millimetres typed for metres?")
+    lo, hi = SCALE_RANGE
+    for joint, factor in spec.scale.items():
+        if not lo <= factor <= hi:
+            what = f"the link {100 * abs(factor - 1):.0f} % {'longer' if factor > 1 else 'shorter'}"
+            raise ImplausibleWear("--scale", joint, factor, what, f"a factor of {lo:g} to {hi:g}",
+                                  "a percentage typed for a factor? 1.02 is 2 % longer.")  # fmt: skip
+    if math.sqrt(3) * spec.sigma > MAX_OFFSET * length:
+        what = f"each joint origin moved by about {1e3 * math.sqrt(3) * spec.sigma:.1f} mm (sqrt(3) sigma)"
+        raise ImplausibleWear("--random", None, spec.sigma, what, bound, "millimetres typed for metres?")
 
 
 # ---------------------------------------------------------------------------- wearing
@@ -355,6 +450,8 @@ def wear_urdf(
             lists every joint of the file, fixed ones included).
         UnknownWearLink: a link of ``spec`` is not in the file (the line lists its links; a
             :class:`ConfigurationError`).
+        ImplausibleWear: a value beyond what a worn arm plausibly has, without ``spec.force``
+            (:func:`check_plausible`; a :class:`ConfigurationError`).
         ConfigurationError: a link to mass-scale without mass; a payload whose link is ambiguous.
     """
     path = Path(nominal)
@@ -365,6 +462,7 @@ def wear_urdf(
     for joint in list(spec.scale) + list(spec.offset) + list(spec.zero_offset):
         if joint not in joints:
             raise UnknownWearJoint(joint, names, str(path))
+    check_plausible(spec, model)
     rng = np.random.default_rng(spec.seed)
     noise = {j: rng.normal(0.0, spec.sigma, 3) for j in names} if spec.sigma > 0 else {}
     changes: dict[str, tuple[np.ndarray, float]] = {}

@@ -13,8 +13,9 @@ __all__ = ["add_robot_arguments", "add_stopping_arguments", "add_task_arguments"
 
 def add_robot_arguments(parser: argparse.ArgumentParser, *, worn: bool = True) -> None:
     """The group "robots": ``--nominal``/``--robot``, ``--ee``, ``--lock``, ``--limits``,
-    ``--no-limits``, the rate limits of timed runs (``--velocity-limits``, ``--velocity-scale``,
-    ``--acceleration-limits``), and with ``worn`` the actual robot's ``--actual``/``--wear``."""
+    ``--no-limits``, ``--allow-wider-limits``, the rate limits of timed runs
+    (``--velocity-limits``, ``--velocity-scale``, ``--acceleration-limits``), and with ``worn``
+    the actual robot's ``--actual``/``--wear``."""
     g = parser.add_argument_group("robots")
     g.add_argument("--nominal", metavar="URDF", help="the model the IK uses (default: bundled planar_4link)")
     g.add_argument(
@@ -52,6 +53,13 @@ def add_robot_arguments(parser: argparse.ArgumentParser, *, worn: bool = True) -
     )
     g.add_argument(
         "--no-limits", action="store_true", default=None, help="do not enforce joint limits in the IK"
+    )
+    g.add_argument(
+        "--allow-wider-limits",
+        action="store_true",
+        default=None,
+        help="let --limits and --velocity-limits widen the URDF's (refused otherwise: they may only "
+        "narrow them), and --no-limits drive a real robot",
     )
     g.add_argument(
         "--velocity-limits",

@@ -45,6 +45,7 @@ _RUN_KEYS = (
     "lock",
     "limits",
     "no_limits",
+    "allow_wider_limits",
     "task",
     "reference",
     "center",

@@ -5,7 +5,8 @@
 origin about its axis (an encoder offset), ``--random SIGMA --seed N`` adds Gaussian noise of
 SIGMA [m] to every joint origin; ``--mass-scale LINK=F`` multiplies a link's mass and inertia by
 F, ``--payload KG`` adds a point mass at the origin of ``--payload-link LINK`` (default: the
-file's only leaf link). Everything else in the file is kept (see :mod:`ilc_pin.wear`).
+file's only leaf link). Everything else in the file is kept (see :mod:`ilc_pin.wear`). Values
+beyond a worn arm's are refused unless ``--force`` (:func:`ilc_pin.wear.check_plausible`).
 """
 
 from __future__ import annotations
@@ -70,6 +71,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="LINK",
         help="the link that carries --payload (default: the file's only leaf link)",
     )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="accept wear beyond a worn arm's (a zero offset above 0.2 rad, an offset above 5 %% of the "
+        "chain's length, a scale outside 0.8-1.2)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -85,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         mass_scale=args.mass_scale,
         payload=args.payload,
         payload_link=args.payload_link,
+        force=args.force,
     )
     if spec.empty:
         raise ConfigurationError(

@@ -40,7 +40,7 @@ from ..files import to_jsonable
 from ..gains import Gain, make_gain, make_schedule
 from ..ilc import Timing
 from ..limits import RateLimits
-from ..robot import Robot, load_robot, parse_limit_overrides
+from ..robot import Robot, check_narrower, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
 from ..task import (
     WELL_CONDITIONED,
@@ -51,6 +51,7 @@ from ..task import (
     make_task,
     motion_deficit,
 )
+from ..trust import DEFAULT_MAX_STEP, check_max_step
 from ..wear import parse_wear_spec, wear_urdf
 from .directory import sha256_bytes, sha256_file
 from .timed import timed_reference
@@ -100,6 +101,8 @@ class Experiment:
     times: np.ndarray | None = None  # (N,) [s]: a timed reference's sample times (None: untimed)
     rates: RateLimits | None = None  # the joint velocity / acceleration limits of a timed run
     servo: ServoSettings | None = None  # the simulated robot's joint servo (--servo), or quasi-static
+    max_step: float | None = DEFAULT_MAX_STEP  # the trust region between trials [rad or m] (None: none)
+    allow_unreachable: bool = False  # a reference the nominal cannot reach everywhere may start
     retimer: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
 
     def retime(self, duration: float) -> tuple[np.ndarray, np.ndarray]:
@@ -224,6 +227,8 @@ def _load_models(s: dict[str, Any], profile: str, tmp: Path) -> tuple[Robot, Rob
         display = None
     nominal = load_robot(nominal_path, ee, package_dirs=package_dirs, lock=lock, name=display)
     if limits:
+        if not s["allow_wider_limits"]:  # limits given only narrow the URDF's
+            check_narrower(nominal, limits)
         nominal = nominal.with_limits(limits)
 
     actual_xml = None
@@ -338,6 +343,45 @@ def _check_task_fits(task: Task, robot: Robot, start: np.ndarray, reference: np.
     )
 
 
+def _check_plant(s: dict[str, Any], plant: str) -> None:
+    """The settings of the plant: a robot outside the process (``cmd``, ``manual``) takes no
+    simulated robot, no simulated noise and no ``--no-limits`` without ``--allow-wider-limits``;
+    the simulated one (``sim``) no real robot's settings."""
+    if plant != "sim" and (s["actual"] or s["wear"]):
+        raise ConfigurationError(
+            "the trials run on your robot (--plant-cmd / --plant manual): drop --actual and --wear"
+        )
+    if plant != "sim" and s["noise"]:
+        raise ConfigurationError(
+            "--noise simulates a tracker on the built-in plant; your robot's measurements carry their own"
+        )
+    if s["plant_cmd"] and s["plant"] == "manual":
+        raise ConfigurationError("give either --plant-cmd or --plant manual, not both")
+    if plant != "sim" and s["no_limits"] and not s["allow_wider_limits"]:
+        raise ConfigurationError(
+            "--no-limits drops the URDF's joint limits: on your robot (--plant-cmd, --plant manual) that "
+            "needs --allow-wider-limits too"
+        )
+    if s["plant_cmd"] is not None and (
+        "{command}" not in s["plant_cmd"] or "{measured}" not in s["plant_cmd"]
+    ):
+        raise ConfigurationError(
+            f"--plant-cmd {s['plant_cmd']!r}: give both {{command}} (the joints to execute) and {{measured}} "
+            "(the file it writes)"
+        )
+    real = (("plant_timeout", "--plant-timeout", "s"), ("plausible", "--plausible", "m"))
+    for key, flag, unit in (*real, ("plausible_angle", "--plausible-angle", "rad")):
+        if s[key] is not None and not (math.isfinite(s[key]) and s[key] > 0):
+            raise ConfigurationError(f"{flag} must be a number > 0 [{unit}], got {s[key]:g}")
+    if plant == "sim" and any(
+        s[key] is not None for key in ("plant_timeout", "plausible", "plausible_angle")
+    ):
+        raise ConfigurationError(
+            "--plant-timeout, --plausible and --plausible-angle are for a real robot (--plant-cmd, "
+            "--plant manual)"
+        )
+
+
 def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     """Validate every setting and load everything; raises an :class:`IlcPinError` on bad input."""
     s = dict(settings)
@@ -357,30 +401,13 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         raise ConfigurationError("give either --gamma or --gamma-schedule, not both")
     gain = make_schedule(s["gamma_schedule"]) if s["gamma_schedule"] else make_gain(gamma)
     plant = "cmd" if s["plant_cmd"] else (s["plant"] or "sim")
-    if plant != "sim" and (s["actual"] or s["wear"]):
+    _check_plant(s, plant)
+    try:
+        max_step = check_max_step(s["max_step"] if s["max_step"] is not None else DEFAULT_MAX_STEP)
+    except ValueError:
         raise ConfigurationError(
-            "the trials run on your robot (--plant-cmd / --plant manual): drop --actual and --wear"
-        )
-    if plant != "sim" and s["noise"]:
-        raise ConfigurationError(
-            "--noise simulates a tracker on the built-in plant; your robot's measurements carry their own"
-        )
-    if s["plant_cmd"] and s["plant"] == "manual":
-        raise ConfigurationError("give either --plant-cmd or --plant manual, not both")
-    if s["plant_cmd"] is not None and (
-        "{command}" not in s["plant_cmd"] or "{measured}" not in s["plant_cmd"]
-    ):
-        raise ConfigurationError(
-            f"--plant-cmd {s['plant_cmd']!r}: give both {{command}} (the joints to execute) and {{measured}} "
-            "(the file it writes)"
-        )
-    for key, flag, unit in (("plant_timeout", "--plant-timeout", "s"), ("plausible", "--plausible", "m")):
-        if s[key] is not None and not (math.isfinite(s[key]) and s[key] > 0):
-            raise ConfigurationError(f"{flag} must be a number > 0 [{unit}], got {s[key]:g}")
-    if plant == "sim" and (s["plant_timeout"] is not None or s["plausible"] is not None):
-        raise ConfigurationError(
-            "--plant-timeout and --plausible are for a real robot (--plant-cmd, --plant manual)"
-        )
+            f"--max-step must be a number > 0 [rad or m] (inf: no bound), got {s['max_step']:g}"
+        ) from None
     noise = s["noise"] if s["noise"] is not None else 0.0
     if not (math.isfinite(noise) and noise >= 0):
         raise ConfigurationError(f"--noise must be a finite number >= 0 [m, rad], got {noise}")
@@ -419,6 +446,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         seed=s["seed"] or 0,
         plant=plant,
         servo=None if servo is None else servo.to_text(),
+        max_step=max_step,
     )
     return Experiment(
         settings=s,
@@ -445,6 +473,8 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         rates=rates,
         retimer=retimer,
         servo=servo,
+        max_step=max_step,
+        allow_unreachable=bool(s["allow_unreachable"]),
     )
 
 

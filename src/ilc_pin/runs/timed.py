@@ -51,7 +51,9 @@ def rate_limits(s: dict[str, Any], robot: Robot) -> RateLimits:
     ``--no-limits``)."""
     velocity = parse_joint_values(s["velocity_limits"], "--velocity-limits", "rad/s or m/s")
     acceleration = parse_joint_values(s["acceleration_limits"], "--acceleration-limits", "rad/s^2 or m/s^2")
-    rates = make_rate_limits(robot, velocity, s["velocity_scale"], acceleration)
+    rates = make_rate_limits(
+        robot, velocity, s["velocity_scale"], acceleration, allow_wider=bool(s["allow_wider_limits"])
+    )
     if s["no_limits"]:
         return RateLimits(rates.joints, np.full(robot.nq, np.inf), np.full(robot.nq, np.inf))
     return rates
