@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -32,13 +32,16 @@ from .limits import RateBoxes, RateLimits, rate_violations
 from .plant import Plant
 from .stopping import (  # the statuses, importable from here as before
     CONVERGED,
+    DIVERGED,
     PLATEAU,
     TRIAL_CAP,
+    held_reason,
     noise_level,
     stop_reason,
     underactuated_reason,
     unmeasured_note,
 )
+from .trust import LIMITED, achieved_poses, blend, check_max_step, limit_steps, nearest_turns, step_boxes
 
 __all__ = [
     "AdaptiveGain",
@@ -276,6 +279,14 @@ class Learner:
             much below the best before them), ``None`` for no plateau rule.
         batched: solve each trial with the compiled batched IK (``True``), sample by sample
             (``False``), or by the trial's size (``None``: :func:`solve_trial`).
+        max_step: the trust region between trials [rad or m]: no joint of a command moves, at any
+            sample, farther than this from the previous trial's (:mod:`ilc_pin.trust`, whose
+            :data:`~ilc_pin.trust.DEFAULT_MAX_STEP` ``ilc-pin run`` uses); ``None``: no bound
+            (the paper's algorithm).
+        stop_held: stop as ``unreachable`` or ``limited`` (:func:`~ilc_pin.stopping.held_reason`)
+            when samples are held away from their desired poses and the error stops falling,
+            where the run would go on or stop as diverged or on a plateau (``ilc-pin run``);
+            ``False``: the paper's stopping rules only.
 
     Measured rows of NaN are samples not measured (occluded): left out of the norms and the
     gain, their desired pose kept for the next trial, and no convergence while any remains.
@@ -307,9 +318,12 @@ class Learner:
         plateau: float | None = 0.2,
         batched: bool | None = None,
         timing: Timing | None = None,
+        max_step: float | None = None,
+        stop_held: bool = False,
     ):
         task = solver.task
         self.solver, self.task = solver, task
+        self.max_step, self.stop_held = check_max_step(max_step), stop_held
         self.noisy, self.plateau, self.batched = noisy, plateau, batched
         self.timing = timing
         self._boxes = (
@@ -352,7 +366,9 @@ class Learner:
         """The joints of the next trial (N, nq): the IK of :attr:`y_des`, warm-started from the
         last trial (or sample to sample from ``theta0`` in trial 1), the angles of unbounded
         continuous joints unwrapped along the samples (:meth:`Robot.unwrap
-        <ilc_pin.robot.Robot.unwrap>`). ``progress(done, N)``."""
+        <ilc_pin.robot.Robot.unwrap>`), inside the rate limits of a timed trial and within
+        ``max_step`` of the last trial's command (:mod:`ilc_pin.trust`: the desired poses of the
+        samples it holds back become their commands' poses). ``progress(done, N)``."""
         if self.stop is not None:
             raise RuntimeError(f"the learning has stopped ({self.stop[0]}): no trial to plan")
         if self._planned is not None and self._planned_for is self.y_des:
@@ -366,26 +382,68 @@ class Learner:
         robot = self.solver.robot
         if robot.continuous:  # no 2 pi jump between neighbouring samples
             theta = robot.unwrap(theta)
+        previous = self.trials[-1].theta if self.trials and self.max_step is not None else None
+        trust = None
+        if previous is not None:  # the trust region (ilc_pin.trust, steps 1-2)
+            trust = step_boxes(previous, robot.lower, robot.upper, self.max_step)
+            theta = nearest_turns(theta, previous, robot)
+            theta, status, residual = limit_steps(solver, self.y_des, theta, status, residual, trust)
         if self._boxes is not None:  # a timed trial: inside the velocity and acceleration limits too
             self.untimed = (theta, status)
             theta, status, residual, _ = solve_within_rates(
-                solver, self.y_des, theta, status, residual, self._boxes
+                solver, self.y_des, theta, status, residual, self._boxes, trust
             )
+        if previous is not None:
+            theta, status = self._within_trust(previous, theta, status)
         self.plan_status = status
         self._planned = (theta, dict(Counter(status)), float(residual.max(initial=0.0)))
-        self._planned_for = self.y_des
+        self._held_back(theta)
         return theta
+
+    def _within_trust(self, previous: np.ndarray, theta: np.ndarray, status: list[str]):
+        """Step 3 of :mod:`ilc_pin.trust`: a plan whose steps still exceed ``max_step`` (a timed
+        trial's rate boxes) blended towards ``previous``, kept only when it keeps every limit."""
+        blended, alpha = blend(previous, theta, self.max_step)
+        if alpha == 1.0:
+            return theta, status
+        robot = self.solver.robot
+        inside = count_violations(blended, robot.lower, robot.upper) == 0
+        if self.timing is not None:
+            inside = inside and rate_violations(blended, self.timing.t, self.timing.limits)[0] == 0
+        if not inside:  # only when the previous command broke a limit: the limits come first
+            return theta, status
+        moved = np.any(blended != theta, axis=1)
+        held = [LIMITED if m and st == CONVERGED else st for m, st in zip(moved, status, strict=True)]
+        return blended, held
+
+    def _held_back(self, theta: np.ndarray) -> None:
+        """Step 4 of :mod:`ilc_pin.trust`: the desired poses of the ``limited`` samples of the
+        plan become the poses of their commands (for the record and for Eq. 14)."""
+        limited = np.array([st == LIMITED for st in self.plan_status], dtype=bool)
+        if limited.any():
+            robot = self._plan.solver.robot
+            self.y_des = achieved_poses(self.task, robot, theta, self.y_des, limited)
+            self._plan = replace(self._plan, y_des=self.y_des)
+        self._planned_for = self.y_des
 
     def replace_planned(self, theta: np.ndarray) -> None:
         """Record the planned trial with ``theta`` (N, nq), the joints a robot executed from the
-        command file (they must equal the plan to 1e-9 [rad or m]: read back from its text)."""
+        command file ilc-pin wrote for it (read back from its text, the file checked against the
+        SHA-256 recorded when it was written: :func:`~ilc_pin.runs.external.receive`), in place
+        of this process's plan of it (the same numbers where this process runs the kernels the
+        writing one ran, :mod:`ilc_pin.ik.qp`). ``ValueError`` when its shape is not the plan's
+        or a value lies outside the joint limits."""
         if self._planned is None:
             raise RuntimeError("replace_planned() needs a planned trial: call plan() first")
         planned, statuses, worst = self._planned
         theta = np.asarray(theta, dtype=float)
-        if theta.shape != planned.shape or not np.allclose(theta, planned, rtol=0.0, atol=1e-9):
-            raise ValueError("the executed joints are not the planned ones")
+        robot = self.solver.robot
+        if theta.shape != planned.shape:
+            raise ValueError(f"the executed joints have shape {theta.shape}, the plan {planned.shape}")
+        if count_violations(theta, robot.lower, robot.upper):
+            raise ValueError("the executed joints leave the joint limits")
         self._planned = (theta, statuses, worst)
+        self._held_back(theta)
 
     def learn(self, y: np.ndarray) -> TrialRecord:
         """Record the planned trial with its measured tool samples ``y`` (N, size) and prepare the
@@ -405,6 +463,8 @@ class Learner:
         self.stop = self._stop()
         if self.stop is None:
             self.stop = underactuated_reason(solver.robot, self.task, self.trials)
+        if self.stop_held and (self.stop is None or self.stop[0] in (DIVERGED, PLATEAU)):
+            self.stop = held_reason(self.trials, self.max_step) or self.stop
         self.gamma = self._gain(record)
         self._advance(record)
         return record
@@ -467,6 +527,7 @@ def run_ilc(
     observer: Observer | None = None,
     progress: Progress | None = None,
     law: str = "paper",
+    max_step: float | None = None,
 ) -> ILCResult:
     """Learn ``y_des`` so that the plant tracks ``y_ref``; see the module docstring.
 
@@ -485,10 +546,12 @@ def run_ilc(
         progress: called with ``(samples done, N)`` during each trial's IK.
         law: ``"paper"`` (Eq. 14) or ``"model"`` (Eq. 14 on the model identified from the trials
             so far, :mod:`ilc_pin.laws`).
+        max_step: the trust region between trials [rad or m] (:mod:`ilc_pin.trust`); ``None``
+            (default): none, the paper's algorithm.
     """
     learner = Learner(
         solver, y_ref, gain, tol=tol, max_trials=max_trials, metric=metric, patience=patience,
-        theta0=theta0, history=history, law=law,
+        theta0=theta0, history=history, law=law, max_step=max_step,
     )  # fmt: skip
     while learner.stop is None:
         theta = learner.plan(progress)

@@ -8,6 +8,9 @@
   ``sigma`` per coordinate and a perfect model the error's floor is about ``sigma sqrt(gamma /
   (2 - gamma))`` per coordinate, so a ``tol`` below it would otherwise run to the trial cap);
 * underactuated: see :func:`underactuated_reason`;
+* unreachable, limited: samples held away from their desired poses (out of the nominal model's
+  reach within its limits, or by the trust region between trials) while the error stops falling,
+  see :func:`held_reason`;
 * trial cap: ``max_trials`` reached (decided by the loop).
 """
 
@@ -23,9 +26,12 @@ from .task import fitting_task, generic_rank
 __all__ = [
     "CONVERGED",
     "DIVERGED",
+    "LIMITED",
     "PLATEAU",
     "TRIAL_CAP",
     "UNDERACTUATED",
+    "UNREACHABLE",
+    "held_reason",
     "noise_level",
     "stop_reason",
     "underactuated_reason",
@@ -37,6 +43,12 @@ TRIAL_CAP = "trial_cap"
 DIVERGED = "diverged"
 UNDERACTUATED = "underactuated"
 PLATEAU = "plateau"
+UNREACHABLE = "unreachable"
+LIMITED = "limited"
+
+STILL_LEARNING = 0.9
+"""The error of the last trial must be below this fraction of the one before for samples held away
+from their desired poses not to stop the run (:func:`held_reason`, :func:`underactuated_reason`)."""
 
 
 def stop_reason(
@@ -122,7 +134,7 @@ def underactuated_reason(robot, task, trials: Sequence) -> tuple[str, str] | Non
     if not unreachable or len(trials) < 2:
         return None
     before, now = trials[-2].e_norm, record.e_norm
-    if not (math.isfinite(before) and math.isfinite(now)) or now < 0.9 * before:
+    if not (math.isfinite(before) and math.isfinite(now)) or now < STILL_LEARNING * before:
         return None
     rank = generic_rank(task, robot)
     if rank >= task.dim:
@@ -133,4 +145,41 @@ def underactuated_reason(robot, task, trials: Sequence) -> tuple[str, str] | Non
         f"no longer falls ({before:.3g} -> {now:.3g}): the {task.name} task asks for {task.dim} "
         f"independent tool motions and the chain to {robot.frame_name!r} gives only {rank} "
         f"({robot.nq} joints)" + (f"; the {fit} task fits it" if fit else "")
+    )
+
+
+def held_reason(trials: Sequence, max_step: float | None = None) -> tuple[str, str] | None:
+    """``(status, reason)`` when the last trial's IK held samples away from their desired poses
+    and the error stays flat, within :data:`STILL_LEARNING` of the trial before's either way
+    (learning no longer wins them back; a growing error is left to the divergence rule, whose
+    remedy, a lower gain, is then the right one): :data:`UNREACHABLE` when some were out of the
+    nominal model's reach within its joint limits (the poses the learning asks for there cannot be
+    commanded: a reference beyond the arm's reach, or an actual robot that needs more than the
+    limits give), else :data:`LIMITED` when the trust region between trials (``max_step`` [rad or
+    m], :mod:`ilc_pin.trust`) held some back (the learning asks them for a larger joint step, e.g.
+    a wrist flip at a singularity). ``None`` otherwise, and for the first trial."""
+    record = trials[-1]
+    unreachable = record.ik_status.get(UNREACHABLE, 0)
+    limited = record.ik_status.get(LIMITED, 0)
+    if not (unreachable or limited) or len(trials) < 2:
+        return None
+    before, now = trials[-2].e_norm, record.e_norm
+    if not (math.isfinite(before) and math.isfinite(now)):
+        return None
+    if not STILL_LEARNING * before <= now <= before / STILL_LEARNING:
+        return None
+    n, k = len(record.theta), record.index
+    flat = f"the error no longer falls ({before:.3g} -> {now:.3g})"
+    if unreachable:
+        return UNREACHABLE, (
+            f"{unreachable} of {n} samples of trial {k} are out of the nominal model's reach within its "
+            f"joint limits and {flat}: the poses the learning asks for there cannot be commanded (the "
+            "reference, or what the actual robot needs to track it, is beyond what the limits give); "
+            "give a reference inside the arm's reach"
+        )
+    step = f" (--max-step {max_step:g})" if max_step is not None else ""
+    return LIMITED, (
+        f"{limited} of {n} samples of trial {k} are held back by the trust region between trials{step} "
+        f"and {flat}: the learning asks them for larger joint steps (an IK branch change near a "
+        "singularity?); a larger --max-step lets them through, if the robot may make that move"
     )

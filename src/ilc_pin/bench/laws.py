@@ -8,6 +8,9 @@ trials to a max error of ``1e-6``, and with a 0.02 mm measurement noise (laser-t
 ``NoisyPlant``, seeded), reporting each law's error floor (the median max error of its last four
 of twelve trials) and the trials to reach 1.5 times it. The wide sweep's first noisy trial is
 calibrated and its tool error on random in-limit configurations compared with the nominal's.
+Each noise-free run also reports the largest joint step between two trials' commands and, where
+it exceeds the trust region of ``ilc-pin run`` (:data:`~ilc_pin.trust.DEFAULT_MAX_STEP`), is run
+again within it (elsewhere the trust region changes nothing: no plan leaves it).
 FIGAROH is not run here (it wants a YAML description and a subclass per robot, and ~1 GB in a
 venv of its own): ``scripts/bench_figaroh.py`` runs it beside ``ilc_pin.calibration.calibrate``
 on the same recorded data, and docs/tutorials/calibration.md records its table.
@@ -30,6 +33,7 @@ from ..robot import Robot, load_robot
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
 from ..task import PlanarTask, PoseTask, Task, se3_to_pose
 from ..trajectory import circle, figure_eight, joint_sweep
+from ..trust import DEFAULT_MAX_STEP
 from ..wear import WearSpec, wear_urdf
 
 __all__ = ["CASES", "Case", "bench_laws", "format_laws"]
@@ -106,7 +110,7 @@ def cases(tmp: str) -> list[Case]:
 CASES = ("4-link figure-eight", "2-link Table 1", "arm6 circle", "Panda circle", "arm6 wide sweep")
 
 
-def _run(case: Case, law: str, noise: float, seed: int, tol: float, max_trials: int):
+def _run(case: Case, law: str, noise: float, seed: int, tol: float, max_trials: int, max_step=None):
     plant = KinematicPlant(case.actual, case.task)
     if noise:
         plant = NoisyPlant(plant, case.task, noise, seed)
@@ -114,8 +118,33 @@ def _run(case: Case, law: str, noise: float, seed: int, tol: float, max_trials: 
     solver = IKSolver(case.nominal, case.task, theta_rest=case.start)
     t0 = time.perf_counter()
     result = run_ilc(solver, plant, case.reference, gamma, tol=tol, max_trials=max_trials, metric="max",
-                     theta0=case.start, law=law)  # fmt: skip
+                     theta0=case.start, law=law, max_step=max_step)  # fmt: skip
     return result, time.perf_counter() - t0
+
+
+def _largest_step(result) -> float:
+    """The largest change of a joint between two trials' commands [rad or m]."""
+    thetas = [t.theta for t in result.trials]
+    return max(
+        (float(np.abs(b - a).max()) for a, b in zip(thetas[:-1], thetas[1:], strict=True)), default=0.0
+    )
+
+
+def _trusted(case: Case, law: str, clean, seed: int) -> dict:
+    """The noise-free run within the trust region: the same as ``clean`` when no step of it left
+    the region, else run again."""
+    if _largest_step(clean) <= DEFAULT_MAX_STEP:
+        result = clean
+    else:
+        result = _run(case, law, 0.0, seed, TOL, MAX_TRIALS, DEFAULT_MAX_STEP)[0]
+    return {
+        "trials": len(result.trials) if result.converged else None,
+        "status": result.status,
+        "errors": [t.norms["max"] for t in result.trials],
+        "limited": result.trials[-1].ik_status.get("limited", 0),  # samples held back in the last trial
+        "largest_step": _largest_step(result),
+        "violations": result.violations,
+    }
 
 
 def _tool_rms(truth: Robot, model: Robot, n: int = 200, seed: int = 0) -> float:
@@ -153,6 +182,8 @@ def bench_laws(seed: int = 0, log=None, noisy: bool = True) -> dict:
                     "noise_floor": floor,
                     "noise_trials_to_1p5_floor": reach,
                     "noise_errors": errors,
+                    "largest_step": _largest_step(clean),
+                    "trust_region": _trusted(case, law, clean, seed),
                 }
             if noisy and case.name.startswith("arm6 wide"):
                 first = _run(case, "paper", NOISE, seed, 1e-300, 1)[0].trials[0]
@@ -175,7 +206,10 @@ def bench_laws(seed: int = 0, log=None, noisy: bool = True) -> dict:
             "not installed (~1 GB, 60 packages); scripts/bench_figaroh.py compares it on the same data, "
             "in a venv of its own (its docstring says how)"
         )
-    return {"tol": TOL, "noise": NOISE, "max_trials": MAX_TRIALS, "cases": rows, "figaroh": figaroh_note}
+    return {
+        "tol": TOL, "noise": NOISE, "max_trials": MAX_TRIALS, "max_step": DEFAULT_MAX_STEP, "cases": rows,
+        "figaroh": figaroh_note,
+    }  # fmt: skip
 
 
 def format_laws(report: dict) -> str:
@@ -197,6 +231,22 @@ def format_laws(report: dict) -> str:
             f"{1e3 * m['noise_floor']:.4f} mm | {m['noise_trials_to_1p5_floor']} | "
             f"{p['violations'] + m['violations']} |"
         )
+    lines += [
+        "",
+        f"Within the trust region between trials (--max-step {report['max_step']:g} rad, ilc-pin run's "
+        "default): the largest joint step of each noise-free run, then its trials to tolerance within it",
+        "",
+        "| case | Eq. 14: largest step | within it | model law: largest step | within it |",
+        "|---|---|---|---|---|",
+    ]
+    for row in report["cases"]:
+        cells = []
+        for law in ("paper", "model"):
+            trust = row[law]["trust_region"]
+            held = f"{trust['status']} at {1e3 * trust['errors'][-1]:.3g} mm, {trust['limited']} samples held"
+            within = str(trust["trials"]) if trust["trials"] else held
+            cells += [f"{row[law]['largest_step']:.3g} rad", within]
+        lines.append(f"| {row['case']} | " + " | ".join(cells) + " |")
     for row in report["cases"]:
         c = row.get("calibration")
         if c:

@@ -1,5 +1,7 @@
 """``ilc-pin demo``: the worn 4-link arm learning the figure-eight under Eq. 23's limits.
 
+Learns as ``ilc-pin run`` does: within the trust region between trials (``--max-step``'s
+default, :mod:`ilc_pin.trust`; the demo's steps stay below it: 0.14 rad at most).
 Prints the per-trial table, shows the trials live in MeshCat (the URL is printed first), and
 writes ``replay.html`` (self-contained, opens from file://) and ``plots/*.png`` under ``--out``.
 Run from a terminal, it then replays all trials in the live viewer and waits for Enter; without a
@@ -22,6 +24,7 @@ from ..robot import load_robot
 from ..runs.table import TrialTable
 from ..task import PlanarTask
 from ..trajectory import figure_eight
+from ..trust import DEFAULT_MAX_STEP
 
 __all__ = ["add_arguments", "run"]
 
@@ -91,6 +94,7 @@ def run(args: argparse.Namespace) -> int:
             tol=args.tol,
             max_trials=args.max_trials,
             observer=observe,
+            max_step=DEFAULT_MAX_STEP,
         )
         print(f"{result.status}: {result.reason}; limit violations: {result.violations}")
         html = write_replay_html(out / "replay.html", worn, task, reference, result.trials, nominal=nominal)

@@ -25,12 +25,21 @@ __all__ = ["solve_within_rates", "unreachable_by_rates"]
 
 
 def solve_within_rates(
-    solver, y_des: np.ndarray, theta: np.ndarray, status: list[str], residual: np.ndarray, boxes: RateBoxes
+    solver,
+    y_des: np.ndarray,
+    theta: np.ndarray,
+    status: list[str],
+    residual: np.ndarray,
+    boxes: RateBoxes,
+    within: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, list[str], np.ndarray, int]:
     """Make the untimed solution ``theta`` (N, nq) of ``y_des`` (N, size), with its per-sample
     ``status`` and ``residual``, keep the rates of ``boxes``; returns ``(theta, status,
     residual, resolved)``, ``resolved`` the number of samples solved again inside their box.
-    The arrays are copies; the inputs are not modified."""
+    ``within = (lo, hi)`` (N, nq): a box per sample (the trust region between trials,
+    :mod:`ilc_pin.trust`) that a sample solved again keeps too where it meets its rate box (the
+    rate box alone where it does not: the rates come first). The arrays are copies; the inputs
+    are not modified."""
     theta, status, residual = np.array(theta, dtype=float), list(status), np.array(residual, dtype=float)
     before = list(status)
     first = boxes.first_outside(theta)
@@ -44,6 +53,10 @@ def solve_within_rates(
     resolved = 0
     for j in range(first, len(theta)):
         lo, hi = boxes.box(j, theta[j - 1], v_prev)
+        if within is not None:
+            both = np.maximum(lo, within[0][j]), np.minimum(hi, within[1][j])
+            if (both[0] <= both[1]).all():
+                lo, hi = both
         free = theta[j]
         if not ((free >= lo).all() and (free <= hi).all()):
             res = solver.within(lo, hi).solve(y_des[j], np.minimum(np.maximum(free, lo), hi))

@@ -42,6 +42,7 @@ from .directory import (
     package_versions,
 )
 from .experiment import Experiment, build_experiment
+from .reach import check_reachable
 from .settings import KEYS, merge, normalise
 from .timed import check_fast_enough, reference_text
 
@@ -159,7 +160,7 @@ class RunSession:
         self.learner = Learner(
             IKSolver(exp.nominal, exp.task, theta_rest=exp.start), exp.reference, exp.gain,
             tol=exp.tol, max_trials=exp.max_trials, metric=exp.metric, theta0=exp.start, history=history,
-            law=exp.law, noisy=exp.noisy, timing=exp.timing,
+            law=exp.law, noisy=exp.noisy, timing=exp.timing, max_step=exp.max_step, stop_held=True,
         )  # fmt: skip
         self.observers: list[Callable[[TrialRecord], None]] = []
 
@@ -176,6 +177,7 @@ class RunSession:
             exp = build_experiment(merge(settings), Path(workdir))
             out = check_writable(exp.settings["out"]) if exp.settings["out"] else default_out()
             session = cls(exp, out, [], None)
+            check_reachable(exp, session.learner)  # trial 1 planned here, kept for the run
             if exp.timing is not None:
                 check_fast_enough(exp, session.learner)
             return session
@@ -223,12 +225,11 @@ class RunSession:
             self.directory = RunDirectory.create(self.out, manifest, files)
         else:
             directory = self._stored
-            resumed = list(directory.manifest.get("resumed", []))
+            directory.manifest.update({k: manifest[k] for k in ("settings", "resolved", "versions")})
             if mark_resumed:
+                resumed = list(directory.manifest.get("resumed", []))
                 resumed.append(_dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"))
-            directory.manifest.update(
-                {k: manifest[k] for k in ("settings", "resolved", "versions")}, resumed=resumed
-            )
+                directory.manifest["resumed"] = resumed
             directory.resume(self.trials)
             self.directory = directory
         return self.directory

@@ -11,7 +11,7 @@ from ..ilc import TrialRecord
 
 __all__ = ["TrialTable", "format_status_counts"]
 
-_SHORT = {"converged": "ok", "unreachable": "unr", "iteration_cap": "cap"}
+_SHORT = {"converged": "ok", "unreachable": "unr", "iteration_cap": "cap", "limited": "lim"}
 
 
 def format_status_counts(counts: dict[str, int]) -> str:
@@ -23,7 +23,8 @@ class TrialTable:
     """An observer printing one row per completed trial.
 
     Columns: trial, gamma, Eq. 15 norm, Table 1 norm (mean L1), max error, active bounds
-    (sample-joint pairs at a limit), IK statuses, limit violations; with ``law``, the learning law
+    (sample-joint pairs at a limit), IK statuses (``lim``: samples the trust region between trials
+    held short of their desired poses, :mod:`ilc_pin.trust`), limit violations; with ``law``, the learning law
     that made the trial's desired poses (``paper``, ``model``, or the fallback and its reason).
     """
 
