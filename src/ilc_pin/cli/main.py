@@ -30,6 +30,8 @@ COMMANDS = {
     "record": "record the measurement of a run's pending trial (a robot driven by hand), write the next "
     "commands",
     "status": "show a run's trials, its pending command and what to do next",
+    "drop": "undo the last 'ilc-pin record' of a run (or every trial from N on): its pending command "
+    "comes back",
     "calibrate": "identify link-length and zero-offset errors from a run's trials or a tracker's campaign; "
     "write a calibrated URDF",
     "study": "many learning runs on Dask: worn twins x gains x laws x noise; results.parquet, summary, plots",

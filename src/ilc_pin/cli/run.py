@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import ConfigurationError, OutputError
 from ..ilc import TrialRecord
-from ..runs.directory import THETA_FILE
+from ..runs.directory import THETA_FILE, UNCONVERGED_FILE
 from ..runs.experiment import Experiment
 from ..runs.external import CommandPlant, PlantError, print_next_step, send
 from ..runs.interrupts import DeferredInterrupts
@@ -81,6 +81,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="G1,G2,...",
         help="the gain of each trial, the last one kept (lowers the noise floor)",
     )
+    g.add_argument(
+        "--max-step",
+        metavar="RAD",
+        help="trust region: no joint of a command moves farther [rad or m] from the previous trial's at "
+        "any sample (default 0.3; inf: no bound)",
+    )
+    g.add_argument(
+        "--allow-unreachable",
+        action="store_true",
+        default=None,
+        help="start even when the nominal model cannot reach some reference samples within its limits",
+    )
 
     g = parser.add_argument_group("a real robot")
     g.add_argument(
@@ -100,6 +112,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="DIST",
         help="refuse a measured sample farther [m] from the nominal's prediction "
         "(default: 5 %% of the chain's length)",
+    )
+    g.add_argument(
+        "--plausible-angle",
+        metavar="RAD",
+        help="pose task: refuse a measured orientation farther [rad] from the nominal's prediction "
+        "(default 0.3)",
     )
 
     g = parser.add_argument_group("output")
@@ -326,10 +344,11 @@ def run(args: argparse.Namespace) -> int:
         _extras(exp, exp.settings, result.trials)
     print(f"{result.status}: {result.reason}; limit violations: {result.violations}")
     if result.trials:
-        print(
-            f"learnt joint trajectory: {session.out / THETA_FILE} "
-            f"({len(exp.reference)} samples x {exp.nominal.nq} joints)"
-        )
+        size = f"({len(exp.reference)} samples x {exp.nominal.nq} joints)"
+        if result.converged:
+            print(f"learnt joint trajectory: {session.out / THETA_FILE} {size}")
+        else:
+            print(f"last trial's joints (not converged): {session.out / UNCONVERGED_FILE} {size}")
     if not result.converged:
         print(f"not converged ({result.status}): {result.reason}", file=sys.stderr)
     return 0 if result.converged else 1

@@ -11,8 +11,10 @@ Layout::
                              unmeasured samples, law, model; the name, SHA-256 and shapes of
     DIR/trials/trial_0001.npz   its arrays (``np.load``): y_des, theta, y, e (NaN rows: samples
                              not measured), active_mask (bool) - float64, uncompressed
-    DIR/theta_learnt.csv     the learnt joint trajectory (the last trial's theta), header =
-                             joint names, one sample per row [rad or m]
+    DIR/theta_learnt.csv     the learnt joint trajectory (the last trial's theta) of a run that
+                             converged, header = joint names, one sample per row [rad or m]
+    DIR/theta_not_converged.csv  the same, while the run goes on and when it stopped without
+                             converging (never both files: the name says which it is)
     DIR/reference.csv        the reference samples, header = task columns
     DIR/actual.urdf          the worn robot, when it was made with --wear
     DIR/commands/trial_0001.csv  (a robot outside: --plant-cmd, --plant manual) the joints it
@@ -26,7 +28,7 @@ reads them back into :class:`~ilc_pin.ilc.TrialRecord` s for ``--resume``. A tri
 npz first, then its JSON: the JSON is the commit point, and a trial counts only when its JSON
 is there and its npz has the SHA-256 the JSON records (else :meth:`RunDirectory.trials` reports
 the trial file as damaged). The trial files are the truth: a kill between a trial's writes can
-leave an npz without its JSON, run.json and theta_learnt.csv one trial behind and a temporary
+leave an npz without its JSON, run.json and theta_not_converged.csv one trial behind and a temporary
 ``.NAME.XXXXXXXX.tmp`` file; :meth:`RunDirectory.resume` and :meth:`RunDirectory.interrupted`
 bring both back in line and remove such npz files and temporaries. The arrays are stored in
 binary (``.npy`` inside the npz), so a reloaded trial is bit-identical; the JSON's floats by
@@ -73,6 +75,7 @@ __all__ = [
     "RUN_FILE",
     "RunDirectory",
     "THETA_FILE",
+    "UNCONVERGED_FILE",
     "check_writable",
     "csv_text",
     "package_versions",
@@ -90,11 +93,12 @@ FORMAT = "ilc-pin run v1"
 RUN_FILE = "run.json"
 TRIALS = "trials"
 THETA_FILE = "theta_learnt.csv"
+UNCONVERGED_FILE = "theta_not_converged.csv"  # the last trial's joints until the run converges
 COMMANDS = "commands"  # commands/trial_NNNN.csv: the joints a robot executes (external plants)
 MEASURED = "measured"  # measured/trial_NNNN.csv: what it measured, kept as it came
 REFERENCE_FILE = "reference.csv"
 ACTUAL_FILE = "actual.urdf"
-_OWN_FILES = frozenset({RUN_FILE, THETA_FILE, REFERENCE_FILE, ACTUAL_FILE})
+_OWN_FILES = frozenset({RUN_FILE, THETA_FILE, UNCONVERGED_FILE, REFERENCE_FILE, ACTUAL_FILE})
 _TRIAL_NAME = re.compile(r"trial_\d{4,}\.json")
 _ARRAYS_NAME = re.compile(r"trial_\d{4,}\.npz")
 ARRAYS = ("y_des", "theta", "y", "e", "active_mask")
@@ -292,8 +296,9 @@ class RunDirectory:
 
     Create one with :meth:`create` (a new run: the folder is made only then) or :meth:`open`
     (``--resume``). Calling the instance with a :class:`TrialRecord` writes the trial file, the
-    learnt-trajectory CSV and the updated run.json, in that order, each atomically (the trial
-    file: its npz, then its JSON).
+    last trial's joints (``theta_not_converged.csv``, until :meth:`finish` names them
+    ``theta_learnt.csv`` for a converged run) and the updated run.json, in that order, each
+    atomically (the trial file: its npz, then its JSON).
     """
 
     def __init__(self, path: Path, manifest: dict[str, Any]):
@@ -380,7 +385,7 @@ class RunDirectory:
 
     def __call__(self, record: TrialRecord) -> None:
         write_trial(self.path / TRIALS, record)
-        write_text_atomic(self.path / THETA_FILE, csv_text(self.joint_names, record.theta))
+        self._write_theta(record.theta, converged=False)
         self.manifest["trials"] = [t for t in self.manifest.get("trials", []) if t["index"] < record.index]
         self.manifest["trials"].append(_summary(record))
         self.manifest["status"] = "running"
@@ -444,9 +449,10 @@ class RunDirectory:
         """Remove what a killed write left of this directory's own files; returns those files.
 
         Only ``.NAME.XXXXXXXX.tmp`` files (:func:`ilc_pin.files.temporary_target`) of run.json,
-        theta_learnt.csv, reference.csv, actual.urdf (in the directory) and of trial files (in
-        trials/), and the ``trial_NNNN.npz`` files in trials/ without their ``trial_NNNN.json``
-        (killed before it was written: not a trial) are removed; anything else is left alone.
+        theta_learnt.csv, theta_not_converged.csv, reference.csv, actual.urdf (in the directory)
+        and of trial files (in trials/), and the ``trial_NNNN.npz`` files in trials/ without their
+        ``trial_NNNN.json`` (killed before it was written: not a trial) are removed; anything else
+        is left alone.
         """
         removed = self._remove_orphan_arrays()
         folders = (
@@ -476,15 +482,67 @@ class RunDirectory:
             removed.append(_remove(file))
         return removed
 
+    def _write_theta(self, theta: np.ndarray, converged: bool) -> None:
+        """The last trial's joints as ``theta_learnt.csv`` (``converged``) or
+        ``theta_not_converged.csv`` (unchanged files are not rewritten), the other name removed."""
+        keep, drop = (THETA_FILE, UNCONVERGED_FILE) if converged else (UNCONVERGED_FILE, THETA_FILE)
+        text = csv_text(self.joint_names, theta)
+        csv = self.path / keep
+        if not csv.is_file() or csv.read_text() != text:
+            write_text_atomic(csv, text)
+        other = self.path / drop
+        if other.is_file() and not other.is_symlink():
+            _remove(other)
+
     def _agree_with(self, records: Sequence[TrialRecord]) -> None:
-        """run.json's per-trial summary and theta_learnt.csv from ``records`` (the trial files)."""
+        """run.json's per-trial summary and theta_not_converged.csv from ``records`` (the trial
+        files)."""
         self.manifest["trials"] = [_summary(r) for r in records]
         self._drop_pending(len(records))
         if records:
-            text = csv_text(self.joint_names, records[-1].theta)
-            csv = self.path / THETA_FILE
-            if not csv.is_file() or csv.read_text() != text:
-                write_text_atomic(csv, text)
+            self._write_theta(records[-1].theta, converged=False)
+
+    def drop(
+        self, keep: Sequence[TrialRecord], command: tuple[np.ndarray, np.ndarray | None] | None
+    ) -> list[Path]:
+        """Undo the trials after ``keep`` (the first trials, as :meth:`trials` read them): remove
+        their trial files (the last first), their measurements, the refused measurements of the
+        trials after the first one dropped and the command files planned from them; bring run.json
+        (status running, the summary of ``keep``) and the learnt-trajectory CSV (that of ``keep``'s
+        last trial, ``theta_not_converged.csv``) back to what they were before the first dropped
+        trial was recorded, with ``command = (theta, times)`` (its commanded joints (N, nq) and a
+        timed run's times) written again as the pending trial (:meth:`write_command`: the same
+        bytes), or no pending trial. Returns the files removed."""
+        n = len(keep)
+        removed: list[Path] = []
+        for file in reversed(self.trial_files()):  # a kill in between leaves trials 1..k: resumable
+            k = _index(file.name)
+            if k is not None and k > n:
+                removed += [_remove(file), _remove(file.with_suffix(".npz"))]
+        for folder, first in ((MEASURED, n + 1), (COMMANDS, n + 2)):
+            for file in (
+                sorted((self.path / folder).glob("trial_*.csv")) if (self.path / folder).is_dir() else ()
+            ):
+                k = _index(file.name)
+                refused = file.name.endswith(".refused.csv")
+                if k is not None and (k > first or (k == first and not refused)) and not file.is_symlink():
+                    removed.append(_remove(file))
+        measured = self.path / MEASURED
+        if measured.is_dir() and not measured.is_symlink() and not any(measured.iterdir()):
+            measured.rmdir()  # made by the first record
+        self.manifest.pop("summary", None)
+        self.manifest.pop("pending", None)
+        self.manifest["status"], self.manifest["reason"] = "running", ""
+        self._agree_with(keep)
+        if not keep:
+            for name in (THETA_FILE, UNCONVERGED_FILE):
+                if (self.path / name).is_file():
+                    removed.append(_remove(self.path / name))
+        if command is not None:
+            self.write_command(n + 1, *command)
+        else:
+            self._write_manifest()
+        return removed
 
     def resume(self, records: Sequence[TrialRecord]) -> None:
         """Prepare the directory to continue after ``records`` (its trials, as :meth:`trials` read
@@ -497,10 +555,13 @@ class RunDirectory:
         self._write_manifest()
 
     def finish(self, result: ILCResult) -> None:
-        """Record why the run stopped and the summary of the whole run."""
+        """Record why the run stopped and the summary of the whole run; the last trial's joints
+        are ``theta_learnt.csv`` when it converged, ``theta_not_converged.csv`` otherwise."""
         self.manifest["status"] = result.status
         self.manifest["reason"] = result.reason
         last = result.trials[-1] if result.trials else None
+        if last is not None:
+            self._write_theta(last.theta, converged=result.converged)
         self.manifest["summary"] = {
             "trials": len(result.trials),
             "metric": result.metric,
@@ -509,7 +570,8 @@ class RunDirectory:
             "final_error": last.e_norm if last else None,
             "max_error": last.norms["max"] if last else None,
             "violations": result.violations,
-            "learnt_trajectory": THETA_FILE if last else None,
+            "learnt_trajectory": THETA_FILE if last and result.converged else None,
+            "last_trajectory": (THETA_FILE if result.converged else UNCONVERGED_FILE) if last else None,
         }
         self._write_manifest()
 
@@ -561,6 +623,12 @@ def _summary(record: TrialRecord) -> dict[str, Any]:
         "active_bounds": record.active_bounds,
         "violations": record.violations,
     }
+
+
+def _index(name: str) -> int | None:
+    """The trial number of a ``trial_NNNN.*`` file name, or ``None``."""
+    match = re.fullmatch(r"trial_(\d{4,})(\..+)", name)
+    return int(match.group(1)) if match else None
 
 
 def _is_trial_name(name: str) -> bool:

@@ -19,6 +19,7 @@ way nothing of that trial is recorded (the finished trials are kept; the trial i
 
 from __future__ import annotations
 
+import hashlib
 import os
 import shlex
 import signal
@@ -35,7 +36,14 @@ import numpy as np
 from ..calibration import chain_parameters
 from ..errors import IlcPinError
 from ..ilc import TrialRecord
-from .measurements import Measurement, MeasurementError, read_command, read_measurement
+from .measurements import (
+    PLAUSIBLE_ANGLE,
+    Measurement,
+    MeasurementError,
+    read_bytes,
+    read_command,
+    read_measurement,
+)
 
 if TYPE_CHECKING:
     from .session import RunSession
@@ -45,6 +53,7 @@ __all__ = [
     "PlantError",
     "chain_length",
     "check_measurement",
+    "plausible_angle",
     "plausible_distance",
     "print_next_step",
     "receive",
@@ -71,18 +80,57 @@ def plausible_distance(session) -> float:
     return float(given) if given is not None else 0.05 * chain_length(session.experiment.nominal)
 
 
+def plausible_angle(session) -> float:
+    """``--plausible-angle`` [rad]: given, or :data:`~ilc_pin.runs.measurements.PLAUSIBLE_ANGLE`."""
+    given = session.experiment.settings.get("plausible_angle")
+    return float(given) if given is not None else PLAUSIBLE_ANGLE
+
+
 def check_measurement(session, path: str | Path, theta: np.ndarray, trial: int) -> Measurement:
     """The measurement file ``path`` of ``trial`` (commanded joints ``theta``), checked against
-    the task, the command's sample count, the nominal model's prediction, the reference's times
-    and the earlier trials' measurement files."""
+    the task, the command's sample count, the nominal model's prediction (position and, for a
+    pose task, orientation), the reference's times and the earlier trials' measurement files;
+    trial 1's also against the reference (:func:`check_first_trial`)."""
     exp = session.experiment
     predicted = np.array([exp.task.measure(exp.nominal, q) for q in theta])
     directory = session.directory or session.stored_directory  # read only: nothing written yet
     earlier = {k: sha for k, sha in directory.measurement_hashes().items() if k < trial} if directory else {}
-    return read_measurement(
-        path, exp.task, len(theta), predicted=predicted, plausible=plausible_distance(session),
-        reference_t=exp.times, earlier=earlier,
+    plausible = plausible_distance(session)
+    checked = read_measurement(
+        path, exp.task, len(theta), predicted=predicted, plausible=plausible, reference_t=exp.times,
+        earlier=earlier, plausible_angle=plausible_angle(session),
     )  # fmt: skip
+    if trial == 1:
+        check_first_trial(path, checked.y, exp.reference, predicted, plausible)
+    return checked
+
+
+def check_first_trial(
+    path: str | Path, y: np.ndarray, reference: np.ndarray, predicted: np.ndarray, plausible: float
+) -> None:
+    """Refuse a first trial whose tool positions ``y`` (N, size; NaN rows not measured) lie, in
+    the rms over the samples the nominal model reaches (``predicted`` within 1e-6 m of
+    ``reference``), farther than ``plausible`` [m] from the reference at their own samples: before
+    any learning the error is the robot's wear, which ``plausible`` bounds. An untimed trial
+    passes whenever each sample passed the check against its prediction; a timed one may lag its
+    commands along the path (that check allows it), but not by more than the wear in rms: a
+    measurement of another trajectory, or on another clock. Measured: the Panda's 10 cm circle in
+    0.5 s on a 5 Hz servo with a 10 ms delay lags by 23.1 mm rms (40.2 mm at most), against its
+    71.1 mm."""
+    cols = slice(0, min(3, y.shape[1]))
+    reached = np.linalg.norm(predicted[:, cols] - reference[:, cols], axis=1) <= 1e-6
+    use = reached & ~np.isnan(y).any(axis=1)
+    if not use.any():
+        return
+    rms = float(np.sqrt(np.mean(np.sum((y[use, cols] - reference[use, cols]) ** 2, axis=1))))
+    if rms > plausible:
+        raise MeasurementError(
+            path,
+            f"the first trial's tool positions are {1e3 * rms:.1f} mm rms from the reference (at the "
+            f"{int(use.sum())} samples the nominal model reaches), far above the plausible wear "
+            f"({1e3 * plausible:.1f} mm, --plausible): the measurement of another trajectory, or its t on "
+            "another clock?",
+        )
 
 
 class CommandPlant:
@@ -217,7 +265,10 @@ def print_next_step(session, command: Path, stream=None) -> None:
 
 def receive(session, measured: str | Path) -> TrialRecord:
     """Record the pending trial with the measurement file ``measured`` (checked first: nothing is
-    written when it cannot be recorded). The commands recorded are the pending file's."""
+    written when it cannot be recorded). The commands recorded are the pending file's, which must
+    be the bytes ilc-pin wrote (their SHA-256, recorded in run.json when the file was written):
+    the trial is re-planned here for its IK statuses (the same plan in every process that runs
+    the same kernels, :mod:`ilc_pin.ik.qp`), never compared number by number with the file."""
     directory = session.stored_directory
     pending = directory.pending if directory is not None else None
     trial = len(session.trials) + 1
@@ -228,12 +279,15 @@ def receive(session, measured: str | Path) -> TrialRecord:
             + "; start one with ilc-pin run --resume ... --plant manual"
         )
     exp = session.experiment
-    commanded = read_command(session.out / pending["command"], exp.nominal.joint_names, exp.times is not None)
-    planned = session.plan()
-    if commanded.shape != planned.shape or not np.allclose(commanded, planned, rtol=0.0, atol=1e-9):
+    command = session.out / pending["command"]
+    if hashlib.sha256(read_bytes(command)).hexdigest() != pending.get("sha256"):
         raise IlcPinError(
-            f"{session.out / pending['command']}: not the command ilc-pin wrote for trial {trial}"
+            f"{command}: not the command ilc-pin wrote for trial {trial} (its SHA-256 is not the one "
+            f"run.json recorded: the file was changed); ilc-pin run --resume {session.out} --plant manual "
+            "writes it again"
         )
+    commanded = read_command(command, exp.nominal.joint_names, exp.times is not None)
+    session.plan()
     checked = check_measurement(session, measured, commanded, trial)
     session.start(mark_resumed=False).store_measurement(trial, checked.data)  # first: kept if killed
     return session.record(checked.y, commanded=commanded)

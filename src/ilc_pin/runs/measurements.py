@@ -12,10 +12,14 @@ all empty (or ``nan``) is a sample not measured (an occlusion: it keeps its desi
 next trial); anything else that is not a finite number, a missing, renamed, extra or repeated
 column, too few or too many rows, an empty file, a header alone, a file identical to an earlier
 trial's measurement, a quaternion that is not a unit one, a ``t`` that disagrees with the
-reference's (or is missing in a timed run), and a sample farther from the nominal model's
+reference's (or is missing in a timed run), a sample farther from the nominal model's
 prediction for the commanded joints than ``plausible`` [m] (millimetres given for metres, a
-tracker glitch; in a timed run, farther from the predicted *path*: the robot lags its commands)
-is refused with one line naming the file, the line and the column.
+tracker glitch; in a timed run, farther from the predicted *path*: the robot lags its commands),
+and a tool orientation farther from the predicted one than ``plausible_angle`` [rad] (in a timed
+run, from the nearest predicted orientation along the path: a lagging robot's orientation lags
+too; the line names the likely cause: a scalar-first quaternion, the inverse rotation, a
+constant rotation of another tool or tracker frame) is refused with one line naming the file,
+the line and the column.
 """
 
 from __future__ import annotations
@@ -37,6 +41,7 @@ from ..timing import check_times
 __all__ = [
     "Measurement",
     "MeasurementError",
+    "PLAUSIBLE_ANGLE",
     "command_times",
     "read_bytes",
     "read_command",
@@ -45,6 +50,12 @@ __all__ = [
 
 _MISSING = ("", "nan")
 _QUATERNION_TOL = 1e-3  # |q| may differ from 1 by this much (rounded output); it is then normalised
+
+PLAUSIBLE_ANGLE = 0.3
+"""The default largest angle [rad] between a measured tool orientation and the nominal model's
+prediction (``--plausible-angle``): above the largest encoder offset a worn twin may have
+without ``--force`` (0.2 rad, :mod:`ilc_pin.wear`), far below what a quaternion in another order,
+the inverse rotation or another frame give (typically 1-3 rad)."""
 
 
 class MeasurementError(IlcPinError):
@@ -109,6 +120,7 @@ def read_measurement(
     plausible: float | None = None,
     reference_t: np.ndarray | None = None,
     earlier: Mapping[int, str] | None = None,
+    plausible_angle: float | None = None,
 ) -> Measurement:
     """Read and check the measurement file of one trial (see the module docstring).
 
@@ -121,6 +133,8 @@ def read_measurement(
         plausible: the largest distance [m] a measured position may lie from ``predicted``.
         reference_t: the reference's times [s], when it has a ``t`` column.
         earlier: ``{trial: sha256}`` of the earlier trials' measurement files.
+        plausible_angle: for a pose task, the largest angle [rad] between a measured orientation
+            and ``predicted``'s (``None``: not checked).
 
     Raises:
         MeasurementError: anything listed in the module docstring.
@@ -188,6 +202,10 @@ def read_measurement(
     if predicted is not None and plausible is not None:
         check = _check_plausible if reference_t is None else _check_on_path
         check(path, y, np.asarray(predicted, float), plausible, measured)
+    if predicted is not None and plausible_angle is not None and task.name == "pose":
+        _check_orientation(
+            path, y, np.asarray(predicted, float), plausible_angle, measured, reference_t is not None
+        )
     return Measurement(y, int(np.count_nonzero(~measured)), sha, data)
 
 
@@ -265,6 +283,79 @@ def _check_on_path(
             f"(plausible: {1e3 * limit:.1f} mm; millimetres given for metres? another frame? swapped "
             f"columns?); {bad.size} such samples",
             line=j + 2,
+        )
+
+
+def _conjugate(q: np.ndarray) -> np.ndarray:
+    """Quaternions (..., 4) as ``(x, y, z, w)``, conjugated."""
+    return np.concatenate([-q[..., :3], q[..., 3:]], axis=-1)
+
+
+def _product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products ``a b`` of quaternions (..., 4) ``(x, y, z, w)``."""
+    av, aw, bv, bw = a[..., :3], a[..., 3:], b[..., :3], b[..., 3:]
+    return np.concatenate(
+        [aw * bv + bw * av + np.cross(av, bv), aw * bw - np.sum(av * bv, -1, keepdims=True)], -1
+    )
+
+
+def _angles(measured: np.ndarray, predicted: np.ndarray, along_path: bool) -> np.ndarray:
+    """The rotation angle [rad] from each predicted orientation to the measured one (M, 4) each,
+    ``2 acos |<q_m, q_p>|``; ``along_path``: to the nearest of all ``predicted`` (S, 4)."""
+    if not along_path:
+        return 2.0 * np.arccos(np.clip(np.abs(np.einsum("ij,ij->i", measured, predicted)), 0.0, 1.0))
+    out = np.empty(len(measured))
+    for first in range(0, len(measured), 256):  # (256, S) at a time: bounded memory
+        dots = np.abs(measured[first : first + 256] @ predicted.T).max(axis=1)
+        out[first : first + 256] = 2.0 * np.arccos(np.clip(dots, 0.0, 1.0))
+    return out
+
+
+def _orientation_cause(measured: np.ndarray, predicted: np.ndarray, limit: float, along_path: bool) -> str:
+    """The likely cause of measured orientations (M, 4) far from the predicted ones (M, 4, or the
+    path's (S, 4)): the first of these that brings every one within ``limit``, else a guess."""
+    scalar_first = measured[:, [1, 2, 3, 0]]  # columns qx,qy,qz,qw holding w,x,y,z
+    if (_angles(scalar_first, predicted, along_path) <= limit).all():
+        return (
+            "the quaternion looks scalar-first (w, x, y, z): ilc-pin reads the columns qx,qy,qz,qw with "
+            "w last; reorder them"
+        )
+    if (_angles(_conjugate(measured), predicted, along_path) <= limit).all():
+        return "it is the inverse rotation (the base in the tool's frame?): conjugate the quaternions"
+    if not along_path:  # the same rotation at every sample, on the tool's side or the tracker's
+        frames = []
+        for frame, offsets in (
+            ("a tool frame other than the URDF's", _product(_conjugate(predicted), measured)),
+            ("a rotated tracker frame", _product(measured, _conjugate(predicted))),
+        ):
+            if (_angles(offsets, np.broadcast_to(offsets[0], offsets.shape), False) <= 0.1 * limit).all():
+                frames.append(frame)
+                angle = float(np.degrees(_angles(offsets[:1], np.array([[0.0, 0.0, 0.0, 1.0]]), False)[0]))
+        if frames:
+            return f"the same rotation of {angle:.1f} deg at every sample: {' or '.join(frames)}?"
+    return "another quaternion convention, another frame, or a tracker glitch?"
+
+
+def _check_orientation(
+    path: Path, y: np.ndarray, predicted: np.ndarray, limit: float, measured: np.ndarray, along_path: bool
+) -> None:
+    """A pose task: every measured orientation within ``limit`` [rad] of the nominal model's
+    prediction for the commanded joints at its sample, or, in a timed trial (the robot lags its
+    commands, its orientation too), of the nearest predicted orientation along the path."""
+    q_meas = y[measured][:, 3:7]
+    q_pred = predicted[:, 3:7] if along_path else predicted[measured][:, 3:7]
+    angle = _angles(q_meas, q_pred, along_path)
+    bad = np.flatnonzero(angle > limit)
+    if bad.size:
+        j = int(np.flatnonzero(measured)[bad[0]])
+        where = "the nearest orientation along the path" if along_path else "the orientation"
+        cause = _orientation_cause(q_meas, q_pred, limit, along_path)
+        raise MeasurementError(
+            path,
+            f"{np.degrees(angle[bad[0]]):.1f} deg from {where} the nominal model predicts for the commanded "
+            f"joints (plausible: {np.degrees(limit):.1f} deg); {cause}; {bad.size} such samples",
+            line=j + 2,
+            column="qw",
         )
 
 

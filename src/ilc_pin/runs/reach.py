@@ -1,0 +1,58 @@
+"""Before trial 1: the reference's samples that the nominal model cannot reach within its joint
+limits, refused with what they are and how far they miss (``--allow-unreachable`` lets the run
+start: the paper's printed Eq. 24, or a worn arm that reaches what the nominal cannot)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pinocchio as pin
+
+from ..errors import UnreachableReference
+from ..ik import UNREACHABLE
+from ..ilc import Learner
+
+__all__ = ["check_reachable", "misses"]
+
+
+def misses(task, robot, theta: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """``(position miss (N,) [m], orientation miss (N,) [rad] or None)`` of the commands ``theta``
+    (N, nq) against ``reference`` (N, size): ``||p(theta_j) - p_ref(j)||`` over the task's position
+    coordinates and, for a pose task, the angle ``2 acos |<q(theta_j), q_ref(j)>|``."""
+    reached = np.array([task.measure(robot, q) for q in theta]).reshape(len(theta), task.size)
+    cols = min(3, task.size)
+    position = np.linalg.norm(reached[:, :cols] - reference[:, :cols], axis=1)
+    if task.size < 7:
+        return position, None
+    dots = np.abs(np.einsum("ij,ij->i", reached[:, 3:7], reference[:, 3:7]))
+    return position, 2.0 * np.arccos(np.clip(dots, 0.0, 1.0))
+
+
+def check_reachable(exp, learner: Learner) -> None:
+    """Refuse (:class:`~ilc_pin.errors.UnreachableReference`) a reference with samples that
+    trial 1's IK (planned here, and kept by ``learner`` for the first trial; a timed run's before
+    its rate limits) reports ``unreachable``, unless ``exp.allow_unreachable``. The message names
+    them (0-based indices, and times for a timed reference), how far the worst one misses, and
+    whether it lies beyond the arm's reach (farther from the chain's first joint than the nearest
+    pose the IK found) or inside it (a hole the joint limits leave)."""
+    theta = learner.plan()
+    if learner.untimed is not None:  # the rates' own refusal is check_fast_enough's
+        theta, statuses = learner.untimed
+    else:
+        statuses = learner.plan_status
+    bad = np.array([j for j, st in enumerate(statuses) if st == UNREACHABLE], dtype=int)
+    if bad.size == 0 or exp.allow_unreachable:
+        return
+    robot, task = exp.nominal, exp.task
+    position, angle = misses(task, robot, theta[bad], exp.reference[bad])
+    w = int(np.argmax(position if angle is None or position.max() > 1e-6 else angle))
+    data = robot.model.createData()
+    pin.forwardKinematics(robot.model, data, np.asarray(exp.start, float))
+    cols = min(3, task.size)
+    base = np.asarray(data.oMi[1].translation)[:cols]  # the chain's first joint
+    reached = np.asarray(task.measure(robot, theta[bad[w]]), float)[:cols]
+    target = np.asarray(exp.reference[bad[w]], float)[:cols]
+    beyond = bool(np.linalg.norm(target - base) > np.linalg.norm(reached - base) + 1e-9)
+    raise UnreachableReference(
+        bad.tolist(), exp.times, len(exp.reference), float(position[w]),
+        None if angle is None else float(angle[w]), int(bad[w]), beyond,
+    )  # fmt: skip
