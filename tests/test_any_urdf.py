@@ -375,6 +375,7 @@ def test_a_stalling_underactuated_run_stops_with_the_reason(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["run", "--nominal", str(URDF / "planar_4link_nominal.urdf"), "--ee", "tool", "--task", "pose"]
     argv += ["--start", "0,0,0,0"]  # straight: the default bends it away (tests/test_start.py)
+    argv += ["--allow-unreachable"]  # half the circle: refused before trial 1 otherwise
     assert main([*argv, "--out", str(out)]) == 1
     captured = capsys.readouterr()
     manifest = json.loads((out / "run.json").read_text())
@@ -384,10 +385,21 @@ def test_a_stalling_underactuated_run_stops_with_the_reason(tmp_path, capsys):
 
 
 def test_a_degenerate_but_consistent_pose_task_still_converges(tmp_path, capsys):
-    """The paper's planar arm with the pose task: its out-of-plane coordinates never change."""
-    assert main(["run", "--task", "pose", "--out", str(tmp_path / "run")]) == 0
-    manifest = json.loads((tmp_path / "run" / "run.json").read_text())
-    assert manifest["status"] == "converged" and len(manifest["trials"]) == 10
+    """The paper's planar arm with the pose task: its out-of-plane coordinates never change. The
+    figure-eight's orientation is the start's, which 34 of its 61 samples cannot have at the
+    nominal model: refused before trial 1 unless allowed, and then learnt: in 11 trials within the
+    trust region between trials (trials 2-3 hold every sample 0.3 rad from the trial before), in
+    10 without it."""
+    assert main(["run", "--task", "pose", "--out", str(tmp_path / "refused")]) == 2
+    assert "34 of 61 reference samples cannot be reached" in capsys.readouterr().err
+    for max_step, trials in (("0.3", 11), ("inf", 10)):
+        out = tmp_path / f"run_{max_step}"
+        assert (
+            main(["run", "--task", "pose", "--allow-unreachable", "--max-step", max_step, "--out", str(out)])
+            == 0
+        )
+        manifest = json.loads((out / "run.json").read_text())
+        assert manifest["status"] == "converged" and len(manifest["trials"]) == trials
 
 
 # ---------------------------------------------------------------------------- the zoo

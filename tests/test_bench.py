@@ -220,5 +220,5 @@ def test_the_slsqp_ilc_is_the_same_learning_run(tmp_path, capsys):
     np.testing.assert_allclose(peer, ours, rtol=1e-4)
     theta = np.loadtxt(tmp_path / "peer" / "theta_learnt.csv", delimiter=",", skiprows=1)
     np.testing.assert_allclose(
-        theta, np.loadtxt(tmp_path / "ours" / "theta_learnt.csv", delimiter=",", skiprows=1), atol=1e-4
+        theta, np.loadtxt(tmp_path / "ours" / "theta_not_converged.csv", delimiter=",", skiprows=1), atol=1e-4
     )

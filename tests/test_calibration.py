@@ -396,6 +396,21 @@ def test_the_readme_laws_table_is_the_benchmark():
     assert f"{1e3 * calibration['tool_rms_calibrated']:.3f} mm rms" in section
     assert f"({100 * share:.2f} %; target <= 2 %)" in section
     assert re.search(r"2\s+trials on the sweep", section) and report["cases"][-1]["model"]["trials"] == 2
+    # the trust region's table (ilc-pin run's --max-step): every row the benchmark's, the same trials
+    # where no step left the region, and no command beyond it or outside the limits
+    from ilc_pin.bench.laws import format_laws
+
+    printed = format_laws(report)
+    trust = printed[printed.index("| case | Eq. 14: largest step") :].split("\n\n")[0].splitlines()
+    assert len(trust) == 2 + len(report["cases"])
+    for line in trust:
+        assert line in section, line
+    for row in report["cases"]:
+        for law in ("paper", "model"):
+            within = row[law]["trust_region"]
+            assert within["largest_step"] <= report["max_step"] + 1e-12 and within["violations"] == 0
+            if row[law]["largest_step"] <= report["max_step"]:
+                assert within["trials"] == row[law]["trials"] and within["errors"] == row[law]["errors"]
 
 
 def test_more_bad_input_gets_one_line_and_exit_2(tmp_path, capsys):

@@ -14,7 +14,7 @@ from conftest import URDF
 from ilc_pin.cli import main
 from ilc_pin.robot import load_robot
 from ilc_pin.robots import load_example_robot
-from ilc_pin.runs.directory import RUN_FILE, THETA_FILE, RunDirectory, sha256_file
+from ilc_pin.runs.directory import RUN_FILE, THETA_FILE, UNCONVERGED_FILE, RunDirectory, sha256_file
 from ilc_pin.trajectory import figure_eight
 
 ARM6 = str(URDF / "arm6_nominal.urdf")
@@ -32,7 +32,12 @@ def _manifest(path) -> dict:
 
 
 def _theta_csv(path) -> tuple[list[str], np.ndarray]:
-    with (path / THETA_FILE).open() as fh:
+    """The last trial's joints: theta_learnt.csv of a converged run, theta_not_converged.csv of
+    any other (never both)."""
+    converged = _manifest(path)["status"] == "converged"
+    name, other = (THETA_FILE, UNCONVERGED_FILE) if converged else (UNCONVERGED_FILE, THETA_FILE)
+    assert not (path / other).exists()
+    with (path / name).open() as fh:
         rows = list(csv.reader(fh))
     return rows[0], np.array(rows[1:], dtype=float)
 
@@ -87,12 +92,10 @@ def test_default_run_is_example_2_and_writes_the_run_directory(tmp_path, capsys)
 
 def test_learnt_joints_hold_a_lower_bound_that_binds(tmp_path, capsys):
     """The default run presses joints against upper bounds only; a raised lower bound of joint1
-    (-0.1 rad) binds too. The trajectory stays on it (the reference is then out of reach)."""
+    (-0.1 rad) binds too. The trajectory stays on it (the reference is then out of reach: allowed)."""
     out = tmp_path / "r"
-    assert (
-        main(["run", "--limits", "joint1=-0.1:1.5707963267948966", "--max-trials", "2", "--out", str(out)])
-        == 1
-    )
+    argv = ["run", "--limits", "joint1=-0.1:1.5707963267948966", "--max-trials", "2", "--allow-unreachable"]
+    assert main([*argv, "--out", str(out)]) == 1
     lower = PLANAR.lower.copy()
     lower[0] = -0.1
     at_lower, at_upper = _joints_within_bounds(out, lower, PLANAR.upper)
@@ -358,7 +361,8 @@ def test_html_and_plots_are_written(tmp_path, capsys):
     argv = [
         "run",
         "--reference",
-        "pointing",
+        "pointing",  # beyond the nominal's reach, not the worn arm's
+        "--allow-unreachable",
         "--html",
         str(tmp_path / "replay.html"),
         "--plots",

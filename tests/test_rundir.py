@@ -21,7 +21,7 @@ from ilc_pin.robot import load_robot
 from ilc_pin.runs.directory import (
     ARRAYS,
     RUN_FILE,
-    THETA_FILE,
+    UNCONVERGED_FILE,
     RunDirectory,
     check_writable,
     csv_text,
@@ -90,10 +90,10 @@ def test_observer_writes_each_trial_and_reloads_them(tmp_path, trials):
     reopened = RunDirectory.open(run.path)
     for a, b in zip(reopened.trials(), trials, strict=True):
         _same(a, b)
-    lines = (run.path / THETA_FILE).read_text().splitlines()
+    lines = (run.path / UNCONVERGED_FILE).read_text().splitlines()
     assert lines[0] == ",".join(JOINTS) and len(lines) == 1 + len(trials[-1].theta)
     np.testing.assert_array_equal(
-        np.loadtxt(run.path / THETA_FILE, delimiter=",", skiprows=1), trials[-1].theta
+        np.loadtxt(run.path / UNCONVERGED_FILE, delimiter=",", skiprows=1), trials[-1].theta
     )
     assert not list(run.path.rglob(".*.tmp"))  # no temporary file left behind
 
@@ -183,10 +183,15 @@ def _files(root) -> dict[str, str]:
 
 
 def test_temporary_target_names_the_file_of_a_real_temporary(tmp_path):
-    for name in (RUN_FILE, THETA_FILE, "trial_0012.json", "a.b.c"):
+    for name in (RUN_FILE, UNCONVERGED_FILE, "trial_0012.json", "a.b.c"):
         assert temporary_target(_mkstemp_like_a_killed_write(tmp_path, name)) == name
-    for other in (".theta_learnt.csv.tmp", "theta_learnt.csv.abcdefgh.tmp", ".run.json.ABCDEFGH.tmp", ".x.y"):
-        assert temporary_target(other) != THETA_FILE and temporary_target(other) != RUN_FILE, other
+    for other in (
+        ".theta_not_converged.csv.tmp",
+        "theta_not_converged.csv.abcdefgh.tmp",
+        ".run.json.ABCDEFGH.tmp",
+        ".x.y",
+    ):
+        assert temporary_target(other) != UNCONVERGED_FILE and temporary_target(other) != RUN_FILE, other
 
 
 def test_resume_removes_the_stale_temporaries_of_its_own_files_and_nothing_else(tmp_path, trials):
@@ -194,7 +199,9 @@ def test_resume_removes_the_stale_temporaries_of_its_own_files_and_nothing_else(
     for record in trials:
         run(record)
     trials_dir = run.path / "trials"
-    ours = [_mkstemp_like_a_killed_write(run.path, name) for name in (THETA_FILE, RUN_FILE, "reference.csv")]
+    ours = [
+        _mkstemp_like_a_killed_write(run.path, name) for name in (UNCONVERGED_FILE, RUN_FILE, "reference.csv")
+    ]
     ours += ["trials/" + _mkstemp_like_a_killed_write(trials_dir, "trial_0004.json")]
     ours += ["trials/" + _mkstemp_like_a_killed_write(trials_dir, "trial_0004.npz")]
     ours += [_mkstemp_like_a_killed_write(run.path, "actual.urdf")]
@@ -203,10 +210,10 @@ def test_resume_removes_the_stale_temporaries_of_its_own_files_and_nothing_else(
     # look-alikes that are not temporaries of this directory's files: kept, byte for byte
     for name, folder in [
         (".notes.txt.abcdefgh.tmp", run.path),  # someone else's file's temporary
-        (".theta_learnt.csv.tmp", run.path),  # no random part
+        (".theta_not_converged.csv.tmp", run.path),  # no random part
         (".run.json.ABCDEFGH.tmp", run.path),  # not mkstemp's alphabet
         (".trial_0001.json.abcdefgh.tmp", run.path),  # a trial's temporary outside trials/
-        (".theta_learnt.csv.abcdefgh.tmp", trials_dir),  # the CSV's temporary inside trials/
+        (".theta_not_converged.csv.abcdefgh.tmp", trials_dir),  # the CSV's temporary inside trials/
         ("notes.tmp", trials_dir),
         ("trial_0005.npz", run.path),  # an npz without its JSON, but outside trials/
         ("trial_5.npz", trials_dir),  # not a trial's name
@@ -236,7 +243,7 @@ def test_resume_and_interrupted_catch_run_json_and_the_csv_up_with_the_trial_fil
         for record in trials[:2]:
             run(record)
         write_json_atomic(run.path / "trials" / "trial_0003.json", trial_to_json(trials[2]))
-        stale = _mkstemp_like_a_killed_write(run.path, THETA_FILE)
+        stale = _mkstemp_like_a_killed_write(run.path, UNCONVERGED_FILE)
         run = RunDirectory.open(run.path)
         assert [t["index"] for t in run.manifest["trials"]] == [1, 2]
         if stop == "resume":
@@ -250,7 +257,7 @@ def test_resume_and_interrupted_catch_run_json_and_the_csv_up_with_the_trial_fil
         if stop == "interrupted":
             assert manifest["reason"] == "interrupted after 3 finished trials"
         np.testing.assert_array_equal(
-            np.loadtxt(run.path / THETA_FILE, delimiter=",", skiprows=1), trials[2].theta
+            np.loadtxt(run.path / UNCONVERGED_FILE, delimiter=",", skiprows=1), trials[2].theta
         )
         assert not (run.path / stale).exists()
 

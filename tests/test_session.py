@@ -131,6 +131,7 @@ def test_an_interrupted_session_is_marked_and_resumable(tmp_path):
 
 
 def test_record_needs_a_planned_trial(tmp_path):
-    session = RunSession.open(_settings(out=str(tmp_path / "run")), tmp_path)
+    session = RunSession.open(_settings(out=str(tmp_path / "run")), tmp_path)  # plans trial 1 (reach)
+    session.step()
     with pytest.raises(RuntimeError, match="plan"):
         session.record(session.experiment.reference)

@@ -23,7 +23,7 @@ import pytest
 from conftest import URDF
 
 from ilc_pin.cli import main
-from ilc_pin.runs.directory import RUN_FILE, THETA_FILE, RunDirectory
+from ilc_pin.runs.directory import RUN_FILE, UNCONVERGED_FILE, RunDirectory
 
 ARGS = ["run", "--nominal", str(URDF / "arm6_nominal.urdf"), "--actual", str(URDF / "arm6_worn.urdf")]
 ARGS += ["--samples", "400", "--gamma", "0.2", "--tol", "1e-9", "--max-trials", "200"]
@@ -87,7 +87,7 @@ def _stop(proc: subprocess.Popen, signum: int, stderr_path) -> str:
 
 
 def _theta_csv(path) -> tuple[list[str], np.ndarray]:
-    with (path / THETA_FILE).open() as fh:
+    with (path / UNCONVERGED_FILE).open() as fh:
         rows = list(csv.reader(fh))
     return rows[0], np.array(rows[1:], dtype=float)
 
@@ -167,7 +167,7 @@ def test_sigkill_keeps_the_finished_trials_and_resume_clears_what_it_left(tmp_pa
     # of the next trial's file, and run.json one trial behind (killed before it was rewritten).
     # The kill above, right after trial 2's file appeared, often left one of these already.
     stale = _temporaries(out)
-    stale += [_leave_a_temporary(out, THETA_FILE), _leave_a_temporary(out, RUN_FILE)]
+    stale += [_leave_a_temporary(out, UNCONVERGED_FILE), _leave_a_temporary(out, RUN_FILE)]
     stale.append("trials/" + _leave_a_temporary(out / "trials", f"trial_{done + 1:04d}.json"))
     manifest = json.loads((out / RUN_FILE).read_text())
     manifest["trials"] = manifest["trials"][: done - 1]

@@ -140,7 +140,7 @@ joint_bounds = st.tuples(
 @given(bounds=st.lists(joint_bounds, min_size=4, max_size=4))
 def test_the_start_is_inside_any_bounds_and_no_worse_than_the_middle(bounds):
     limits = [f"joint{k + 1}={c - w!r}:{c + w!r}" for k, (c, w) in enumerate(bounds)]
-    exp = _experiment(nominal=str(PLANAR), task="xy", limits=limits)
+    exp = _experiment(nominal=str(PLANAR), task="xy", limits=limits, allow_wider_limits=True)
     lower, upper = exp.nominal.lower, exp.nominal.upper
     np.testing.assert_allclose(lower, [c - w for c, w in bounds])
     start = np.asarray(exp.start)
@@ -171,7 +171,8 @@ def test_the_planar_arm_from_its_file_runs_without_the_singularity_warning(tmp_p
     captured = capsys.readouterr()
     assert NEAR not in captured.err
     assert f"start:   {BENT} (by 25 % of each range): [0.7854, 0.7854, 0.3142, 0.1571]" in captured.out
-    main([*argv, "--start", "0,0,0,0", "--out", str(tmp_path / "straight")])  # the old start: warned
+    straight = ["--start", "0,0,0,0", "--allow-unreachable"]  # the old start: warned
+    main([*argv, *straight, "--out", str(tmp_path / "straight")])
     assert "singularity (smallest singular value 0.0e+00, per unit of reach)" in capsys.readouterr().err
 
 
@@ -183,10 +184,14 @@ def test_the_papers_run_does_not_warn(tmp_path, capsys, task):
 
 
 def test_the_planar_pose_task_stalls_from_a_straight_start_and_converges_bent(tmp_path, capsys):
-    """From the straight arm half the circle is out of reach and learning cannot win it back;
-    bent, the arm does the (degenerate but consistent) planar pose task at trial 1."""
+    """From the straight arm half the circle is out of reach (refused unless allowed) and learning
+    cannot win it back; bent, the arm does the (degenerate but consistent) planar pose task at
+    trial 1."""
     argv = ["run", "--nominal", str(PLANAR), "--ee", "tool", "--task", "pose"]
-    assert main([*argv, "--start", "0,0,0,0", "--out", str(tmp_path / "straight")]) == 1
+    assert main([*argv, "--start", "0,0,0,0", "--out", str(tmp_path / "refused")]) == 2
+    assert "51 of 100 reference samples cannot be reached" in capsys.readouterr().err
+    straight = ["--start", "0,0,0,0", "--allow-unreachable"]
+    assert main([*argv, *straight, "--out", str(tmp_path / "straight")]) == 1
     captured = capsys.readouterr()
     assert "underactuated" in captured.out and NEAR in captured.err
     assert main([*argv, "--out", str(tmp_path / "bent")]) == 0

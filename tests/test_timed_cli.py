@@ -56,6 +56,12 @@ def _csv(path: Path) -> tuple[list[str], np.ndarray]:
     return lines[0].split(","), np.array([[float(v) for v in line.split(",")] for line in lines[1:]])
 
 
+def _last_joints(run: Path) -> np.ndarray:
+    """The last trial's joints: theta_learnt.csv of a converged run, theta_not_converged.csv else."""
+    name = "theta_learnt.csv" if json.loads((run / "run.json").read_text())["status"] == "converged" else None
+    return np.loadtxt(run / (name or "theta_not_converged.csv"), delimiter=",", skiprows=1)
+
+
 def _worn_dynamic_panda(tmp_path: Path) -> Path:
     worn = tmp_path / "panda_worn.urdf"
     links = [f"panda_link{k}=1.1" for k in range(1, 8)] + ["panda_hand=1.1"]
@@ -154,10 +160,12 @@ def test_the_manual_loop_of_a_timed_run_needs_and_checks_t(manual, tmp_path, cap
 def test_a_timed_run_resumed_equals_one_run_at_once(tmp_path, capsys):
     base = ["run", "--duration", "3", "--rate", "10", "--servo", "8,0.7,0.02"]
     assert main([*base, "--max-trials", "4", "--out", str(tmp_path / "once")]) == 1
-    assert main([*base, "--max-trials", "2", "--out", str(tmp_path / "twice")]) == 1
+    assert main([*base, "--max-trials", "1", "--out", str(tmp_path / "twice")]) == 1
     assert main(["run", "--resume", str(tmp_path / "twice"), "--max-trials", "4"]) == 1
     capsys.readouterr()
-    for k in range(1, 5):
+    done = len(list((tmp_path / "once" / "trials").glob("trial_*.json")))  # Eq. 14 loses this one
+    assert done >= 2 and len(list((tmp_path / "twice" / "trials").glob("trial_*.json"))) == done
+    for k in range(1, done + 1):
         a = (tmp_path / "once" / "trials" / f"trial_{k:04d}.json").read_text()
         b = (tmp_path / "twice" / "trials" / f"trial_{k:04d}.json").read_text()
         assert json.loads(a)["norms"] == pytest.approx(json.loads(b)["norms"], rel=1e-12)
@@ -177,13 +185,13 @@ def test_duration_auto_picks_the_shortest_duration_with_room_for_the_corrections
     resolved = json.loads((out / "run.json").read_text())["resolved"]
     duration = resolved["duration"]
     assert resolved["duration_from"] == "auto" and math.isclose(duration * 100, round(duration * 100))
-    theta = np.loadtxt(out / "theta_learnt.csv", delimiter=",", skiprows=1)  # trial 1's commands
+    theta = _last_joints(out)  # trial 1's commands
     speed = np.abs(np.diff(theta, axis=0)) / 0.01
     assert np.all(speed <= 0.9 * PANDA_VMAX + 1e-9)  # 10 % of each limit left to the learning
     shorter = ["run", "--robot", "panda", "--task", "position", "--duration", f"{duration - 0.01:.2f}"]
     assert main([*shorter, "--max-trials", "1", "--out", str(tmp_path / "s")]) in (0, 1)  # fits, less room
     capsys.readouterr()
-    free = np.loadtxt(tmp_path / "s" / "theta_learnt.csv", delimiter=",", skiprows=1)
+    free = _last_joints(tmp_path / "s")
     assert (np.abs(np.diff(free, axis=0)) / 0.01 > 0.9 * PANDA_VMAX).any()
 
 
@@ -197,7 +205,7 @@ def test_a_reference_too_fast_is_refused_with_the_shortest_duration_that_fits(tm
     argv = ["run", "--robot", "panda", "--task", "position", "--duration", "0.39", "--max-trials", "1"]
     assert main([*argv, "--out", str(out)]) in (0, 1)
     capsys.readouterr()
-    theta = np.loadtxt(out / "theta_learnt.csv", delimiter=",", skiprows=1)
+    theta = _last_joints(out)
     assert np.all(np.abs(np.diff(theta, axis=0)) <= PANDA_VMAX * 0.01)
 
 
@@ -272,6 +280,6 @@ def test_a_toml_config_holds_the_timed_settings(tmp_path, capsys):
     assert "servo:   the actual robot's dynamics (Pinocchio ABA) under a joint servo of 8 Hz" in printed
     resolved = json.loads((out / "run.json").read_text())["resolved"]
     assert resolved["duration"] == 3 and resolved["velocity_limits"] == [1.6, 1.6, 1.6, 1.6]
-    theta = np.loadtxt(out / "theta_learnt.csv", delimiter=",", skiprows=1)
+    theta = _last_joints(out)
     assert len(theta) == 31  # 3 s at 10 Hz
     assert np.all(np.abs(np.diff(theta, axis=0)) <= 0.8 * PLANAR_VMAX * 0.1)

@@ -41,7 +41,8 @@ def replayed(run) -> tuple[float, float]:
     from ilc_pin.task import PoseTask
 
     worn = load_robot(URDF / "arm6_worn.urdf", "tool")
-    theta = read_command(run / "theta_learnt.csv", worn.joint_names)
+    learnt = run / "theta_learnt.csv"  # a converged run's; a run stopped on its plateau names its own
+    theta = read_command(learnt if learnt.is_file() else run / "theta_not_converged.csv", worn.joint_names)
     theta[:, worn.joint_names.index("joint2")] += 0.001
     ref = np.loadtxt(run / "reference.csv", delimiter=",", skiprows=1)
     d = np.array(
