@@ -288,6 +288,18 @@ def test_an_orientation_that_cannot_be_the_robots_is_refused_naming_the_cause(
     assert _quiet(["record", run, tmp_path / "good.csv"])[0] == 0  # and the right one is recorded
 
 
+def test_angles_in_degrees_for_a_quaternion_are_refused_saying_so(pending, tmp_path):
+    stored, good = pending
+    run = tmp_path / "run"
+    shutil.copytree(stored, run)
+    header, rows = _rows(good)
+    rows[:, 3:7] = [180.0, 0.0, 45.0, 0.0]  # roll, pitch, yaw [deg] where the quaternion goes
+    bad = tmp_path / "bad.csv"
+    bad.write_text(_text(header, rows))
+    _refused(["record", run, bad], run, "line 2, column qw", "the quaternion's norm is 185.54, not 1",
+             "angles, in degrees")  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def timed(tmp_path_factory):
     """A timed manual arm6 run (a 10 cm pose circle in 2 s at 10 Hz), trial 1 pending."""

@@ -223,8 +223,9 @@ def _check_quaternions(path: Path, y: np.ndarray, measured: np.ndarray) -> None:
     for j in np.flatnonzero(measured):
         norm = float(np.linalg.norm(y[j, 3:7]))
         if abs(norm - 1.0) > _QUATERNION_TOL:
+            hint = " (angles, in degrees, in the quaternion's columns?)" if norm > 2.0 else ""
             raise MeasurementError(
-                path, f"the quaternion's norm is {norm:.6g}, not 1", line=int(j) + 2, column="qw"
+                path, f"the quaternion's norm is {norm:.6g}, not 1{hint}", line=int(j) + 2, column="qw"
             )
         y[j, 3:7] /= norm
 
