@@ -15,8 +15,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ilc_pin.cli import main
+from ilc_pin.errors import ConfigurationError
 from ilc_pin.robot import load_robot
-from ilc_pin.runs.experiment import build_experiment
+from ilc_pin.runs.experiment import _middle_start, build_experiment
 from ilc_pin.runs.settings import merge, normalise
 from ilc_pin.task import SINGULAR, WELL_CONDITIONED, conditioning, make_task
 
@@ -122,12 +123,19 @@ def test_continuous_joints_are_bent_too(tmp_path):
     assert np.all(np.abs(exp.start) <= math.pi / 2 + 1e-12)  # at most half of pi from 0
 
 
-def test_a_tool_that_cannot_move_keeps_the_middle(tmp_path):
-    """Nothing to gain by bending (every joint pinned): the middle, labelled as today."""
-    pins = [f"joint{k}=0.1:0.1" for k in range(1, 5)]
-    exp = _experiment(nominal=str(PLANAR), task="xy", limits=pins)
-    assert exp.resolved["start_from"] == "middle of each joint range"
-    np.testing.assert_allclose(exp.start, 0.1)
+def test_a_tool_that_cannot_move_keeps_the_middle_and_its_circle_is_refused(tmp_path):
+    """Nothing to gain by bending (every joint pinned): the middle, labelled as today; and a
+    circle the pinned chain cannot draw is refused before trial 1, naming the pinned joints."""
+    pins = {f"joint{k}": (0.1, 0.1) for k in range(1, 5)}
+    robot = load_robot(PLANAR, "tool", limits=pins)
+    start, label = _middle_start(make_task("xy"), robot, robot)
+    assert label == "middle of each joint range"
+    np.testing.assert_allclose(start, 0.1)
+    with pytest.raises(ConfigurationError) as refused:
+        _experiment(nominal=str(PLANAR), task="xy", limits=[f"{j}=0.1:0.1" for j in pins])
+    assert "gives only 0 (4 joints, joint1, joint2, joint3, joint4 frozen by lower = upper limits)" in str(
+        refused.value
+    )
 
 
 joint_bounds = st.tuples(
@@ -140,7 +148,10 @@ joint_bounds = st.tuples(
 @given(bounds=st.lists(joint_bounds, min_size=4, max_size=4))
 def test_the_start_is_inside_any_bounds_and_no_worse_than_the_middle(bounds):
     limits = [f"joint{k + 1}={c - w!r}:{c + w!r}" for k, (c, w) in enumerate(bounds)]
-    exp = _experiment(nominal=str(PLANAR), task="xy", limits=limits, allow_wider_limits=True)
+    # a circle at a given centre: the start is the conditioning's alone (none is fitted to its reach)
+    exp = _experiment(
+        nominal=str(PLANAR), task="xy", limits=limits, center=[1.0, 1.0], allow_wider_limits=True
+    )
     lower, upper = exp.nominal.lower, exp.nominal.upper
     np.testing.assert_allclose(lower, [c - w for c, w in bounds])
     start = np.asarray(exp.start)
@@ -177,12 +188,14 @@ def test_the_planar_arm_from_its_file_runs_without_the_singularity_warning(tmp_p
 
 
 @pytest.mark.parametrize("task", ["xy", "position", "pose"])
+@pytest.mark.slow
 def test_the_papers_run_does_not_warn(tmp_path, capsys, task):
     """The paper's start is bent by 1e-3 rad; the position task's z row is no singularity."""
     main(["run", "--task", task, "--max-trials", "1", "--out", str(tmp_path / "run")])
     assert NEAR not in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_planar_pose_task_stalls_from_a_straight_start_and_converges_bent(tmp_path, capsys):
     """From the straight arm half the circle is out of reach (refused unless allowed) and learning
     cannot win it back; bent, the arm does the (degenerate but consistent) planar pose task at

@@ -32,6 +32,8 @@ COMMANDS = {
     "status": "show a run's trials, its pending command and what to do next",
     "drop": "undo the last 'ilc-pin record' of a run (or every trial from N on): its pending command "
     "comes back",
+    "replay": "write the self-contained HTML replay of a run directory's trials (any plant: simulated, "
+    "manual, command)",
     "calibrate": "identify link-length and zero-offset errors from a run's trials or a tracker's campaign; "
     "write a calibrated URDF",
     "study": "many learning runs on Dask: worn twins x gains x laws x noise; results.parquet, summary, plots",

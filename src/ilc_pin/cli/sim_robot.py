@@ -1,4 +1,5 @@
-"""``ilc-pin sim-robot COMMAND.csv MEASURED.csv --urdf WORN.urdf --ee FRAME``: a stand-in robot.
+"""``ilc-pin sim-robot COMMAND.csv MEASURED.csv --urdf WORN.urdf --ee FRAME`` (or ``--robot NAME``):
+a stand-in robot.
 
 Implements the ``--plant-cmd`` protocol (``ilc-pin run --plant-cmd 'ilc-pin sim-robot ... {command}
 {measured}'``) and the files of the manual loop: reads the joints to execute (a header naming
@@ -9,8 +10,9 @@ in the task's coordinates (with ``--servo HZ[,ZETA[,DELAY]]``, a timed command e
 robot's rigid-body dynamics under a joint servo: :class:`~ilc_pin.dynamics.ServoPlant`, its gains
 tuned on ``--servo-model``'s inertia), adds Gaussian tracker noise (``--noise`` [m per coordinate, rad for
 orientation]), leaves samples out as occluded with probability ``--drop`` (empty rows), and writes
-the measurement file atomically. Seeded: trial ``k`` (read from the command file's name
-``trial_k.csv``) draws from ``(--seed, k)``.
+the measurement file atomically, and says what it wrote. Seeded: trial ``k`` (read from the
+command file's name ``trial_k.csv``) draws from ``(--seed, k)``. ``--robot NAME`` stands for an
+example-robot-data arm instead of ``--urdf`` (with its default tool frame).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from ..dynamics import ServoPlant, parse_servo
 from ..errors import ConfigurationError
 from ..files import write_text_atomic
 from ..robot import load_robot
+from ..robots import EXAMPLE_ROBOTS
 from ..runs.measurements import command_times, read_command
 from ..task import PoseTask, make_task, pose_to_se3, se3_to_pose
 
@@ -35,8 +38,14 @@ __all__ = ["add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("command", metavar="COMMAND.csv", help="the joints to execute")
     parser.add_argument("measured", metavar="MEASURED.csv", help="where to write the measured tool samples")
-    parser.add_argument("--urdf", required=True, metavar="WORN.urdf", help="the robot (its true kinematics)")
-    parser.add_argument("--ee", required=True, metavar="FRAME", help="the measured tool frame")
+    parser.add_argument("--urdf", metavar="WORN.urdf", help="the robot (its true kinematics)")
+    parser.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="an example-robot-data arm instead of --urdf (its default tool frame and locks): "
+        + ", ".join(EXAMPLE_ROBOTS),
+    )
+    parser.add_argument("--ee", metavar="FRAME", help="the measured tool frame (required with --urdf)")
     parser.add_argument("--task", choices=("xy", "position", "pose"), default="pose", help="what is measured")
     parser.add_argument("--lock", nargs="+", action="extend", metavar="JOINT=VALUE", help="locked joints")
     parser.add_argument(
@@ -78,7 +87,7 @@ def _pairs(items, flag: str) -> dict[str, float]:
 def run(args: argparse.Namespace) -> int:
     if not (np.isfinite(args.noise) and args.noise >= 0) or not 0 <= args.drop < 1:
         raise ConfigurationError("--noise must be >= 0 and --drop in [0, 1)")
-    robot = load_robot(args.urdf, args.ee, lock=_pairs(args.lock, "--lock"))
+    robot = _robot(args)
     task = make_task(args.task)
     theta = read_command(args.command, robot.joint_names, timed=None)
     times = command_times(args.command)  # a timed trial's t [s]: the measurement carries it too
@@ -98,7 +107,9 @@ def run(args: argparse.Namespace) -> int:
                 f"--servo: {args.command} is not timed (no t column): nothing to run on a clock"
             )
         model = (
-            robot if args.servo_model is None else load_robot(args.servo_model, args.ee, lock=robot.locked)
+            robot
+            if args.servo_model is None
+            else load_robot(args.servo_model, robot.frame_name, lock=robot.locked)
         )
         y = ServoPlant(model, robot, task, times, servo).execute(theta)
     else:
@@ -113,5 +124,26 @@ def run(args: argparse.Namespace) -> int:
     for j, (row, drop) in enumerate(zip(y, dropped, strict=True)):
         cells = "," * (task.size - 1) if drop else ",".join(repr(float(v)) for v in row)
         lines.append(cells if times is None else f"{float(times[j])!r},{cells}")
-    write_text_atomic(args.measured, "\n".join(lines) + "\n")
+    written = write_text_atomic(args.measured, "\n".join(lines) + "\n")
+    offsets_text = ", ".join(f"{j} {1e3 * v:+.3f} mrad" for j, v in offsets.items()) or "none"
+    measured = f"{len(y) - int(dropped.sum())} of {len(y)} samples of {robot.frame_name!r} ({task.name})"
+    print(
+        f"wrote {written}: {measured} measured on {robot.name}, encoder offsets {offsets_text}, "
+        f"noise {args.noise:g}, seed {args.seed}"
+    )
     return 0
+
+
+def _robot(args: argparse.Namespace):
+    """The stand-in's robot: ``--urdf`` with ``--ee``, or ``--robot NAME`` (its tool frame and
+    locks unless ``--ee`` and ``--lock`` say otherwise)."""
+    lock = _pairs(args.lock, "--lock")
+    if (args.urdf is None) == (args.robot is None):
+        raise ConfigurationError("give the robot as --urdf WORN.urdf or as --robot NAME (one of them)")
+    if args.robot is not None:
+        from ..robots import load_example_robot
+
+        return load_example_robot(args.robot, args.ee, lock=lock or None)
+    if args.ee is None:
+        raise ConfigurationError("--urdf needs --ee FRAME, the measured tool frame (see 'ilc-pin info')")
+    return load_robot(args.urdf, args.ee, lock=lock)

@@ -8,7 +8,6 @@ import numpy as np
 import pinocchio as pin
 
 from ..errors import UnreachableReference
-from ..ik import UNREACHABLE
 from ..ilc import Learner
 
 __all__ = ["check_reachable", "misses"]
@@ -30,19 +29,23 @@ def misses(task, robot, theta: np.ndarray, reference: np.ndarray) -> tuple[np.nd
 def check_reachable(exp, learner: Learner) -> None:
     """Refuse (:class:`~ilc_pin.errors.UnreachableReference`) a reference with samples that
     trial 1's IK (planned here, and kept by ``learner`` for the first trial; a timed run's before
-    its rate limits) reports ``unreachable``, unless ``exp.allow_unreachable``. The message names
-    them (0-based indices, and times for a timed reference), how far the worst one misses, and
-    whether it lies beyond the arm's reach (farther from the chain's first joint than the nearest
-    pose the IK found) or inside it (a hole the joint limits leave)."""
+    its rate limits) leaves out of reach: their residual by forward kinematics above the run's
+    ``--tol``, the test of :func:`ilc_pin.reach.check_reach` (the IK's own status is stricter:
+    a chain in a plane tilted by a URDF's rounded ``rpy`` reaches a world-plane circle to 1e-7 m),
+    unless ``exp.allow_unreachable``. The message names them (0-based indices, and times for a
+    timed reference), how far the worst one misses, and whether it lies beyond the arm's reach
+    (farther from the chain's first joint than the nearest pose the IK found) or inside it (a hole
+    the joint limits leave)."""
     theta = learner.plan()
     if learner.untimed is not None:  # the rates' own refusal is check_fast_enough's
-        theta, statuses = learner.untimed
-    else:
-        statuses = learner.plan_status
-    bad = np.array([j for j, st in enumerate(statuses) if st == UNREACHABLE], dtype=int)
+        theta = learner.untimed[0]
+    robot, task = exp.nominal, exp.task
+    residual = np.array(
+        [np.linalg.norm(task.residual(robot, q, y)[0]) for q, y in zip(theta, exp.reference, strict=True)]
+    )
+    bad = np.flatnonzero(~(residual <= exp.tol))
     if bad.size == 0 or exp.allow_unreachable:
         return
-    robot, task = exp.nominal, exp.task
     position, angle = misses(task, robot, theta[bad], exp.reference[bad])
     w = int(np.argmax(position if angle is None or position.max() > 1e-6 else angle))
     data = robot.model.createData()

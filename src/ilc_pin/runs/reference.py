@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import ConfigurationError, InvalidReference
 from ..files import to_jsonable
 from ..robot import Robot
-from ..task import Task, se3_to_pose
+from ..task import PLANE_AXES, Task, se3_to_pose
 from ..timing import DEFAULT_RATE, check_times, quintic, sample_times
 from ..trajectory import (
     DEFAULT_FIGURE8_CENTER,
@@ -33,15 +33,18 @@ from ..trajectory import (
 )
 from .settings import REFERENCE_NAMES
 
-__all__ = ["RADIUS_3D", "SAMPLES", "reference_from_settings"]
+__all__ = ["RADIUS_3D", "SAMPLES", "centre_setting", "reference_from_settings"]
 
 SAMPLES = {"figure8": 61, "circle": 100, "pointing": 1, "sweep": 200}
 RADIUS_3D = 0.05
 """Default size [m] of the circle / figure-eight around the start tool position."""
 
 
-def _plane_axes(normal: str) -> tuple[int, int]:
-    return {"z": (0, 1), "y": (2, 0), "x": (1, 2)}[normal]
+def centre_setting(s: dict[str, Any], profile: str, task: Task, kind: str) -> Any:
+    """The centre a reference of ``kind`` is drawn around: ``s["center"]``, else ``"paper"`` for
+    the paper profile's xy figure-eight and ``"start"`` (the start tool position) otherwise."""
+    paper_default = profile == "paper" and task.name == "xy" and kind == "figure8"
+    return s["center"] or ("paper" if paper_default else "start")
 
 
 def _timed(s: dict[str, Any], kind: str) -> tuple[np.ndarray | None, np.ndarray | None]:
@@ -114,8 +117,7 @@ def reference_from_settings(
             times,
         )
     normal = s["normal"] or defaults["normal"]
-    paper_default = profile == "paper" and task.name == "xy" and kind == "figure8"
-    center = s["center"] or ("paper" if paper_default else "start")
+    center = centre_setting(s, profile, task, kind)
     if center == "paper":
         if task.name != "xy" or kind != "figure8":
             raise ConfigurationError(
@@ -156,7 +158,7 @@ def reference_from_settings(
     if n < 2:
         raise InvalidReference(f"--samples must be >= 2 for {kind}, got {n}")
     r["samples"] = n
-    u, v = _plane_axes(normal)
+    u, v = PLANE_AXES[normal]
     if kind == "circle":
         pts = circle(c, radius, n, normal, phase=phase)
         label = f"circle of {n} samples{timed}, radius {radius:g} m {where}, normal {normal}"

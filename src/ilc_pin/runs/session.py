@@ -48,7 +48,7 @@ from .timed import check_fast_enough, reference_text
 
 __all__ = ["PER_INVOCATION", "RunSession", "default_out"]
 
-PER_INVOCATION = ("out", "viz", "viz_url", "no_ghost", "html", "plots")
+PER_INVOCATION = ("out", "viz", "viz_url", "no_ghost", "html", "plots", "package_dir")
 """Settings that belong to one invocation: not taken over from run.json on resume."""
 
 
