@@ -27,6 +27,7 @@ import pytest
 from conftest import URDF
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from snapshot import one_error_line, snapshot
 
 from ilc_pin.bundled import bundled_urdf
 from ilc_pin.cli import main
@@ -75,24 +76,16 @@ def _quiet(argv) -> tuple[int, str, str]:
 
 
 def _snapshot(root: Path) -> dict[str, str]:
-    if not root.exists():
-        return {}
-    return {
-        str(p.relative_to(root)): "dir" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
-        for p in sorted(root.rglob("*"))
-    }
+    return snapshot(root) or {}
 
 
 def _refused(argv, watch: Path, *needles: str) -> str:
     """Exit 2, one line naming every needle, ``watch`` byte for byte as before (absent stays absent)."""
-    before = _snapshot(watch)
-    existed = watch.exists()
+    before = snapshot(watch)
     code, _, err = _quiet(argv)
     assert code == 2, err
-    assert err.count("\n") == 1 and err.startswith("ilc-pin: error: ") and "Traceback" not in err, err
-    for needle in needles:
-        assert needle in err, err
-    assert _snapshot(watch) == before and watch.exists() == existed
+    one_error_line(err, "ilc-pin: error: ", *needles)
+    assert snapshot(watch) == before
     return err
 
 
@@ -357,6 +350,7 @@ def _same_run(a: Path, b: Path) -> None:
     assert text == (b / "run.json").read_text()
 
 
+@pytest.mark.slow
 def test_drop_undoes_a_wrong_record_to_the_same_bytes(pending, tmp_path):
     stored, good = pending
     run, never = tmp_path / "run", tmp_path / "never"
@@ -408,6 +402,7 @@ def _square(tmp_path: Path, shift, side_only: bool = False) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_a_reference_out_of_reach_is_refused_and_allowed_ends_unreachable(tmp_path):
     out = tmp_path / "run"
     base = ["run", "--nominal", ARM6, "--task", "position", "--plant-cmd"]
@@ -431,6 +426,7 @@ def test_a_reference_out_of_reach_is_refused_and_allowed_ends_unreachable(tmp_pa
     assert _check_commands(out, 0.3) == 2
 
 
+@pytest.mark.slow
 def test_a_run_that_starts_in_reach_and_leaves_it_stops_unreachable(tmp_path):
     """The paper's arm pointing 1 cm inside its 4 m reach; its twin's last link is 10 % shorter:
     the learning pushes the desired pose out of the nominal's reach and the error stays."""
@@ -454,6 +450,7 @@ with tempfile.TemporaryDirectory() as tmp:
 """
 
 
+@pytest.mark.slow
 def test_a_plan_with_an_unreachable_sample_is_the_same_in_20_fresh_processes(tmp_path):
     """The issue's case: a 150-pose joint-space sweep of arm6 (pose task), sample 41 pushed 0.8 m out
     of reach. Re-planned in 20 fresh processes (each with another heap before the IK's QPs are
@@ -519,6 +516,7 @@ def _measurement(command: Path, out: Path, offsets, kind: str, scale: float) -> 
     out.write_text(_text(header, rows))
 
 
+@pytest.mark.slow
 @settings(max_examples=20, deadline=None)
 @given(
     st.lists(st.floats(-0.4, 1.2), min_size=2, max_size=2),  # how far joint2's limits move in [rad]

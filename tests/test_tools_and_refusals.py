@@ -229,8 +229,12 @@ def test_joints_frozen_by_their_limits_are_named_with_the_flag_that_frees_them(t
     assert main(["run", "--nominal", str(path), "--task", "xy", "--out", str(tmp_path / "r")]) == 2
     err = capsys.readouterr().err
     assert "gives only 1 (3 joints, j2, j3 frozen by lower = upper limits)" in err
-    assert err.rstrip().endswith("widen their limits with --limits j2=LO:HI") and err.count("\n") == 1
+    widen = "widen their limits with --limits j2=LO:HI (and --allow-wider-limits beyond the URDF's)"
+    assert err.rstrip().endswith(widen) and err.count("\n") == 1
     freed = ["--limits", "j2=-1:1", "--limits", "j3=-1:1", "--samples", "12"]
+    code = main(["run", "--nominal", str(path), "--task", "xy", *freed, "--out", str(tmp_path / "f")])
+    assert code == 2 and "is wider than the URDF's 0:0 [rad] for joint 'j2'" in capsys.readouterr().err
+    freed.append("--allow-wider-limits")  # the URDF's own limits are 0 and 0: widened on purpose
     assert main(["run", "--nominal", str(path), "--task", "xy", *freed, "--out", str(tmp_path / "f")]) == 0
 
 
@@ -275,8 +279,12 @@ def test_a_default_circle_no_default_start_can_reach_is_refused_saying_what_to_g
     assert err.count("\n") == 1 and not out.exists()
     assert "samples are out of the reach of the chain to 'tip'" in err
     assert err.rstrip().endswith(
-        "at every radius down to 0.00625 m; give --radius, --start or --reference FILE"
+        "at every radius down to 0.00625 m; give --radius, --start or --reference FILE "
+        "(or --allow-unreachable)"
     )
+    # allowed, the run starts at the default (and stops as unreachable: learning cannot bring it in)
+    code = main(["run", "--nominal", str(path), "--task", "xy", "--allow-unreachable", "--out", str(out)])
+    assert code == 1 and "not converged (unreachable)" in capsys.readouterr().err
 
 
 def test_check_reach_measures_each_sample_by_forward_kinematics():

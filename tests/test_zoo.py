@@ -89,7 +89,9 @@ def test_borinot_is_told_the_plane_it_moves_in_and_that_plane_runs():
 def test_frozen_joints_are_named_with_the_flag_that_frees_them():
     o = zoo.outcome("double_pendulum_description/urdf/double_pendulum.urdf")
     assert "gives only 0 (2 joints, joint1, joint2 frozen by lower = upper limits)" in o.refusal
-    assert o.refusal.endswith("widen their limits with --limits joint1=LO:HI")
+    assert o.refusal.endswith(
+        "widen their limits with --limits joint1=LO:HI (and --allow-wider-limits beyond the URDF's)"
+    )
 
 
 @pytest.mark.slow

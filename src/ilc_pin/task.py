@@ -292,14 +292,16 @@ def chain_text(robot: Robot) -> str:
 
 def fitting_advice(task: Task, robot: Robot, normal: str | None = None) -> str:
     """What to do when ``task`` asks for motions the chain does not give: ``'use --task xy'`` (the
-    :func:`fitting_task`), and for :attr:`Robot.frozen` joints ``'widen ... with --limits'``; else
-    a reference of one's own or another tool."""
+    :func:`fitting_task`), and for :attr:`Robot.frozen` joints ``'widen ... with --limits'`` (and
+    ``--allow-wider-limits`` beyond the URDF's: limits given only narrow them otherwise); else a
+    reference of one's own or another tool."""
     fit = fitting_task(task, robot, normal)
     advice = [f"use {fit.flags}"] if fit else []
     frozen = robot.frozen
     if frozen:
         whose = "its" if len(frozen) == 1 else "their"
-        advice.append(f"widen {whose} limits with --limits {frozen[0]}=LO:HI")
+        beyond = "(and --allow-wider-limits beyond the URDF's)"
+        advice.append(f"widen {whose} limits with --limits {frozen[0]}=LO:HI {beyond}")
     if not advice:
         advice.append(
             "no built-in task fits it: give --reference FILE with samples along its motions, or another --ee"
