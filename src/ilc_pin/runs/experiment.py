@@ -409,6 +409,7 @@ def fit_defaults_to_reach(
         profile == "robot"  # the paper's runs keep the paper's settings
         and kind in ("circle", "figure8", "pointing")
         and centre_setting(s, profile, task, kind) == "start"
+        and not (kind == "pointing" and s.get("target") is not None)  # a target given is the reference
     )
     adjust_radius = around_start and s["radius"] is None
     adjust_start = around_start and s["start"] == "auto"

@@ -32,10 +32,11 @@ def check_reachable(exp, learner: Learner) -> None:
     its rate limits) leaves out of reach: their residual by forward kinematics above the run's
     ``--tol``, the test of :func:`ilc_pin.reach.check_reach` (the IK's own status is stricter:
     a chain in a plane tilted by a URDF's rounded ``rpy`` reaches a world-plane circle to 1e-7 m),
-    unless ``exp.allow_unreachable``. The message names them (0-based indices, and times for a
-    timed reference), how far the worst one misses, and whether it lies beyond the arm's reach
-    (farther from the chain's first joint than the nearest pose the IK found) or inside it (a hole
-    the joint limits leave)."""
+    and above ten times the IK's own tolerance (a ``--tol`` below what the IK resolves, 1e-12,
+    is no test of reach), unless ``exp.allow_unreachable``. The message names them (0-based
+    indices, and times for a timed reference), how far the worst one misses, and whether it lies
+    beyond the arm's reach (farther from the chain's first joint than the nearest pose the IK
+    found) or inside it (a hole the joint limits leave)."""
     theta = learner.plan()
     if learner.untimed is not None:  # the rates' own refusal is check_fast_enough's
         theta = learner.untimed[0]
@@ -43,7 +44,7 @@ def check_reachable(exp, learner: Learner) -> None:
     residual = np.array(
         [np.linalg.norm(task.residual(robot, q, y)[0]) for q, y in zip(theta, exp.reference, strict=True)]
     )
-    bad = np.flatnonzero(~(residual <= exp.tol))
+    bad = np.flatnonzero(~(residual <= max(exp.tol, 10.0 * learner.solver.tol)))
     if bad.size == 0 or exp.allow_unreachable:
         return
     position, angle = misses(task, robot, theta[bad], exp.reference[bad])
