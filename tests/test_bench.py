@@ -28,7 +28,9 @@ def _slsqp_planar(robot, samples, start, ftol=1e-12):
     """Eqs. 9-13 on the planar arm by SciPy's SLSQP with the analytic Jacobian, written here
     independently of the benchmark: (N, nq) joints, warm-started sample to sample. ``ftol`` is
     also SLSQP's accuracy on the constraint: 1e-12 (the benchmark's) leaves residuals up to ~1e-8
-    on some samples, 1e-14 meets them to ~1e-14."""
+    on some samples, 1e-14 meets them to ~1e-14 (run again from its answer moved off the bounds
+    when it did not: from a start that differs in its last bits, SLSQP stopped 6e-9 from sample
+    23's pose, its joints 3 and 4 at their upper bounds)."""
     from scipy.optimize import Bounds, minimize
 
     model, data, frame = robot.model, robot.model.createData(), robot.frame_id
@@ -42,11 +44,16 @@ def _slsqp_planar(robot, samples, start, ftol=1e-12):
         def jac(q):
             return pin.computeFrameJacobian(model, data, q, frame, pin.LOCAL_WORLD_ALIGNED)[:2]
 
-        res = minimize(
-            lambda q: float((q - 1e-3) @ (q - 1e-3)), prev, jac=lambda q: 2 * (q - 1e-3), method="SLSQP",
-            bounds=Bounds(robot.lower, robot.upper), constraints=[{"type": "eq", "fun": fun, "jac": jac}],
-            options={"ftol": ftol, "maxiter": 500},
-        )  # fmt: skip
+        x = prev
+        for _ in range(3):  # again, from its answer moved 0.01 rad off the bounds, while it misses the pose
+            res = minimize(
+                lambda q: float((q - 1e-3) @ (q - 1e-3)), x, jac=lambda q: 2 * (q - 1e-3), method="SLSQP",
+                bounds=Bounds(robot.lower, robot.upper), constraints=[{"type": "eq", "fun": fun, "jac": jac}],
+                options={"ftol": ftol, "maxiter": 500},
+            )  # fmt: skip
+            if ftol >= 1e-12 or np.linalg.norm(fun(res.x)) <= 1e-13:
+                break
+            x = np.clip(res.x, robot.lower + 0.01, robot.upper - 0.01)
         out.append(res.x)
         prev = res.x
     return np.array(out)
