@@ -43,7 +43,7 @@ from ..gains import Gain, make_gain, make_schedule
 from ..ilc import Timing
 from ..limits import RateLimits
 from ..reach import check_reach, reaches_every_sample
-from ..robot import Robot, load_robot, parse_limit_overrides
+from ..robot import Robot, check_narrower, load_robot, parse_limit_overrides
 from ..robots import EXAMPLE_ROBOTS, example_robot_dir
 from ..task import (
     WELL_CONDITIONED,
@@ -55,6 +55,7 @@ from ..task import (
     make_task,
     motion_deficit,
 )
+from ..trust import DEFAULT_MAX_STEP, check_max_step
 from ..wear import parse_wear_spec, wear_urdf
 from .directory import sha256_bytes, sha256_file
 from .reference import centre_setting, reference_from_settings
@@ -107,6 +108,8 @@ class Experiment:
     times: np.ndarray | None = None  # (N,) [s]: a timed reference's sample times (None: untimed)
     rates: RateLimits | None = None  # the joint velocity / acceleration limits of a timed run
     servo: ServoSettings | None = None  # the simulated robot's joint servo (--servo), or quasi-static
+    max_step: float | None = DEFAULT_MAX_STEP  # the trust region between trials [rad or m] (None: none)
+    allow_unreachable: bool = False  # a reference the nominal cannot reach everywhere may start
     retimer: Callable[[float], tuple[np.ndarray, np.ndarray]] | None = field(default=None, repr=False)
 
     def retime(self, duration: float) -> tuple[np.ndarray, np.ndarray]:
@@ -231,6 +234,8 @@ def _load_models(s: dict[str, Any], profile: str, tmp: Path) -> tuple[Robot, Rob
         display = None
     nominal = load_robot(nominal_path, ee, package_dirs=package_dirs, lock=lock, name=display)
     if limits:
+        if not s["allow_wider_limits"]:  # limits given only narrow the URDF's
+            check_narrower(nominal, limits)
         nominal = nominal.with_limits(limits)
 
     actual_xml = None
@@ -392,9 +397,9 @@ def fit_defaults_to_reach(
     (:func:`_bent_starts`) from the best conditioned. A chain of a few centimetres (a finger),
     a straight leg at the edge of its reach or an arm bent against its limits gets a reference
     it can follow; when none fits, one line says what to give. Given ``--radius`` or ``--start``,
-    only the other one is fitted, and when that is not enough both stand as given; with
-    ``--center``, a CSV reference or the paper's profile nothing is changed (``r``, the resolved
-    settings, follows the changes).
+    only the other one is fitted, and when that is not enough both stand as given (and with
+    ``--allow-unreachable`` the defaults too); with ``--center``, a CSV reference or the paper's
+    profile nothing is changed (``r``, the resolved settings, follows the changes).
 
     The test of reach is the one function a check before trial 1 of any reference can share:
     :func:`~ilc_pin.reach.check_reach`."""
@@ -404,6 +409,7 @@ def fit_defaults_to_reach(
         profile == "robot"  # the paper's runs keep the paper's settings
         and kind in ("circle", "figure8", "pointing")
         and centre_setting(s, profile, task, kind) == "start"
+        and not (kind == "pointing" and s.get("target") is not None)  # a target given is the reference
     )
     adjust_radius = around_start and s["radius"] is None
     adjust_start = around_start and s["start"] == "auto"
@@ -434,14 +440,54 @@ def fit_defaults_to_reach(
             if value != radius:
                 label += f" (the default {radius:g} m is beyond the chain's reach)"
             return q, text, candidate, label
-    if not (adjust_radius and adjust_start):  # the user chose the start or the radius: it stands
+    if not (adjust_radius and adjust_start) or s.get("allow_unreachable"):  # the given ones stand
         return chosen
     raise ConfigurationError(
         f"the {kind} of radius {radius:g} m around the start tool position: {reach.unreachable.size} of "
         f"{len(reference)} samples are out of the reach of the chain to {robot.frame_name!r} from the start, "
         f"{start_label} (IK residual above --tol {tol:g}), and some from every other start --start auto "
-        f"tries, at every radius down to {radii[-1]:g} m; give --radius, --start or --reference FILE"
+        f"tries, at every radius down to {radii[-1]:g} m; give --radius, --start or --reference FILE (or "
+        "--allow-unreachable)"
     )
+
+
+def _check_plant(s: dict[str, Any], plant: str) -> None:
+    """The settings of the plant: a robot outside the process (``cmd``, ``manual``) takes no
+    simulated robot, no simulated noise and no ``--no-limits`` without ``--allow-wider-limits``;
+    the simulated one (``sim``) no real robot's settings."""
+    if plant != "sim" and (s["actual"] or s["wear"]):
+        raise ConfigurationError(
+            "the trials run on your robot (--plant-cmd / --plant manual): drop --actual and --wear"
+        )
+    if plant != "sim" and s["noise"]:
+        raise ConfigurationError(
+            "--noise simulates a tracker on the built-in plant; your robot's measurements carry their own"
+        )
+    if s["plant_cmd"] and s["plant"] == "manual":
+        raise ConfigurationError("give either --plant-cmd or --plant manual, not both")
+    if plant != "sim" and s["no_limits"] and not s["allow_wider_limits"]:
+        raise ConfigurationError(
+            "--no-limits drops the URDF's joint limits: on your robot (--plant-cmd, --plant manual) that "
+            "needs --allow-wider-limits too"
+        )
+    if s["plant_cmd"] is not None and (
+        "{command}" not in s["plant_cmd"] or "{measured}" not in s["plant_cmd"]
+    ):
+        raise ConfigurationError(
+            f"--plant-cmd {s['plant_cmd']!r}: give both {{command}} (the joints to execute) and {{measured}} "
+            "(the file it writes)"
+        )
+    real = (("plant_timeout", "--plant-timeout", "s"), ("plausible", "--plausible", "m"))
+    for key, flag, unit in (*real, ("plausible_angle", "--plausible-angle", "rad")):
+        if s[key] is not None and not (math.isfinite(s[key]) and s[key] > 0):
+            raise ConfigurationError(f"{flag} must be a number > 0 [{unit}], got {s[key]:g}")
+    if plant == "sim" and any(
+        s[key] is not None for key in ("plant_timeout", "plausible", "plausible_angle")
+    ):
+        raise ConfigurationError(
+            "--plant-timeout, --plausible and --plausible-angle are for a real robot (--plant-cmd, "
+            "--plant manual)"
+        )
 
 
 def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
@@ -457,30 +503,13 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
     s_start = {**s, "start": s["start"] or defaults["start"]}
     start, start_label = _start(s_start, task, ik_robot, limited)
     plant = "cmd" if s["plant_cmd"] else (s["plant"] or "sim")
-    if plant != "sim" and (s["actual"] or s["wear"]):
+    _check_plant(s, plant)
+    try:
+        max_step = check_max_step(s["max_step"] if s["max_step"] is not None else DEFAULT_MAX_STEP)
+    except ValueError:
         raise ConfigurationError(
-            "the trials run on your robot (--plant-cmd / --plant manual): drop --actual and --wear"
-        )
-    if plant != "sim" and s["noise"]:
-        raise ConfigurationError(
-            "--noise simulates a tracker on the built-in plant; your robot's measurements carry their own"
-        )
-    if s["plant_cmd"] and s["plant"] == "manual":
-        raise ConfigurationError("give either --plant-cmd or --plant manual, not both")
-    if s["plant_cmd"] is not None and (
-        "{command}" not in s["plant_cmd"] or "{measured}" not in s["plant_cmd"]
-    ):
-        raise ConfigurationError(
-            f"--plant-cmd {s['plant_cmd']!r}: give both {{command}} (the joints to execute) and {{measured}} "
-            "(the file it writes)"
-        )
-    for key, flag, unit in (("plant_timeout", "--plant-timeout", "s"), ("plausible", "--plausible", "m")):
-        if s[key] is not None and not (math.isfinite(s[key]) and s[key] > 0):
-            raise ConfigurationError(f"{flag} must be a number > 0 [{unit}], got {s[key]:g}")
-    if plant == "sim" and (s["plant_timeout"] is not None or s["plausible"] is not None):
-        raise ConfigurationError(
-            "--plant-timeout and --plausible are for a real robot (--plant-cmd, --plant manual)"
-        )
+            f"--max-step must be a number > 0 [rad or m] (inf: no bound), got {s['max_step']:g}"
+        ) from None
     noise = s["noise"] if s["noise"] is not None else 0.0
     if not (math.isfinite(noise) and noise >= 0):
         raise ConfigurationError(f"--noise must be a finite number >= 0 [m, rad], got {noise}")
@@ -536,6 +565,7 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         seed=s["seed"] or 0,
         plant=plant,
         servo=None if servo is None else servo.to_text(),
+        max_step=max_step,
     )
     return Experiment(
         settings=s,
@@ -562,6 +592,8 @@ def build_experiment(settings: dict[str, Any], tmp: Path) -> Experiment:
         rates=rates,
         retimer=retimer,
         servo=servo,
+        max_step=max_step,
+        allow_unreachable=bool(s["allow_unreachable"]),
     )
 
 

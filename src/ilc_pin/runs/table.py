@@ -13,7 +13,7 @@ from ..norms import error_parts
 
 __all__ = ["TrialTable", "format_status_counts"]
 
-_SHORT = {"converged": "ok", "unreachable": "unr", "iteration_cap": "cap"}
+_SHORT = {"converged": "ok", "unreachable": "unr", "iteration_cap": "cap", "limited": "lim"}
 
 
 def format_status_counts(counts: dict[str, int]) -> str:
@@ -38,13 +38,14 @@ class TrialTable:
     Columns: trial, gamma; the ``xy`` and ``position`` tasks: the largest and the rms position
     error [mm] and Table 1's mean L1 norm [mm]; the pose task: the largest and the rms position
     error [mm] and orientation error [mrad] (:func:`ilc_pin.norms.error_parts`); then active
-    bounds (sample-joint pairs at a limit), limit violations, IK statuses; with ``measured``, the
-    samples measured; with ``forecast``, the max error the learning law predicted for the trial
-    [mm] and the predicted and measured ratios of the largest position error to the last trial's
-    (``previous`` [m] before the first row printed: a contraction the law's model promised,
-    beside the one it got); with ``law``, the learning law that made the trial's desired poses
-    (``paper``, ``model``, or the fallback and its reason). The trial files keep the norms in the
-    task's units (m, a twist for poses): ``--tol`` applies to those.
+    bounds (sample-joint pairs at a limit), limit violations, IK statuses (``lim``: samples the
+    trust region between trials held short of their desired poses, :mod:`ilc_pin.trust`); with
+    ``measured``, the samples measured; with ``forecast``, the max error the learning law predicted
+    for the trial [mm] and the predicted and measured ratios of the largest position error to the
+    last trial's (``previous`` [m] before the first row printed: a contraction the law's model
+    promised, beside the one it got); with ``law``, the learning law that made the trial's desired
+    poses (``paper``, ``model``, or the fallback and its reason). The trial files keep the norms in
+    the task's units (m, a twist for poses): ``--tol`` applies to those.
     """
 
     def __init__(
