@@ -238,7 +238,8 @@ def test_csv_reference_with_time_column(tmp_path, capsys):
     rows = ["t,y,x"] + [f"{0.1 * k},{float(y)!r},{float(x)!r}" for k, (x, y) in enumerate(samples)]
     (tmp_path / "ref.csv").write_text("\n".join(rows) + "\n")
     out = tmp_path / "r"
-    assert main(["run", "--reference", str(tmp_path / "ref.csv"), "--out", str(out)]) == 0
+    # the law is not the point here (the file's columns are): Eq. 14 keeps it quick
+    assert main(["run", "--reference", str(tmp_path / "ref.csv"), "--law", "paper", "--out", str(out)]) == 0
     # a reference with a t column is timed: reference.csv keeps its times first, in the task's order
     assert (out / "reference.csv").read_text().splitlines()[0] == "t,x,y"
     stored = np.loadtxt(out / "reference.csv", delimiter=",", skiprows=1)

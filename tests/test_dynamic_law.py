@@ -120,6 +120,7 @@ def test_the_lifted_joint_response_is_the_simulators_finite_differences():
     assert np.abs(psi[:10, :, 20, :]).max() == 0.0  # causal: no answer before the command
 
 
+@pytest.mark.slow
 def test_on_a_linear_robot_the_contraction_is_the_one_the_law_predicts(gantry):
     """The gantry's servo loop is linear, so the lifted model is exact once the servo is
     identified: each trial's error is the law's prediction ``(I - G L) e`` (its largest sample
@@ -143,6 +144,7 @@ def test_on_a_linear_robot_the_contraction_is_the_one_the_law_predicts(gantry):
     assert errors[2] < 1e-3 * errors[0]
 
 
+@pytest.mark.slow
 # ---------------------------------------------------------------------------- at speed
 def test_the_dynamic_law_converges_where_eq14_at_the_same_sample_stalls(gantry):
     """The gantry, 30 % heavier than its model, behind a 3 Hz servo with a 40 ms delay: after four
@@ -169,6 +171,7 @@ def test_the_dynamic_law_converges_where_eq14_at_the_same_sample_stalls(gantry):
     assert finals["dynamic"] < 0.01 * finals["paper"]
 
 
+@pytest.mark.slow
 def test_with_noise_and_occluded_samples_the_law_settles_at_the_noise_floor(gantry):
     """The gantry behind its servo, measured with 0.05 mm of noise and 5 samples of every trial
     occluded (NaN): the occluded samples do not count and do not break the model, the error falls

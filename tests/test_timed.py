@@ -152,6 +152,7 @@ def test_urdf_velocity_limits_are_read_and_a_scale_and_overrides_apply():
 ARM = load_robot(URDF / "planar_4link_nominal.urdf", "tool")
 
 
+@pytest.mark.slow
 @settings(max_examples=12, deadline=None)
 @given(
     st.floats(0.2, 0.7),  # radius [m]

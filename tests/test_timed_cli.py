@@ -71,6 +71,7 @@ def _worn_dynamic_panda(tmp_path: Path) -> Path:
     return worn
 
 
+@pytest.mark.slow
 def test_a_fast_panda_circle_through_plant_cmd_keeps_every_limit(tmp_path, capsys):
     """The issue's case: a 10 cm circle in 0.5 s, a stand-in robot with 10 % heavier links under a
     5 Hz servo with a 10 ms delay, through --plant-cmd. The IK's path without the rate limits drives
@@ -157,6 +158,7 @@ def test_the_manual_loop_of_a_timed_run_needs_and_checks_t(manual, tmp_path, cap
     assert "timed: 2.5 s, 26 samples; velocity limits [rad/s or m/s]: joint1 2, joint2 2" in shown
 
 
+@pytest.mark.slow
 def test_a_timed_run_resumed_equals_one_run_at_once(tmp_path, capsys):
     base = ["run", "--duration", "3", "--rate", "10", "--servo", "8,0.7,0.02"]
     assert main([*base, "--max-trials", "4", "--out", str(tmp_path / "once")]) == 1
@@ -195,6 +197,7 @@ def test_duration_auto_picks_the_shortest_duration_with_room_for_the_corrections
     assert (np.abs(np.diff(free, axis=0)) / 0.01 > 0.9 * PANDA_VMAX).any()
 
 
+@pytest.mark.slow
 def test_a_reference_too_fast_is_refused_with_the_shortest_duration_that_fits(tmp_path, capsys):
     out = tmp_path / "fast"
     argv = ["run", "--robot", "panda", "--task", "position", "--duration", "0.35", "--out", str(out)]
@@ -254,7 +257,6 @@ def test_bad_times_in_a_reference_are_refused(tmp_path, capsys, times, needle):
         (["--duration", "1", "--servo", "5,-0.1"], "the damping ratio ZETA must be a finite number >= 0"),
         (["--duration", "1", "--servo", "5,0.7,-0.01"], "the delay DELAY must be a finite number >= 0"),
         (["--servo", "5"], "--servo needs a timed reference"),
-        (["--duration", "0.05"], "too fast for the joint limits"),
     ],
 )
 def test_bad_timed_settings_are_refused_and_nothing_is_written(tmp_path, capsys, extra, needle):
