@@ -15,9 +15,11 @@ import pinocchio as pin
 
 from ..robot import Robot
 from ..task import PoseTask, Task, _VectorTask, pose_to_se3
-from .kernels import lagrangian_hessians
+from .kernels import active, lagrangian_hessians, single
 
 __all__ = ["PoseKinematics", "TaskKinematics", "VectorKinematics", "make_kinematics"]
+
+_LWA, _LOCAL = pin.LOCAL_WORLD_ALIGNED, pin.LOCAL
 
 
 # Both built-in Hessians are ``mask(J6^T Q(lambda) J6)`` for a 6x6 matrix ``Q`` linear in the
@@ -60,12 +62,15 @@ class VectorKinematics:
         self.dim = dim
         n = robot.nq
         self._j6_shape = (6, n)  # Pinocchio returns a (6,) vector for a single joint
+        self._single_joint = n == 1
+        self._rows = None if dim == 3 else slice(0, dim)  # the task's rows of the tool position
         self._zero = np.zeros((n, n))
         # Q.flat as a linear map of the multipliers: Q.flat = lambda @ q_map (one entry per column)
         idx, src, sgn = self.q_tables
         used = src < dim
         self.q_map = np.zeros((dim, 36))
         self.q_map[src[used], idx[used]] = sgn[used]
+        self._select = single.symmetric_selection(n)
 
     def target(self, y_des):
         return np.asarray(y_des, dtype=float)
@@ -75,12 +80,27 @@ class VectorKinematics:
         model, data, frame = self.model, self.data, self.frame
         pin.computeJointJacobians(model, data, q)
         pos = pin.updateFramePlacement(model, data, frame).translation
-        j6 = pin.getFrameJacobian(model, data, frame, pin.LOCAL_WORLD_ALIGNED).reshape(self._j6_shape)
-        return pos[: self.dim] - target, j6[: self.dim], j6
+        j6 = pin.getFrameJacobian(model, data, frame, _LWA)
+        if self._single_joint:
+            j6 = j6.reshape(self._j6_shape)
+        if self._rows is None:
+            return pos - target, j6[:3], j6
+        return pos[self._rows] - target, j6[self._rows], j6
 
     def curvature(self, j6, lam):
-        """``sum_i lam_i Hess(r_i)``, shape (nq, nq)."""
-        return self.curvature_many(j6[None], np.asarray(lam, dtype=float)[None])[0]
+        """``sum_i lam_i Hess(r_i)``, shape (nq, nq) (by the compiled kernel once it is active, else
+        by its one-sample numpy form: :mod:`~ilc_pin.ik.kernels.single`)."""
+        lam = np.asarray(lam, dtype=float)
+        if active():
+            return self.curvature_many(j6[None], lam[None])[0]
+        return single.curvature(j6, lam, self.q_map, self.strict_upper, self._select)
+
+    def hessian(self, base, j6, lam):
+        """``base + curvature(j6, lam)`` (nq, nq), ``base`` the cost Hessian ``2 W + mu I`` and
+        ``lam`` (dim,) float multipliers: the exact Hessian of the Lagrangian of one sample."""
+        if active():
+            return base + self.curvature(j6, lam)
+        return single.hessian(base, j6, lam, self.q_map, self.strict_upper, self._select)
 
     def curvature_many(self, j6, lam, base=None):
         """``base + curvature`` of ``k`` samples at once: ``j6`` (k, 6, nq), ``lam`` (k, dim),
@@ -130,8 +150,10 @@ class PoseKinematics(VectorKinematics):
         model, data, frame = self.model, self.data, self.frame
         pin.computeJointJacobians(model, data, q)
         delta = target.actInv(pin.updateFramePlacement(model, data, frame))
-        j6 = pin.getFrameJacobian(model, data, frame, pin.LOCAL).reshape(self._j6_shape)
-        return pin.log6(delta).vector, pin.Jlog6(delta) @ j6, j6
+        j6 = pin.getFrameJacobian(model, data, frame, _LOCAL)
+        if self._single_joint:
+            j6 = j6.reshape(self._j6_shape)
+        return pin.log6(delta).vector, pin.Jlog6(delta).dot(j6), j6
 
     def targets(self, y_des):
         return [self.target(y) for y in y_des]

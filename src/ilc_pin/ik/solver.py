@@ -59,7 +59,8 @@ import numpy as np
 from ..robot import Robot
 from ..task import Task
 from .batch import BatchSolver
-from .kernels import activate, convex_on_null_space, ls_multipliers, ls_stationarity
+from .kernels import activate
+from .kernels.single import forms
 from .kinematics import make_kinematics
 from .path import PathSolver
 from .results import CONVERGED, ITERATION_CAP, UNREACHABLE, IKBatch, IKResult, statuses
@@ -76,13 +77,16 @@ _GRAD_TOL_REL = 1e-8  # ... or this times ||r||: the residual is then within ~1e
 
 @dataclass(slots=True)
 class _Point:
-    """An iterate and its kinematics: ``r`` (m,), ``J`` (m, nq), ``J6`` (6, nq) or ``None``, ``||r||``."""
+    """An iterate and its kinematics: ``r`` (m,), ``J`` (m, nq), ``J6`` (6, nq) or ``None``, ``||r||``;
+    ``grad``, the cost gradient ``2 W (theta - theta_rest)`` (nq,), once asked for
+    (:meth:`IKSolver._gradient`)."""
 
     theta: np.ndarray
     r: np.ndarray
     jac: np.ndarray
     j6: np.ndarray | None
     res: float
+    grad: np.ndarray | None = None
 
 
 class IKSolver:
@@ -150,6 +154,7 @@ class IKSolver:
         self._two_w = 2.0 * self.weights
         self.cost_hessian = np.diag(self._two_w) + damping * np.eye(n)  # 2 W + mu I
         self.lower, self.upper = robot.lower, robot.upper  # the box of single solves (see within)
+        self._bounds = (self.lower.tolist(), self.upper.tolist())  # the same box as lists
         self.steps = SampleSteps(robot.lower, robot.upper, trust, damping, task.dim)
         self._batch = BatchSolver(self)
         self._path = PathSolver(self, self._batch)
@@ -174,6 +179,7 @@ class IKSolver:
         """
         view = copy.copy(self)
         view.lower, view.upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        view._bounds = (view.lower.tolist(), view.upper.tolist())
         view.steps = self.steps.within(view.lower, view.upper)
         if rest is not None:
             view.theta_rest = np.asarray(rest, dtype=float)
@@ -245,9 +251,13 @@ class IKSolver:
     # ------------------------------------------------------------------ helpers
     def held(self, theta: np.ndarray):
         """``(at_lower, at_upper)`` masks of the joints within ``SNAP`` of a bound, or ``None``."""
-        at_lower = theta - self.lower <= SNAP
-        at_upper = self.upper - theta <= SNAP
-        return (at_lower, at_upper) if at_lower.any() or at_upper.any() else None
+        lows, ups = self._bounds
+        values = theta.tolist()
+        at_lower = [t - lo <= SNAP for t, lo in zip(values, lows, strict=True)]
+        at_upper = [up - t <= SNAP for t, up in zip(values, ups, strict=True)]
+        if any(at_lower) or any(at_upper):
+            return np.array(at_lower), np.array(at_upper)
+        return None
 
     def _active(self, theta: np.ndarray):
         """``(at_lower, at_upper)`` masks of the joints within ``active_tol`` of a bound."""
@@ -261,19 +271,41 @@ class IKSolver:
         out[at_upper] = np.maximum(out[at_upper], 0.0)
         return out
 
+    def _projected_max(self, theta: np.ndarray, grad: np.ndarray) -> float:
+        """``max |_projected_gradient(theta, grad)|`` (NaN if any component is NaN)."""
+        atol, worst = self.active_tol, 0.0
+        lows, ups = self._bounds
+        for t, g, lo, up in zip(theta.tolist(), grad.tolist(), lows, ups, strict=True):
+            if t - lo <= atol and g > 0.0:
+                g = 0.0
+            if up - t <= atol and g < 0.0:
+                g = 0.0
+            g = abs(g)
+            if g > worst or g != g:
+                worst = g
+        return worst
+
     def _point(self, theta: np.ndarray, target) -> _Point:
         r, jac, j6 = self.kinematics.residual(theta, target)
-        return _Point(theta, r, jac, j6, math.sqrt(float(r @ r)))
+        return _Point(theta, r, jac, j6, math.sqrt(float(r.dot(r))))
+
+    def _gradient(self, p: _Point) -> np.ndarray:
+        """The cost gradient at ``p``, ``2 W (theta - theta_rest)`` (nq,), computed once."""
+        if p.grad is None:
+            p.grad = self._two_w * (p.theta - self.theta_rest)
+        return p.grad
 
     def result(self, theta: np.ndarray, status: str, res: float, iterations: int) -> IKResult:
         """The :class:`IKResult` at ``theta`` (nq,), checked to lie within the bounds."""
-        lower, upper = self.lower, self.upper
-        if not ((theta >= lower).all() and (theta <= upper).all()):  # pragma: no cover
-            raise AssertionError("IK produced joints outside the bounds")  # every iterate is projected
-        near = np.minimum(theta - lower, upper - theta) <= self.active_tol
-        active = tuple(np.flatnonzero(near).tolist()) if near.any() else ()
+        atol, active = self.active_tol, []
+        lows, ups = self._bounds
+        for k, (t, lo, up) in enumerate(zip(theta.tolist(), lows, ups, strict=True)):
+            if not lo <= t <= up:  # pragma: no cover - every iterate is projected
+                raise AssertionError("IK produced joints outside the bounds")
+            if min(t - lo, up - t) <= atol:
+                active.append(k)
         dev = theta - self.theta_rest
-        return IKResult(theta, status, res, iterations, active, float(self.weights @ (dev * dev)))
+        return IKResult(theta, status, res, iterations, tuple(active), float(self.weights.dot(dev * dev)))
 
     def batch_result(self, theta, res, iterations, codes) -> IKBatch:
         """The :class:`IKBatch` of the rows of ``theta`` (N, nq) (``codes``: status codes of
@@ -293,15 +325,20 @@ class IKSolver:
 
     # ------------------------------------------------------------------ one sample
     def _solve_from(self, y_des: np.ndarray, theta0: np.ndarray) -> IKResult:
-        """The SQP / least-squares iteration from ``theta0`` (no restarts)."""
+        """The SQP / least-squares iteration from ``theta0`` (no restarts), with the one-sample
+        kernels of :func:`~ilc_pin.ik.kernels.single.forms` (a failed Cholesky factorisation of
+        their numpy forms is NaNs: no warning)."""
+        with np.errstate(invalid="ignore"):
+            return self._iterate(y_des, theta0, forms())
+
+    def _iterate(self, y_des: np.ndarray, theta0: np.ndarray, one) -> IKResult:
         kin = self.kinematics
         lower, upper, tol = self.lower, self.upper, self.tol
         target = kin.target(y_des)
         p = self._point(self._clip(np.asarray(theta0, float)), target)
         if p.res <= tol:  # the start may be a solution already: the second certificate of the loop
             at_lower, at_upper = self._active(p.theta)
-            grad = self._two_w * (p.theta - self.theta_rest)
-            if ls_stationarity(grad[None], p.jac[None], at_lower[None], at_upper[None])[0] <= self.kkt_tol:
+            if one.stationarity(self._gradient(p), p.jac, at_lower, at_upper) <= self.kkt_tol:
                 return self.result(p.theta, CONVERGED, p.res, 0)
         fixed = self.held(p.theta)
         exact = kin.has_hessian  # cleared when the exact Hessian is not convex on null(J)
@@ -310,7 +347,7 @@ class IKSolver:
         for it in range(1, self.max_iter + 1):  # noqa: B007 - `it` is reported
             step = None
             if p.res <= self.sqp_switch:
-                step, new_mult, boxed, hess, exact = self._sqp_step(p, mult, hess, exact, fixed)
+                step, new_mult, boxed, hess, exact = self._sqp_step(p, mult, hess, exact, fixed, one)
             if step is not None:
                 new = self._point(np.minimum(np.maximum(p.theta + step, lower), upper), target)
                 s = new.theta - p.theta
@@ -319,7 +356,7 @@ class IKSolver:
                 p, mult = new, new_mult
                 if boxed:
                     fixed = self.held(p.theta)
-                if p.res <= tol and self._kkt_point(p, s, mult, fixed):
+                if p.res <= tol and self._kkt_point(p, s, mult, fixed, one):
                     status = CONVERGED
                     break
                 continue
@@ -330,17 +367,18 @@ class IKSolver:
                 break
         return self.result(p.theta, status, p.res, it)
 
-    def _sqp_step(self, p: _Point, mult, hess, exact: bool, fixed):
+    def _sqp_step(self, p: _Point, mult, hess, exact: bool, fixed, one):
         """The SQP step at ``p``: ``(step or None, multipliers, boxed, hess, exact)``. With the
         exact Hessian (multipliers: the last QP's, else least squares) when it is convex on the
         null space of ``J`` and ProxSuite solves the QP with it; else with the BFGS estimate
-        ``hess`` (and ``exact`` cleared for the rest of the solve)."""
-        grad = self._two_w * (p.theta - self.theta_rest)
+        ``hess`` (and ``exact`` cleared for the rest of the solve). ``one``: the one-sample
+        kernels."""
+        grad = self._gradient(p)
         if exact:
             if mult is None:  # least-squares multipliers: grad + J^T mult = 0 (0 if J J^T singular)
-                mult = ls_multipliers(grad[None], p.jac[None])[0][0]
-            hess = self.cost_hessian + self.kinematics.curvature(p.j6, mult)
-            if not convex_on_null_space(hess[None], p.jac[None])[0]:
+                mult = one.multipliers(grad, p.jac)
+            hess = self.kinematics.hessian(self.cost_hessian, p.j6, mult)
+            if not one.convex(hess, p.jac):
                 exact = False  # from here on BFGS, which is convex by construction
                 hess = self.cost_hessian.copy()
         step, new_mult, boxed = self.steps.sqp(hess, grad, p.jac, p.r, p.theta, fixed)
@@ -350,24 +388,24 @@ class IKSolver:
             step, new_mult, boxed = self.steps.sqp(hess, grad, p.jac, p.r, p.theta, fixed)
         return step, new_mult, boxed, hess, exact
 
-    def _kkt_point(self, p: _Point, s: np.ndarray, mult: np.ndarray, fixed) -> bool:
+    def _kkt_point(self, p: _Point, s: np.ndarray, mult: np.ndarray, fixed, one) -> bool:
         """Convergence at ``p`` (``||r|| <= tol`` known) after the step ``s``: a step below
         ``step_tol``, or the projected Lagrangian gradient below ``kkt_tol`` with the QP's
         multipliers, or (those being the previous iterate's) with least-squares ones."""
-        if float(np.abs(s).max()) <= self.step_tol:
+        # max |.| in Python: s and the Lagrangian gradient are finite (the iterates are; ProxSuite's
+        # multipliers are those of a solved QP)
+        if max(map(abs, s.tolist())) <= self.step_tol:
             return True
-        grad = self._two_w * (p.theta - self.theta_rest)
-        lagr = grad + p.jac.T @ mult
-        if fixed is not None:
-            lagr = self._projected_gradient(p.theta, lagr)
-        if float(np.abs(lagr).max()) <= self.kkt_tol:
+        grad = self._gradient(p)
+        lagr = grad + p.jac.T.dot(mult)
+        worst = max(map(abs, lagr.tolist())) if fixed is None else self._projected_max(p.theta, lagr)
+        if worst <= self.kkt_tol:
             return True
         if fixed is None:
             at_lower = at_upper = np.zeros(len(p.theta), dtype=bool)
         else:
             at_lower, at_upper = self._active(p.theta)
-        worst = ls_stationarity(grad[None], p.jac[None], at_lower[None], at_upper[None])[0]
-        return bool(worst <= self.kkt_tol)
+        return bool(one.stationarity(grad, p.jac, at_lower, at_upper) <= self.kkt_tol)
 
     def _ls_iteration(self, p: _Point, lam: float, fixed, target, y_des):
         """One least-squares (Levenberg-Marquardt) iteration that lowers the residual inside the

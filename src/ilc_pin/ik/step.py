@@ -45,6 +45,7 @@ class SampleSteps:
         n = len(lower)
         self.lower, self.upper, self.trust, self.damping = lower, upper, trust, damping
         self._lower, self._upper = np.maximum(lower, -BOUND), np.minimum(upper, BOUND)
+        self._bounds = (lower.tolist(), upper.tolist())  # the bounds as lists: per-joint tests
         # the SQP step must meet the linearised task to 1e-12; the least-squares step only has to
         # lower the residual, and a tight tolerance on its ill-conditioned Hessian costs 1e5 inner
         # iterations (measured), so it gets a looser one. The equality-only QPs are solved in one
@@ -54,12 +55,14 @@ class SampleSteps:
         self._ls = ReusedQP(dense_qp(n, 0, True, 1e-9))
         self._free = ReusedQP(dense_qp(n, m, False, 1e-12, mu_eq=1e-9, max_iter=20))
         self._faces: dict[int, ReusedQP] = {}  # by the number of free joints
+        self._face_index: dict[tuple, tuple] = {}  # free joints -> (their indices, flat (k, k) indices)
 
     def within(self, lower: np.ndarray, upper: np.ndarray) -> SampleSteps:
         """These steps with the bounds ``lower``, ``upper`` (nq,): a view sharing the QPs."""
         view = copy.copy(self)
         view.lower, view.upper = lower, upper
         view._lower, view._upper = np.maximum(lower, -BOUND), np.minimum(upper, BOUND)
+        view._bounds = (lower.tolist(), upper.tolist())
         return view
 
     def box(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -74,12 +77,12 @@ class SampleSteps:
         return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
 
     def inside(self, theta: np.ndarray, step: np.ndarray) -> bool:
-        new = theta + step
-        return bool(
-            (new >= self.lower).all()
-            and (new <= self.upper).all()
-            and float(np.abs(step).max()) <= self.trust
-        )
+        """Whether ``theta + step`` keeps the bounds and ``step`` the trust box."""
+        lows, ups = self._bounds
+        for v, lo, up in zip((theta + step).tolist(), lows, ups, strict=True):
+            if not lo <= v <= up:  # NaN too
+                return False
+        return max(map(abs, step.tolist())) <= self.trust  # finite here, or inf on an unbounded joint
 
     def sqp(self, hess, grad, jac, r, theta, held):
         """``(step, multipliers, boxed)``; ``step`` is ``None`` when the QP fails. ``boxed``:
@@ -98,9 +101,7 @@ class SampleSteps:
                 step = res.x
                 if self.inside(theta, step):
                     return step, res.y, False
-                new = theta + step
-                out = (new < self.lower, new > self.upper)
-                guess = out if out[0].any() or out[1].any() else None
+                guess = self._outside(theta + step)
         for _ in range(2):
             if guess is None:
                 break
@@ -118,6 +119,24 @@ class SampleSteps:
             return None, None, True
         return step, np.array(res.y), True
 
+    def _outside(self, new: np.ndarray):
+        """``(new < lower, new > upper)`` masks (nq,), or ``None`` when both are empty."""
+        lows, ups = self._bounds
+        values = new.tolist()
+        below = [v < lo for v, lo in zip(values, lows, strict=True)]
+        above = [v > up for v, up in zip(values, ups, strict=True)]
+        return (np.array(below), np.array(above)) if any(below) or any(above) else None
+
+    def _free_index(self, free: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """``(free (k,), flat (k, k))``: the free joints and the flat indices of their block of an
+        (nq, nq) matrix (``hess.take(flat)`` is ``hess[free][:, free]``), cached per set."""
+        key = tuple(free)
+        found = self._face_index.get(key)
+        if found is None:
+            idx = np.array(free, dtype=np.intp)
+            found = self._face_index[key] = (idx, idx[:, None] * len(self._bounds[0]) + idx[None, :])
+        return found
+
     def face(self, hess, grad, jac, r, theta, at_lower, at_upper):
         """The QP with the joints in ``at_lower`` / ``at_upper`` held on that bound (their step
         is ``c = bound - theta``), the others free and unbounded. It is the boxed QP's solution
@@ -127,32 +146,41 @@ class SampleSteps:
         or ``(None, None, (at_lower, at_upper))``, the next guess: these masks with the joints the
         step pushed out of the box added, or else with the held joints whose multiplier pulls
         them off their bound released; or ``(None, None, None)``."""
-        lower, upper = self.lower, self.upper
-        free = np.flatnonzero(~(at_lower | at_upper))
-        if free.size < len(r):
+        lows, ups = self._bounds
+        lower_held, upper_held = at_lower.tolist(), at_upper.tolist()
+        free = [k for k, (a, b) in enumerate(zip(lower_held, upper_held, strict=True)) if not (a or b)]
+        if len(free) < len(r):
             return None, None, None
-        qp = self._faces.get(free.size)
+        qp = self._faces.get(len(free))
         if qp is None:
-            qp = self._faces[free.size] = ReusedQP(
-                dense_qp(free.size, len(r), False, 1e-12, mu_eq=1e-9, max_iter=20)
+            qp = self._faces[len(free)] = ReusedQP(
+                dense_qp(len(free), len(r), False, 1e-12, mu_eq=1e-9, max_iter=20)
             )
-        held = np.where(at_lower, lower - theta, 0.0) + np.where(at_upper, upper - theta, 0.0)
-        res = qp.solve(hess[free][:, free], (grad + hess @ held)[free], jac[:, free], -(r + jac @ held))
+        idx, block = self._free_index(free)
+        # (lower - theta where held at lower, else 0) + (upper - theta where held at upper, else 0)
+        held = np.array(
+            [
+                ((lo - t) if a else 0.0) + ((up - t) if b else 0.0)
+                for t, lo, up, a, b in zip(theta.tolist(), lows, ups, lower_held, upper_held, strict=True)
+            ]
+        )
+        grad_free = (grad + hess.dot(held)).take(idx)
+        res = qp.solve(hess.take(block), grad_free, jac.take(idx, axis=1), -(r + jac.dot(held)))
         if res.info.status != SOLVED:
             return None, None, None
         step = held
-        step[free] = res.x
-        new = theta + step
-        below, above = new < lower, new > upper
-        if below.any() or above.any():
-            return None, None, (at_lower | below, at_upper | above)
+        step[idx] = res.x
+        out = self._outside(theta + step)
+        if out is not None:
+            return None, None, (at_lower | out[0], at_upper | out[1])
         if float(np.abs(step).max()) > self.trust:
             return None, None, None
         mult = res.y
-        push = hess @ step + grad + jac.T @ mult
-        off_lower, off_upper = at_lower & (push < -PUSH_TOL), at_upper & (push > PUSH_TOL)
-        if off_lower.any() or off_upper.any():
-            return None, None, (at_lower & ~off_lower, at_upper & ~off_upper)
+        push = (hess.dot(step) + grad + jac.T.dot(mult)).tolist()
+        off_lower = [a and v < -PUSH_TOL for a, v in zip(lower_held, push, strict=True)]
+        off_upper = [b and v > PUSH_TOL for b, v in zip(upper_held, push, strict=True)]
+        if any(off_lower) or any(off_upper):
+            return None, None, (at_lower & ~np.array(off_lower), at_upper & ~np.array(off_upper))
         return step, mult, None
 
     def least_squares(self, jac, r, lam, lo, hi, curvature=None):
