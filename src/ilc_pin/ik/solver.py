@@ -345,11 +345,13 @@ class IKSolver:
         hess = self.cost_hessian.copy()  # BFGS estimate (custom tasks, or exact Hessian refused)
         mult, lam, status, it = None, 1e-4, ITERATION_CAP, 0
         for it in range(1, self.max_iter + 1):  # noqa: B007 - `it` is reported
-            step = None
+            step = new = None
             if p.res <= self.sqp_switch:
-                step, new_mult, boxed, hess, exact = self._sqp_step(p, mult, hess, exact, fixed, one)
+                step, new_mult, boxed, hess, exact, new = self._sqp_step(p, mult, hess, exact, fixed, one)
             if step is not None:
-                new = self._point(np.minimum(np.maximum(p.theta + step, lower), upper), target)
+                if new is None:  # else theta + step, strictly inside the bounds
+                    new = np.minimum(np.maximum(p.theta + step, lower), upper)
+                new = self._point(new, target)
                 s = new.theta - p.theta
                 if not exact:
                     hess = _bfgs(hess, s, self._two_w * s + (new.jac - p.jac).T @ new_mult)
@@ -368,11 +370,12 @@ class IKSolver:
         return self.result(p.theta, status, p.res, it)
 
     def _sqp_step(self, p: _Point, mult, hess, exact: bool, fixed, one):
-        """The SQP step at ``p``: ``(step or None, multipliers, boxed, hess, exact)``. With the
-        exact Hessian (multipliers: the last QP's, else least squares) when it is convex on the
-        null space of ``J`` and ProxSuite solves the QP with it; else with the BFGS estimate
-        ``hess`` (and ``exact`` cleared for the rest of the solve). ``one``: the one-sample
-        kernels."""
+        """The SQP step at ``p``: ``(step or None, multipliers, boxed, hess, exact, interior)``.
+        With the exact Hessian (multipliers: the last QP's, else least squares) when it is convex
+        on the null space of ``J`` and ProxSuite solves the QP with it; else with the BFGS
+        estimate ``hess`` (and ``exact`` cleared for the rest of the solve). ``one``: the
+        one-sample kernels; ``interior``: ``theta + step`` when strictly inside the bounds
+        (:meth:`~ilc_pin.ik.step.SampleSteps.sqp_interior`)."""
         grad = self._gradient(p)
         if exact:
             if mult is None:  # least-squares multipliers: grad + J^T mult = 0 (0 if J J^T singular)
@@ -381,12 +384,12 @@ class IKSolver:
             if not one.convex(hess, p.jac):
                 exact = False  # from here on BFGS, which is convex by construction
                 hess = self.cost_hessian.copy()
-        step, new_mult, boxed = self.steps.sqp(hess, grad, p.jac, p.r, p.theta, fixed)
+        step, new_mult, boxed, interior = self.steps.sqp_interior(hess, grad, p.jac, p.r, p.theta, fixed)
         if step is None and exact:  # ProxSuite could not solve it: retry with BFGS
             exact = False
             hess = self.cost_hessian.copy()
-            step, new_mult, boxed = self.steps.sqp(hess, grad, p.jac, p.r, p.theta, fixed)
-        return step, new_mult, boxed, hess, exact
+            step, new_mult, boxed, interior = self.steps.sqp_interior(hess, grad, p.jac, p.r, p.theta, fixed)
+        return step, new_mult, boxed, hess, exact, interior
 
     def _kkt_point(self, p: _Point, s: np.ndarray, mult: np.ndarray, fixed, one) -> bool:
         """Convergence at ``p`` (``||r|| <= tol`` known) after the step ``s``: a step below

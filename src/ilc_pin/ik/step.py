@@ -76,13 +76,18 @@ class SampleSteps:
         hi = np.minimum(self._upper - theta, self.trust)
         return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
 
-    def inside(self, theta: np.ndarray, step: np.ndarray) -> bool:
-        """Whether ``theta + step`` keeps the bounds and ``step`` the trust box."""
+    def _inside(self, new: np.ndarray, step: np.ndarray) -> int:
+        """Where ``new = theta + step`` lies: 0 outside the bounds (or ``step`` outside the trust
+        box), 1 inside with a joint on a bound, 2 strictly inside the bounds."""
         lows, ups = self._bounds
-        for v, lo, up in zip((theta + step).tolist(), lows, ups, strict=True):
+        where = 2
+        for v, lo, up in zip(new.tolist(), lows, ups, strict=True):
             if not lo <= v <= up:  # NaN too
-                return False
-        return max(map(abs, step.tolist())) <= self.trust  # finite here, or inf on an unbounded joint
+                return 0
+            if v == lo or v == up:
+                where = 1
+        # finite here, or inf on an unbounded joint
+        return where if max(map(abs, step.tolist())) <= self.trust else 0
 
     def sqp(self, hess, grad, jac, r, theta, held):
         """``(step, multipliers, boxed)``; ``step`` is ``None`` when the QP fails. ``boxed``:
@@ -94,30 +99,38 @@ class SampleSteps:
         the previous try's multipliers pull off their bound (at most two guesses, see
         :meth:`face`); the boxed QP.
         """
+        return self.sqp_interior(hess, grad, jac, r, theta, held)[:3]
+
+    def sqp_interior(self, hess, grad, jac, r, theta, held):
+        """:meth:`sqp` and ``theta + step`` when that lies strictly inside the bounds (then it is
+        its own projection onto them, bit for bit), else ``None``: ``(step, multipliers, boxed,
+        interior)``."""
         guess = held
         if held is None:
             res = self._free.solve(hess, grad, jac, -r)
             if res.info.status == SOLVED:
                 step = res.x
-                if self.inside(theta, step):
-                    return step, res.y, False
-                guess = self._outside(theta + step)
+                new = theta + step
+                where = self._inside(new, step)
+                if where:
+                    return step, res.y, False, (new if where == 2 else None)
+                guess = self._outside(new)
         for _ in range(2):
             if guess is None:
                 break
             step, mult, out = self.face(hess, grad, jac, r, theta, *guess)
             if step is not None:
-                return step, mult, True
+                return step, mult, True, None
             guess = out
         lo, hi = self.box(theta)
         res = self._boxed.solve(hess, grad, jac, -r, None, None, None, lo, hi)
         if res.info.status != SOLVED:
-            return None, None, True
+            return None, None, True, None
         step = np.clip(res.x, lo, hi)
         # the equality must really hold: a QP that "solved" an inconsistent system is rejected
         if np.linalg.norm(jac @ step + r) > 1e-6 * max(1.0, np.linalg.norm(r)):
-            return None, None, True
-        return step, np.array(res.y), True
+            return None, None, True, None
+        return step, np.array(res.y), True, None
 
     def _outside(self, new: np.ndarray):
         """``(new < lower, new > upper)`` masks (nq,), or ``None`` when both are empty."""

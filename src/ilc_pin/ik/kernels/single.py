@@ -35,7 +35,6 @@ except ImportError:  # pragma: no cover - a numpy without them: the public funct
     _cholesky_lo = _solve1 = None
 
 _INF = float("inf")
-_amax = np.maximum.reduce  # ndarray.max without its Python wrapper
 
 __all__ = ["SampleForms", "curvature", "forms", "hessian", "symmetric_selection"]
 
@@ -86,7 +85,9 @@ def convex(hess: np.ndarray, jac: np.ndarray) -> bool:
     """``convex_on_null_space(hess[None], jac[None])[0]``: ``hess + rho J^T J`` positive definite,
     ``rho = 1e3 (1 + max|hess|) / max(max_j ||J e_j||^2, 1e-12)``; (n, n), (m, n)."""
     jtj = jac.T.dot(jac)
-    rho = 1e3 * (1.0 + float(_amax(abs(hess), None))) / max(max(jtj.diagonal().tolist()), 1e-12)
+    # max |hess| in Python (cheaper than numpy's reduction on n^2 entries; a NaN entry fails the
+    # factorisation below either way)
+    rho = 1e3 * (1.0 + max(map(abs, hess.ravel().tolist()))) / max(max(jtj.diagonal().tolist()), 1e-12)
     return _cholesky(hess + rho * jtj, 0.0) is not None
 
 
