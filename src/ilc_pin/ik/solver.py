@@ -263,16 +263,9 @@ class IKSolver:
         """``(at_lower, at_upper)`` masks of the joints within ``active_tol`` of a bound."""
         return theta - self.lower <= self.active_tol, self.upper - theta <= self.active_tol
 
-    def _projected_gradient(self, theta: np.ndarray, grad: np.ndarray) -> np.ndarray:
-        """``grad`` with the components that push a joint out through its bound set to zero."""
-        at_lower, at_upper = self._active(theta)
-        out = grad.copy()
-        out[at_lower] = np.minimum(out[at_lower], 0.0)
-        out[at_upper] = np.maximum(out[at_upper], 0.0)
-        return out
-
     def _projected_max(self, theta: np.ndarray, grad: np.ndarray) -> float:
-        """``max |_projected_gradient(theta, grad)|`` (NaN if any component is NaN)."""
+        """``max |P grad|``, ``P`` setting to zero the components that push a joint within
+        ``active_tol`` of a bound out through it (a NaN component gives NaN)."""
         atol, worst = self.active_tol, 0.0
         lows, ups = self._bounds
         for t, g, lo, up in zip(theta.tolist(), grad.tolist(), lows, ups, strict=True):
@@ -414,23 +407,34 @@ class IKSolver:
         """One least-squares (Levenberg-Marquardt) iteration that lowers the residual inside the
         box: ``(point, lam, fixed, stationary)``, ``stationary`` when ``p`` is a second-order
         stationary point of ``1/2 ||r||^2`` on the box (the nearest feasible pose)."""
-        lower, upper, kin = self.lower, self.upper, self.kinematics
+        kin = self.kinematics
         # a joint on a bound that the residual's gradient pushes outwards stays on it: the
         # Gauss-Newton model, blind to the large-residual curvature, would otherwise keep
         # proposing to leave it, be refused, and inflate lambda (measured: ~65 iterations
         # per unreachable sample instead of ~15)
-        g_ls = p.jac.T @ p.r
-        near_lower, near_upper = self._active(p.theta)
-        hold_low, hold_up = near_lower & (g_ls > 0.0), near_upper & (g_ls < 0.0)
-        if (hold_low & (p.theta > lower)).any() or (hold_up & (p.theta < upper)).any():
-            # put those joints on their bound exactly (a descent move of <= active_tol), so
-            # that the step holds them fixed and the Newton model below stays convex
-            new = self._point(np.where(hold_low, lower, np.where(hold_up, upper, p.theta)), target)
-            if new.res <= p.res:
-                p = new
-        lo, hi = self.steps.box(p.theta)
-        hi = np.where(hold_low, 0.0, hi)
-        lo = np.where(hold_up, 0.0, lo)
+        atol, (lows, ups) = self.active_tol, self._bounds
+        values, g_ls = p.theta.tolist(), p.jac.T.dot(p.r).tolist()
+        hold_low = [t - lo <= atol and g > 0.0 for t, g, lo in zip(values, g_ls, lows, strict=True)]
+        hold_up = [up - t <= atol and g < 0.0 for t, g, up in zip(values, g_ls, ups, strict=True)]
+        if any(hold_low) or any(hold_up):
+            if any(
+                (a and t > lo) or (b and t < up)
+                for t, lo, up, a, b in zip(values, lows, ups, hold_low, hold_up, strict=True)
+            ):
+                # put those joints on their bound exactly (a descent move of <= active_tol), so
+                # that the step holds them fixed and the Newton model below stays convex
+                moved = [
+                    lo if a else (up if b else t)
+                    for t, lo, up, a, b in zip(values, lows, ups, hold_low, hold_up, strict=True)
+                ]
+                new = self._point(np.array(moved), target)
+                if new.res <= p.res:
+                    p = new
+            lo, hi = self.steps.box(p.theta)
+            hi = np.where(hold_low, 0.0, hi)
+            lo = np.where(hold_up, 0.0, lo)
+        else:
+            lo, hi = self.steps.box(p.theta)
         newton = kin.has_hessian and kin.curvature_exact
         d = self.steps.least_squares(p.jac, p.r, lam, lo, hi, kin.curvature(p.j6, p.r) if newton else None)
         new = self._point(self._clip(p.theta + d), target)
@@ -440,8 +444,8 @@ class IKSolver:
             lam *= 8.0
         if p.res <= self.tol:
             return p, lam, fixed, False
-        grad = self._projected_gradient(p.theta, p.jac.T @ p.r)
-        if float(np.max(np.abs(grad))) <= max(_GRAD_TOL, _GRAD_TOL_REL * p.res) or lam >= _LM_MAX:
+        worst = self._projected_max(p.theta, p.jac.T.dot(p.r))
+        if worst <= max(_GRAD_TOL, _GRAD_TOL_REL * p.res) or lam >= _LM_MAX:
             # first-order stationary for 1/2 ||r||^2 on the box: a minimum or a saddle?
             escaped = self._escape_saddle(p.theta, p.res, y_des)
             if escaped is None:

@@ -16,9 +16,11 @@ damped Newton) step on ``1/2 ||r||^2`` in the same box (:meth:`SampleSteps.least
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 
+from .kernels.single import cholesky_factor
 from .qp import SOLVED, ReusedQP, dense_qp
 
 __all__ = ["BOUND", "LM_MIN", "PUSH_TOL", "SNAP", "SampleSteps", "positive_definite"]
@@ -56,6 +58,7 @@ class SampleSteps:
         self._free = ReusedQP(dense_qp(n, m, False, 1e-12, mu_eq=1e-9, max_iter=20))
         self._faces: dict[int, ReusedQP] = {}  # by the number of free joints
         self._face_index: dict[tuple, tuple] = {}  # free joints -> (their indices, flat (k, k) indices)
+        self._eye = np.eye(n)
 
     def within(self, lower: np.ndarray, upper: np.ndarray) -> SampleSteps:
         """These steps with the bounds ``lower``, ``upper`` (nq,): a view sharing the QPs."""
@@ -207,27 +210,31 @@ class SampleSteps:
         linearly at a large residual, the case of an unreachable target (measured: ~230
         iterations per sample of the printed Eq. 24 figure, some ending at the iteration cap).
         """
-        n = jac.shape[1]
-        hess = jac.T @ jac + (lam + self.damping) * np.eye(n)
+        hess = jac.T.dot(jac) + (lam + self.damping) * self._eye
         if curvature is not None:
             # only the joints free to move in both directions: a joint on a bound stays there
             # or leaves it, and its curvature must not make the QP non-convex
-            free = (lo < 0.0) & (hi > 0.0)
+            lows, highs = lo.tolist(), hi.tolist()
+            free_joints = [k for k, (a, b) in enumerate(zip(lows, highs, strict=True)) if a < 0.0 and b > 0.0]
+            free = np.zeros(len(lows), dtype=bool)
+            free[free_joints] = True
             newton = hess.copy()
-            newton[np.ix_(free, free)] += curvature[np.ix_(free, free)]
+            if free_joints:  # newton[ix_(free, free)] += curvature[ix_(free, free)]
+                block = self._free_index(free_joints)[1]
+                newton.reshape(-1)[block] += curvature.take(block)
             # a joint held on its bound (lo = hi = 0) does not move: its couplings do not change
             # the QP's solution, and without them the QP is convex when its free block is
             # (measured: with them the Cholesky test refused Newton at most unreachable samples
             # of Eq. 24, whose Gauss-Newton steps then converged linearly, ~0.56 per step)
-            held = (lo >= 0.0) & (hi <= 0.0)
-            if held.any():
+            held = [k for k, (a, b) in enumerate(zip(lows, highs, strict=True)) if a >= 0.0 and b <= 0.0]
+            if held:
                 diag = newton.diagonal().copy()
                 newton[held, :] = 0.0
                 newton[:, held] = 0.0
                 newton[held, held] = diag[held]
             if positive_definite(newton):
                 hess = newton
-            elif free.any():
+            elif free_joints:
                 # negative curvature along the free joints (near a maximum or a saddle of the
                 # residual along them): Newton's model with its free block shifted by twice the
                 # most negative eigenvalue leaves at Newton's rate, where Gauss-Newton's steps
@@ -239,14 +246,13 @@ class SampleSteps:
                     newton[idx, idx] -= 2.0 * low
                     if positive_definite(newton):
                         hess = newton
-        res = self._ls.solve(hess, jac.T @ r, None, None, None, None, None, lo, hi)
+        res = self._ls.solve(hess, jac.T.dot(r), None, None, None, None, None, lo, hi)
         return np.clip(res.x, lo, hi)
 
 
 def positive_definite(mat: np.ndarray) -> bool:
-    """Whether the symmetric ``mat`` has a Cholesky factorisation."""
-    try:
-        np.linalg.cholesky(mat)
-    except np.linalg.LinAlgError:
-        return False
-    return True
+    """Whether the symmetric ``mat`` has a Cholesky factorisation (LAPACK's ``potrf`` succeeds:
+    where it fails, numpy's gufunc returns NaNs, and a successful factor starts with
+    ``sqrt(mat[0, 0]) > 0``)."""
+    with np.errstate(invalid="ignore"):
+        return not math.isnan(cholesky_factor(mat).item(0))

@@ -286,7 +286,7 @@ def ls_stationarity_one(grad, jac, at_lower, at_upper, lam, a):
 def ls_stationarity(grad, jac, at_lower, at_upper):
     """``max |P(g + J^T lam)|`` per sample, with the free joints' least-squares multipliers
     ``lam = -(J_f J_f^T)^-1 J_f g`` (``J_f``: ``J`` with the columns of the joints at a bound
-    zeroed) and ``P`` the projection of ``solver.IKSolver._projected_gradient`` (at a lower bound only
+    zeroed) and ``P`` the projection of ``solver.IKSolver._projected_max`` (at a lower bound only
     negative components count, at an upper one only positive ones): a first-order KKT
     certificate of ``min g s.t. r = 0, box`` at a point with ``r = 0`` that does not depend on
     the previous iterate's multipliers; ``inf`` where ``J_f J_f^T`` is singular.

@@ -36,7 +36,18 @@ except ImportError:  # pragma: no cover - a numpy without them: the public funct
 
 _INF = float("inf")
 
-__all__ = ["SampleForms", "curvature", "forms", "hessian", "symmetric_selection"]
+__all__ = ["SampleForms", "cholesky_factor", "curvature", "forms", "hessian", "symmetric_selection"]
+
+
+def cholesky_factor(a: np.ndarray) -> np.ndarray:
+    """The lower Cholesky factor of ``a`` (n, n), all NaN where LAPACK's ``potrf`` fails (with
+    the floating-point "invalid" flag raised: call it under ``numpy.errstate(invalid=...)``)."""
+    if _cholesky_lo is None:  # pragma: no cover
+        try:
+            return np.linalg.cholesky(a)
+        except np.linalg.LinAlgError:
+            return np.full(a.shape, np.nan)
+    return _cholesky_lo(a, signature="d->d")
 
 
 def _cholesky(a: np.ndarray, floor: float) -> np.ndarray | None:
@@ -46,13 +57,7 @@ def _cholesky(a: np.ndarray, floor: float) -> np.ndarray | None:
     Only the diagonal is read: where LAPACK's ``potrf`` fails the factor is all NaN, and an
     entry of row ``i`` that is not finite makes pivot ``i`` NaN or ``-inf``, a failure; so the
     factor is finite exactly when its diagonal is."""
-    if _cholesky_lo is None:  # pragma: no cover
-        try:
-            low = np.linalg.cholesky(a)
-        except np.linalg.LinAlgError:
-            return None
-    else:
-        low = _cholesky_lo(a, signature="d->d")  # NaNs where LAPACK's potrf failed
+    low = cholesky_factor(a)
     for d in low.diagonal().tolist():
         if not (d * d > floor and d < _INF):  # NaN fails both
             return None
