@@ -345,13 +345,13 @@ class IKSolver:
                 if new is None:  # else theta + step, strictly inside the bounds
                     new = np.minimum(np.maximum(p.theta + step, lower), upper)
                 new = self._point(new, target)
-                s = new.theta - p.theta
                 if not exact:
+                    s = new.theta - p.theta
                     hess = _bfgs(hess, s, self._two_w * s + (new.jac - p.jac).T @ new_mult)
-                p, mult = new, new_mult
+                p, previous, mult = new, p.theta, new_mult
                 if boxed:
                     fixed = self.held(p.theta)
-                if p.res <= tol and self._kkt_point(p, s, mult, fixed, one):
+                if p.res <= tol and self._kkt_point(p, previous, mult, fixed, one):
                     status = CONVERGED
                     break
                 continue
@@ -384,13 +384,14 @@ class IKSolver:
             step, new_mult, boxed, interior = self.steps.sqp_interior(hess, grad, p.jac, p.r, p.theta, fixed)
         return step, new_mult, boxed, hess, exact, interior
 
-    def _kkt_point(self, p: _Point, s: np.ndarray, mult: np.ndarray, fixed, one) -> bool:
-        """Convergence at ``p`` (``||r|| <= tol`` known) after the step ``s``: a step below
-        ``step_tol``, or the projected Lagrangian gradient below ``kkt_tol`` with the QP's
+    def _kkt_point(self, p: _Point, previous: np.ndarray, mult: np.ndarray, fixed, one) -> bool:
+        """Convergence at ``p`` (``||r|| <= tol`` known) after the step from ``previous``: a step
+        below ``step_tol``, or the projected Lagrangian gradient below ``kkt_tol`` with the QP's
         multipliers, or (those being the previous iterate's) with least-squares ones."""
-        # max |.| in Python: s and the Lagrangian gradient are finite (the iterates are; ProxSuite's
-        # multipliers are those of a solved QP)
-        if max(map(abs, s.tolist())) <= self.step_tol:
+        # max |.| in Python: the step and the Lagrangian gradient are finite (the iterates are;
+        # ProxSuite's multipliers are those of a solved QP)
+        step_tol = self.step_tol
+        if all(abs(a - b) <= step_tol for a, b in zip(p.theta.tolist(), previous.tolist(), strict=True)):
             return True
         grad = self._gradient(p)
         lagr = grad + p.jac.T.dot(mult)

@@ -130,7 +130,7 @@ def hessian(base, j6, lam, q_map, strict_upper: bool, select: np.ndarray) -> np.
     """``base + curvature(j6, lam)`` of one sample, ``base`` (n, n) with no ``-0.0`` (the cost
     Hessian ``2 W + mu I``): the numpy form of ``lagrangian_hessians`` adds zeros to each
     selected entry of ``M``, which leaves ``base + M_sel`` bit for bit as it is."""
-    out = base + _product(j6, lam, q_map).take(select)
+    out = base + j6.T.dot(lam.dot(q_map).reshape(6, 6)).dot(j6).take(select)  # base + M_sel
     if strict_upper:  # the strict upper triangle mirrored: the diagonal is base's
         out.reshape(-1)[:: len(out) + 1] = base.diagonal()
     return out
