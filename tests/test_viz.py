@@ -439,8 +439,13 @@ def test_attaches_to_a_running_server_and_leaves_it_running(trials):
 def test_a_dead_server_switches_the_viewer_off_without_stopping_the_run(trials, capsys):
     server = MeshcatServer()
     viewer = LiveViewer(WORN4, TASK, REF, url=server.zmq_url, timeout=0.3)
+    held = socket.socket()
     try:
         server.stop()
+        # the dead server's port held, bound but not listening (connections refused): no server
+        # of another test worker can take it and answer in its place
+        held.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        held.bind(("127.0.0.1", int(server.zmq_url.rsplit(":", 1)[1])))
         viewer(trials[0])  # must return (after the timeout), not raise or hang
         viewer(trials[1])
         assert not viewer.connected
@@ -448,6 +453,7 @@ def test_a_dead_server_switches_the_viewer_off_without_stopping_the_run(trials, 
         assert err.count("live view stopped") == 1 and server.zmq_url in err
     finally:
         viewer.close()
+        held.close()
 
 
 def _free_port() -> int:

@@ -16,9 +16,11 @@ damped Newton) step on ``1/2 ||r||^2`` in the same box (:meth:`SampleSteps.least
 from __future__ import annotations
 
 import copy
+import math
 
 import numpy as np
 
+from .kernels.single import cholesky_factor
 from .qp import SOLVED, ReusedQP, dense_qp
 
 __all__ = ["BOUND", "LM_MIN", "PUSH_TOL", "SNAP", "SampleSteps", "positive_definite"]
@@ -45,6 +47,7 @@ class SampleSteps:
         n = len(lower)
         self.lower, self.upper, self.trust, self.damping = lower, upper, trust, damping
         self._lower, self._upper = np.maximum(lower, -BOUND), np.minimum(upper, BOUND)
+        self._bounds = (lower.tolist(), upper.tolist())  # the bounds as lists: per-joint tests
         # the SQP step must meet the linearised task to 1e-12; the least-squares step only has to
         # lower the residual, and a tight tolerance on its ill-conditioned Hessian costs 1e5 inner
         # iterations (measured), so it gets a looser one. The equality-only QPs are solved in one
@@ -54,12 +57,15 @@ class SampleSteps:
         self._ls = ReusedQP(dense_qp(n, 0, True, 1e-9))
         self._free = ReusedQP(dense_qp(n, m, False, 1e-12, mu_eq=1e-9, max_iter=20))
         self._faces: dict[int, ReusedQP] = {}  # by the number of free joints
+        self._face_index: dict[tuple, tuple] = {}  # free joints -> (their indices, flat (k, k) indices)
+        self._eye = np.eye(n)
 
     def within(self, lower: np.ndarray, upper: np.ndarray) -> SampleSteps:
         """These steps with the bounds ``lower``, ``upper`` (nq,): a view sharing the QPs."""
         view = copy.copy(self)
         view.lower, view.upper = lower, upper
         view._lower, view._upper = np.maximum(lower, -BOUND), np.minimum(upper, BOUND)
+        view._bounds = (lower.tolist(), upper.tolist())
         return view
 
     def box(self, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -73,13 +79,18 @@ class SampleSteps:
         hi = np.minimum(self._upper - theta, self.trust)
         return np.minimum(lo, 0.0), np.maximum(hi, 0.0)
 
-    def inside(self, theta: np.ndarray, step: np.ndarray) -> bool:
-        new = theta + step
-        return bool(
-            (new >= self.lower).all()
-            and (new <= self.upper).all()
-            and float(np.abs(step).max()) <= self.trust
-        )
+    def _inside(self, new: np.ndarray, step: np.ndarray) -> int:
+        """Where ``new = theta + step`` lies: 0 outside the bounds (or ``step`` outside the trust
+        box), 1 inside with a joint on a bound, 2 strictly inside the bounds."""
+        lows, ups = self._bounds
+        where = 2
+        for v, lo, up in zip(new.tolist(), lows, ups, strict=True):
+            if not lo <= v <= up:  # NaN too
+                return 0
+            if v == lo or v == up:
+                where = 1
+        # finite here, or inf on an unbounded joint
+        return where if max(map(abs, step.tolist())) <= self.trust else 0
 
     def sqp(self, hess, grad, jac, r, theta, held):
         """``(step, multipliers, boxed)``; ``step`` is ``None`` when the QP fails. ``boxed``:
@@ -91,32 +102,56 @@ class SampleSteps:
         the previous try's multipliers pull off their bound (at most two guesses, see
         :meth:`face`); the boxed QP.
         """
+        return self.sqp_interior(hess, grad, jac, r, theta, held)[:3]
+
+    def sqp_interior(self, hess, grad, jac, r, theta, held):
+        """:meth:`sqp` and ``theta + step`` when that lies strictly inside the bounds (then it is
+        its own projection onto them, bit for bit), else ``None``: ``(step, multipliers, boxed,
+        interior)``."""
         guess = held
         if held is None:
             res = self._free.solve(hess, grad, jac, -r)
             if res.info.status == SOLVED:
                 step = res.x
-                if self.inside(theta, step):
-                    return step, res.y, False
                 new = theta + step
-                out = (new < self.lower, new > self.upper)
-                guess = out if out[0].any() or out[1].any() else None
+                where = self._inside(new, step)
+                if where:
+                    return step, res.y, False, (new if where == 2 else None)
+                guess = self._outside(new)
         for _ in range(2):
             if guess is None:
                 break
             step, mult, out = self.face(hess, grad, jac, r, theta, *guess)
             if step is not None:
-                return step, mult, True
+                return step, mult, True, None
             guess = out
         lo, hi = self.box(theta)
         res = self._boxed.solve(hess, grad, jac, -r, None, None, None, lo, hi)
         if res.info.status != SOLVED:
-            return None, None, True
+            return None, None, True, None
         step = np.clip(res.x, lo, hi)
         # the equality must really hold: a QP that "solved" an inconsistent system is rejected
         if np.linalg.norm(jac @ step + r) > 1e-6 * max(1.0, np.linalg.norm(r)):
-            return None, None, True
-        return step, np.array(res.y), True
+            return None, None, True, None
+        return step, np.array(res.y), True, None
+
+    def _outside(self, new: np.ndarray):
+        """``(new < lower, new > upper)`` masks (nq,), or ``None`` when both are empty."""
+        lows, ups = self._bounds
+        values = new.tolist()
+        below = [v < lo for v, lo in zip(values, lows, strict=True)]
+        above = [v > up for v, up in zip(values, ups, strict=True)]
+        return (np.array(below), np.array(above)) if any(below) or any(above) else None
+
+    def _free_index(self, free: list[int]) -> tuple[np.ndarray, np.ndarray]:
+        """``(free (k,), flat (k, k))``: the free joints and the flat indices of their block of an
+        (nq, nq) matrix (``hess.take(flat)`` is ``hess[free][:, free]``), cached per set."""
+        key = tuple(free)
+        found = self._face_index.get(key)
+        if found is None:
+            idx = np.array(free, dtype=np.intp)
+            found = self._face_index[key] = (idx, idx[:, None] * len(self._bounds[0]) + idx[None, :])
+        return found
 
     def face(self, hess, grad, jac, r, theta, at_lower, at_upper):
         """The QP with the joints in ``at_lower`` / ``at_upper`` held on that bound (their step
@@ -127,32 +162,41 @@ class SampleSteps:
         or ``(None, None, (at_lower, at_upper))``, the next guess: these masks with the joints the
         step pushed out of the box added, or else with the held joints whose multiplier pulls
         them off their bound released; or ``(None, None, None)``."""
-        lower, upper = self.lower, self.upper
-        free = np.flatnonzero(~(at_lower | at_upper))
-        if free.size < len(r):
+        lows, ups = self._bounds
+        lower_held, upper_held = at_lower.tolist(), at_upper.tolist()
+        free = [k for k, (a, b) in enumerate(zip(lower_held, upper_held, strict=True)) if not (a or b)]
+        if len(free) < len(r):
             return None, None, None
-        qp = self._faces.get(free.size)
+        qp = self._faces.get(len(free))
         if qp is None:
-            qp = self._faces[free.size] = ReusedQP(
-                dense_qp(free.size, len(r), False, 1e-12, mu_eq=1e-9, max_iter=20)
+            qp = self._faces[len(free)] = ReusedQP(
+                dense_qp(len(free), len(r), False, 1e-12, mu_eq=1e-9, max_iter=20)
             )
-        held = np.where(at_lower, lower - theta, 0.0) + np.where(at_upper, upper - theta, 0.0)
-        res = qp.solve(hess[free][:, free], (grad + hess @ held)[free], jac[:, free], -(r + jac @ held))
+        idx, block = self._free_index(free)
+        # (lower - theta where held at lower, else 0) + (upper - theta where held at upper, else 0)
+        held = np.array(
+            [
+                ((lo - t) if a else 0.0) + ((up - t) if b else 0.0)
+                for t, lo, up, a, b in zip(theta.tolist(), lows, ups, lower_held, upper_held, strict=True)
+            ]
+        )
+        grad_free = (grad + hess.dot(held)).take(idx)
+        res = qp.solve(hess.take(block), grad_free, jac.take(idx, axis=1), -(r + jac.dot(held)))
         if res.info.status != SOLVED:
             return None, None, None
         step = held
-        step[free] = res.x
-        new = theta + step
-        below, above = new < lower, new > upper
-        if below.any() or above.any():
-            return None, None, (at_lower | below, at_upper | above)
+        step[idx] = res.x
+        out = self._outside(theta + step)
+        if out is not None:
+            return None, None, (at_lower | out[0], at_upper | out[1])
         if float(np.abs(step).max()) > self.trust:
             return None, None, None
         mult = res.y
-        push = hess @ step + grad + jac.T @ mult
-        off_lower, off_upper = at_lower & (push < -PUSH_TOL), at_upper & (push > PUSH_TOL)
-        if off_lower.any() or off_upper.any():
-            return None, None, (at_lower & ~off_lower, at_upper & ~off_upper)
+        push = (hess.dot(step) + grad + jac.T.dot(mult)).tolist()
+        off_lower = [a and v < -PUSH_TOL for a, v in zip(lower_held, push, strict=True)]
+        off_upper = [b and v > PUSH_TOL for b, v in zip(upper_held, push, strict=True)]
+        if any(off_lower) or any(off_upper):
+            return None, None, (at_lower & ~np.array(off_lower), at_upper & ~np.array(off_upper))
         return step, mult, None
 
     def least_squares(self, jac, r, lam, lo, hi, curvature=None):
@@ -166,27 +210,31 @@ class SampleSteps:
         linearly at a large residual, the case of an unreachable target (measured: ~230
         iterations per sample of the printed Eq. 24 figure, some ending at the iteration cap).
         """
-        n = jac.shape[1]
-        hess = jac.T @ jac + (lam + self.damping) * np.eye(n)
+        hess = jac.T.dot(jac) + (lam + self.damping) * self._eye
         if curvature is not None:
             # only the joints free to move in both directions: a joint on a bound stays there
             # or leaves it, and its curvature must not make the QP non-convex
-            free = (lo < 0.0) & (hi > 0.0)
+            lows, highs = lo.tolist(), hi.tolist()
+            free_joints = [k for k, (a, b) in enumerate(zip(lows, highs, strict=True)) if a < 0.0 and b > 0.0]
+            free = np.zeros(len(lows), dtype=bool)
+            free[free_joints] = True
             newton = hess.copy()
-            newton[np.ix_(free, free)] += curvature[np.ix_(free, free)]
+            if free_joints:  # newton[ix_(free, free)] += curvature[ix_(free, free)]
+                block = self._free_index(free_joints)[1]
+                newton.reshape(-1)[block] += curvature.take(block)
             # a joint held on its bound (lo = hi = 0) does not move: its couplings do not change
             # the QP's solution, and without them the QP is convex when its free block is
             # (measured: with them the Cholesky test refused Newton at most unreachable samples
             # of Eq. 24, whose Gauss-Newton steps then converged linearly, ~0.56 per step)
-            held = (lo >= 0.0) & (hi <= 0.0)
-            if held.any():
+            held = [k for k, (a, b) in enumerate(zip(lows, highs, strict=True)) if a >= 0.0 and b <= 0.0]
+            if held:
                 diag = newton.diagonal().copy()
                 newton[held, :] = 0.0
                 newton[:, held] = 0.0
                 newton[held, held] = diag[held]
             if positive_definite(newton):
                 hess = newton
-            elif free.any():
+            elif free_joints:
                 # negative curvature along the free joints (near a maximum or a saddle of the
                 # residual along them): Newton's model with its free block shifted by twice the
                 # most negative eigenvalue leaves at Newton's rate, where Gauss-Newton's steps
@@ -198,14 +246,13 @@ class SampleSteps:
                     newton[idx, idx] -= 2.0 * low
                     if positive_definite(newton):
                         hess = newton
-        res = self._ls.solve(hess, jac.T @ r, None, None, None, None, None, lo, hi)
+        res = self._ls.solve(hess, jac.T.dot(r), None, None, None, None, None, lo, hi)
         return np.clip(res.x, lo, hi)
 
 
 def positive_definite(mat: np.ndarray) -> bool:
-    """Whether the symmetric ``mat`` has a Cholesky factorisation."""
-    try:
-        np.linalg.cholesky(mat)
-    except np.linalg.LinAlgError:
-        return False
-    return True
+    """Whether the symmetric ``mat`` has a Cholesky factorisation (LAPACK's ``potrf`` succeeds:
+    where it fails, numpy's gufunc returns NaNs, and a successful factor starts with
+    ``sqrt(mat[0, 0]) > 0``)."""
+    with np.errstate(invalid="ignore"):
+        return not math.isnan(cholesky_factor(mat).item(0))
