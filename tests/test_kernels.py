@@ -439,7 +439,8 @@ def test_the_numpy_forms_are_the_compiled_kernels():
 
 @pytest.mark.slow
 def test_kernels_compile_on_demand_only():
-    """Importing the IK loads no numba; a trial below COMPILE_FROM samples does not compile."""
+    """Importing the IK loads no numba; a trial below WORK_FROM samples does not compile, one of
+    WORK_FROM samples does."""
     import subprocess
     import sys
 
@@ -454,8 +455,47 @@ def test_kernels_compile_on_demand_only():
         "s = IKSolver(load_robot(bundled_urdf('planar_4link_nominal'), 'tool'), PlanarTask())\n"
         "solve_trial(s, figure_eight(), None, np.full(4, 1e-3))\n"
         "print('numba' in sys.modules, 'scipy' in sys.modules, kernels.active())\n"
-        "solve_trial(s, figure_eight(n_intervals=kernels.COMPILE_FROM), None, np.full(4, 1e-3))\n"
+        "solve_trial(s, figure_eight(n_intervals=kernels.WORK_FROM), None, np.full(4, 1e-3))\n"
         "print('numba' in sys.modules, kernels.active())\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False", "False", "True", "True"]
+
+
+def test_the_work_decides_when_to_compile(monkeypatch):
+    """Rent or buy: trials run numpy until the samples solved one by one (counted by
+    solve_samples) reach WORK_FROM; compiled kernels or ILC_PIN_KERNELS decide at once; a
+    study's choice is a function of its work only."""
+    from ilc_pin.bundled import bundled_urdf
+    from ilc_pin.ik import IKSolver
+    from ilc_pin.ilc import solve_samples
+    from ilc_pin.robot import load_robot
+    from ilc_pin.task import PlanarTask
+    from ilc_pin.trajectory import figure_eight
+
+    monkeypatch.delenv("ILC_PIN_KERNELS", raising=False)
+    monkeypatch.setattr(dispatch, "_ACTIVE", False)
+    monkeypatch.setattr(dispatch, "_SOLVED", 0)
+    assert not dispatch.worth_compiling(61) and dispatch.worth_compiling(dispatch.WORK_FROM)
+    # solve_samples counts what it solves one by one (and only then)
+    solver = IKSolver(load_robot(bundled_urdf("planar_4link_nominal"), "tool"), PlanarTask())
+    ref = figure_eight()
+    solve_samples(solver, ref, None, np.full(4, 1e-3), batched=False)
+    assert dispatch._SOLVED == len(ref)
+    # the trial that brings the count to WORK_FROM is the first to compile
+    done = 1  # trials solved one by one
+    while not dispatch.worth_compiling(len(ref)):
+        dispatch.solved(len(ref))
+        done += 1
+    assert done * len(ref) < dispatch.WORK_FROM <= (done + 1) * len(ref)
+    for mode, want in (("numpy", False), ("compiled", True)):
+        monkeypatch.setenv("ILC_PIN_KERNELS", mode)
+        assert dispatch.worth_compiling(61) is want and dispatch.worth_compiling(10**6) is want
+        assert dispatch.compiles_for(61) is want and dispatch.compiles_for(10**6) is want
+    monkeypatch.delenv("ILC_PIN_KERNELS")
+    monkeypatch.setattr(dispatch, "_SOLVED", 0)
+    assert dispatch.worth_compiling(61) is False
+    monkeypatch.setattr(dispatch, "_ACTIVE", True)  # compiled already: the start-up is paid
+    assert dispatch.worth_compiling(61) is True
+    # a study's choice ignores the process's history
+    assert dispatch.compiles_for(dispatch.WORK_FROM) and not dispatch.compiles_for(dispatch.WORK_FROM - 1)

@@ -26,7 +26,7 @@ from . import norms as _norms
 from .calibration import apply_changes
 from .gains import AdaptiveGain, FixedGain, Gain, make_gain, paper_gain
 from .ik import IKSolver
-from .ik.kernels import worth_compiling
+from .ik.kernels import solved, worth_compiling
 from .ik.timed import solve_within_rates
 from .laws import Plan, make_law
 from .limits import RateBoxes, RateLimits, rate_violations
@@ -224,12 +224,14 @@ def solve_trial(
     """IK of every sample of one trial: ``(theta (N, nq), status counts, largest residual)``.
 
     Warm starts: from ``warm[j]`` (the same sample of the previous trial) when given, else from
-    the previous sample's solution (``theta0`` for the first sample). A trial of at least
-    :data:`~ilc_pin.ik.kernels.COMPILE_FROM` samples compiles the IK's kernels (once per process)
-    and an :class:`IKSolver` solves it at once (:meth:`IKSolver.solve_batch` with ``warm``,
-    :meth:`IKSolver.solve_path` without); a smaller one (and any other object with
-    ``solve(y, theta0)``) is solved sample by sample (:meth:`IKSolver.solve`: the same optimum,
-    without numba's start-up cost; :mod:`ilc_pin.ik.kernels.dispatch`). ``batched`` decides
+    the previous sample's solution (``theta0`` for the first sample). Where the process's work
+    repays the compiled kernels' start-up (:func:`~ilc_pin.ik.kernels.worth_compiling`:
+    :data:`~ilc_pin.ik.kernels.WORK_FROM` samples solved one by one, this trial's included),
+    the kernels are compiled (once per process) and an :class:`IKSolver` solves the trial at
+    once (:meth:`IKSolver.solve_batch` with ``warm``, :meth:`IKSolver.solve_path` without);
+    else (and for any other object with ``solve(y, theta0)``) it is solved sample by sample
+    (:meth:`IKSolver.solve`: the same optimum, without numba's start-up cost;
+    :mod:`ilc_pin.ik.kernels.dispatch`). ``batched`` decides
     instead when given (``True``: a process that runs many trials, a study's worker).
     """
     theta, status, residual = solve_samples(solver, y_des, warm, theta0, progress, batched)
@@ -251,6 +253,7 @@ def solve_samples(
         out = batch(y_des, warm if warm is not None else theta0, progress=progress)
         return out.theta, list(out.status), np.asarray(out.residual, dtype=float)
     results, prev = [], theta0
+    solved(n)
     for j in range(n):
         res = solver.solve(y_des[j], warm[j] if warm is not None else prev)
         results.append(res)

@@ -4,20 +4,22 @@ its floors and against the same learning run written with SciPy SLSQP.
 Three rows, each a set of whole processes (wall clock from ``fork`` to exit, the run directory
 written), run interleaved in a rotating order ``repeats`` times (medians reported):
 
-* ``ilc-pin --help`` against ``python -c "import pinocchio"`` (goal: at most 1.0x);
+* ``ilc-pin --help`` against ``python -c "import pinocchio"`` (goal: at most 0.5x);
 * ``ilc-pin run --max-trials 3`` (the paper's default run, 61 samples) against
-  ``python -c "import pinocchio, proxsuite"`` (goal: at most 2.5x);
+  ``python -c "import pinocchio, proxsuite"`` (goal: at most 1.5x);
 * ``ilc-pin run --samples 1221 --max-trials 4`` against ``python -m ilc_pin.bench.slsqp_ilc``
   (:mod:`ilc_pin.bench.slsqp_ilc`: the same run, IK by SciPy SLSQP with a finite-difference
-  Jacobian, the IK benchmark's ``slsqp``; goal: at least 20x faster), and against the same with
+  Jacobian, the IK benchmark's ``slsqp``; goal: at least 30x faster), and against the same with
   the analytic Jacobian (the benchmark's ``slsqp+jac``, a stronger peer than the goal's).
 
-The processes inherit the environment (``ILC_PIN_KERNELS`` included): the default is the
-product's rule (:mod:`ilc_pin.ik.kernels.dispatch`).
+The processes inherit the environment (``ILC_PIN_KERNELS`` included: the default is the
+product's rule, :mod:`ilc_pin.ik.kernels.dispatch`), with bytecode caching on as on a user's
+machine (``PYTHONDONTWRITEBYTECODE`` unset).
 """
 
 from __future__ import annotations
 
+import os
 import shutil
 import subprocess
 import sys
@@ -32,20 +34,20 @@ __all__ = ["ROWS", "bench_product", "format_product"]
 
 ROWS = (
     # (label, our command, the floor or peer, what the peer is, goal: "<=" ratio or ">=" speed-up)
-    ("ilc-pin --help", ["--help"], ["-c", "import pinocchio"], 'python -c "import pinocchio"', ("<=", 1.0)),
+    ("ilc-pin --help", ["--help"], ["-c", "import pinocchio"], 'python -c "import pinocchio"', ("<=", 0.5)),
     (
         "ilc-pin run --max-trials 3 (61 samples)",
         ["run", "--max-trials", "3", "--out", "{out}"],
         ["-c", "import pinocchio, proxsuite"],
         'python -c "import pinocchio, proxsuite"',
-        ("<=", 2.5),
+        ("<=", 1.5),
     ),
     (
         "ilc-pin run --samples 1221 --max-trials 4",
         ["run", "--samples", "1221", "--max-trials", "4", "--out", "{out}"],
         ["-m", "ilc_pin.bench.slsqp_ilc", "--samples", "1221", "--trials", "4", "--out", "{out}"],
         "the same ILC with SciPy SLSQP, finite-difference Jacobian (python -m ilc_pin.bench.slsqp_ilc)",
-        (">=", 20.0),
+        (">=", 30.0),
     ),
     (
         "ilc-pin run --samples 1221 --max-trials 4",
@@ -64,12 +66,21 @@ def _ilc_pin() -> list[str]:
     return [str(script)] if script.is_file() else [sys.executable, "-m", "ilc_pin.cli"]
 
 
+def _user_env() -> dict[str, str]:
+    """This environment as a user's Python sees it: with bytecode caching (a machine that sets
+    ``PYTHONDONTWRITEBYTECODE`` recompiles every module of every process, ~0.1 s for
+    ``ilc-pin run``; the untimed first round writes the caches)."""
+    env = dict(os.environ)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
+    return env
+
+
 def _time(argv: list[str], tmp: Path) -> float:
     out = tmp / "out"
     shutil.rmtree(out, ignore_errors=True)
     argv = [a.replace("{out}", str(out)) for a in argv]
     t0 = time.perf_counter()
-    done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_user_env())
     elapsed = time.perf_counter() - t0
     if done.returncode not in (0, 1):  # 1: a run that stopped at its trial cap, as asked
         raise RuntimeError(f"{' '.join(argv)} exited with {done.returncode}: {done.stderr.decode()[-300:]}")

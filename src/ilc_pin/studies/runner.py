@@ -9,10 +9,11 @@ per task. Each row then builds its twin (:meth:`StudyDesign.twin`), a fresh
 until the stopping rule says stop: a row's result depends on its row only, not on the rows a
 worker ran before it (the test compares 1 worker, 2 workers and this process row by row).
 
-Every trial runs the compiled batched IK (:meth:`~ilc_pin.ik.IKSolver.solve_path` /
-:meth:`~ilc_pin.ik.IKSolver.solve_batch`, whatever the trial's size): numba's start-up (~0.5 s)
-is paid once per worker and a study runs thousands of trials (the planar arm's 61-sample run:
-26 ms instead of 155 ms sample by sample in numpy).
+Every trial of a study runs the compiled batched IK (:meth:`~ilc_pin.ik.IKSolver.solve_path` /
+:meth:`~ilc_pin.ik.IKSolver.solve_batch`, whatever the trial's size) when the study's work, rows
+x trials x samples at most, repays numba's start-up (~0.5 s, once per worker:
+:func:`~ilc_pin.ik.kernels.compiles_for`), else every trial runs the numpy single-sample IK: one
+choice for the whole study, so a row's result never depends on the rows before it.
 
 A row's result (:func:`run_row`) is a flat dict, one column each: see :data:`COLUMNS`.
 """
@@ -34,7 +35,7 @@ from ..dynamics import ServoPlant
 from ..files import to_jsonable
 from ..gains import FixedGain
 from ..ik import IKSolver
-from ..ik.kernels import activate
+from ..ik.kernels import activate, compiles_for
 from ..ilc import Learner
 from ..norms import NORMS
 from ..plant import KinematicPlant, NoisyPlant
@@ -88,6 +89,7 @@ class StudyContext:
     design: StudyDesign
     parameters: list[Parameter]
     wear_model: Robot  # the nominal with the URDF's bounds (the twins are made from it)
+    batched: bool = True  # every trial on the compiled batched IK (the study's work decides)
 
     @classmethod
     def build(cls, spec: dict[str, Any]) -> StudyContext:
@@ -103,7 +105,8 @@ class StudyContext:
         )
         with tempfile.TemporaryDirectory(prefix="ilc-pin-study-") as tmp:
             exp = build_experiment(merge(spec["settings"]), Path(tmp))
-        return cls(exp, design, chain_parameters(exp.actual), exp.actual)
+        work = design.size * exp.max_trials * len(exp.reference)  # at most, in samples
+        return cls(exp, design, chain_parameters(exp.actual), exp.actual, compiles_for(work))
 
 
 _CONTEXTS: dict[str, StudyContext] = {}
@@ -119,7 +122,8 @@ def context(spec: dict[str, Any]) -> StudyContext:
     if ctx is None:
         t0 = time.perf_counter()
         ctx = StudyContext.build(spec)
-        activate()  # numba's start-up, once per process: a study runs thousands of trials
+        if ctx.batched:
+            activate()  # numba's start-up, once per process: a study runs thousands of trials
         _CONTEXTS.clear()  # one study at a time per worker: drop a previous study's models
         _CONTEXTS[key] = ctx
         _BUILDS += 1
@@ -148,7 +152,7 @@ def run_row(ctx: StudyContext, row: Row, twin: Robot | None = None) -> dict[str,
         theta0=exp.start,
         law=row.law,
         noisy=row.noise > 0,
-        batched=True,
+        batched=ctx.batched,
         timing=exp.timing,
     )
     while learner.stop is None:

@@ -11,13 +11,27 @@ sample). :func:`activate` imports numba and swaps every kernel for its ``numba.n
 to them, so that compiled kernels call compiled kernels and the solvers call them without a
 wrapper (a module imported later calls them through its :class:`Kernel`).
 
-Measured on this 2-core machine (``ilc-pin bench --product`` has the whole-process figures):
-importing numba costs about 0.26 s, loading the cached kernels of a trial another 0.25 s (about
-0.2 s for numba's first load, then 3-12 ms per kernel) and the batched IK's scipy.sparse 0.14 s,
-against about 250 us saved per sample and trial (the compiled batched IK, ~50 us, against the
-numpy single-sample IK, ~300 us, on the planar 4-link arm). So a trial of ``n`` samples compiles
-when ``n >= COMPILE_FROM`` (:func:`worth_compiling`), or always with
-``ILC_PIN_KERNELS=compiled``; ``ILC_PIN_KERNELS=numpy`` never compiles.
+The choice is the process's, by its work: compiling pays once per process (numba's cached
+machine code: about 0.3-0.6 s of start-up, the batched IK's scipy.sparse another 0.14 s) and
+saves on every sample after it (the compiled batched IK ~50 us a sample against ~150 us for the
+numpy single-sample IK on the planar 4-link arm, ``ilc-pin bench``). So a trial runs the
+compiled batched IK (:func:`worth_compiling`) when
+
+* the kernels are compiled already (the start-up is paid), or
+* the process's work is large: the samples it solved one by one so far (:func:`solved`,
+  counted as it goes) with this trial's reach :data:`WORK_FROM`. This is the rent-or-buy rule:
+  a process compiles once the numpy IK has cost it about what compiling costs, so it never pays
+  much more than twice the better choice's start-up; a process that keeps solving small trials
+  (``ilc-pin reproduce``'s sweeps) compiles early in its work, a small run (``ilc-pin run``'s
+  default, a few hundred samples; the 1221-sample figure-eight's 4 trials) never pays numba.
+
+Where the work is known up front, :func:`compiles_for` decides once for all of it (a study:
+rows x trials x samples).
+
+``ILC_PIN_KERNELS=compiled`` compiles for every trial, ``ILC_PIN_KERNELS=numpy`` never
+(``ilc-pin bench --kernels`` times the three side by side). Which kernels solve a trial changes
+its optimum only within the IK's tolerances (``tests/test_numpy_ik.py``; a command file read
+back is checked by its SHA-256, not re-planned: :meth:`ilc_pin.ilc.Learner.replace_planned`).
 """
 
 from __future__ import annotations
@@ -26,11 +40,15 @@ import os
 import sys
 from collections.abc import Callable
 
-__all__ = ["COMPILE_FROM", "Kernel", "activate", "active", "kernel", "worth_compiling"]
+__all__ = ["WORK_FROM", "Kernel", "activate", "active", "compiles_for", "kernel", "solved", "worth_compiling"]
 
-COMPILE_FROM = 600
-"""Samples per trial from which a trial runs the compiled batched IK: about 0.65 s of start-up
-against ~250 us saved per sample and trial, over the 3-5 trials of a typical run."""
+WORK_FROM = 6000
+"""Samples a process solves one by one before its next trial compiles: ~0.75 s of the numpy
+single-sample IK (~125 us a sample on the planar 4-link arm), about the compiled kernels'
+start-up (~0.75 s with scipy.sparse, which then save ~100 us a sample; ``scripts/bench_kernels.py``
+measured both on 2026-12-18)."""
+
+_SOLVED = 0  # samples this process solved with the numpy single-sample IK
 
 _KERNELS: list[Kernel] = []
 _ACTIVE = False
@@ -70,15 +88,36 @@ def active() -> bool:
     return _ACTIVE
 
 
+def _mode() -> str:
+    return os.environ.get("ILC_PIN_KERNELS", "auto").strip().lower()
+
+
 def worth_compiling(samples: int) -> bool:
-    """Whether a trial of ``samples`` samples should run the compiled batched IK (see the module
-    docstring; ``ILC_PIN_KERNELS=compiled`` / ``numpy`` decide for every trial)."""
-    mode = os.environ.get("ILC_PIN_KERNELS", "auto").strip().lower()
-    if mode == "compiled":
-        return True
-    if mode == "numpy":
-        return False
-    return samples >= COMPILE_FROM
+    """Whether a trial of ``samples`` samples should run the compiled batched IK in this process:
+    see the module docstring (``ILC_PIN_KERNELS=compiled`` / ``numpy`` decide for every
+    trial)."""
+    mode = _mode()
+    if mode in ("compiled", "numpy"):
+        return mode == "compiled"
+    return _ACTIVE or _SOLVED + samples >= WORK_FROM
+
+
+def compiles_for(work: int) -> bool:
+    """Whether a process that will solve ``work`` samples, known up front (a study's rows x
+    trials x samples), should compile for all of them: ``work >= WORK_FROM``, unless
+    ``ILC_PIN_KERNELS`` decides. A function of the work only, not of what the process did
+    before (a study's rows must not depend on the rows a worker ran before them)."""
+    mode = _mode()
+    if mode in ("compiled", "numpy"):
+        return mode == "compiled"
+    return work >= WORK_FROM
+
+
+def solved(samples: int) -> None:
+    """Count ``samples`` solved by the numpy single-sample IK in this process (the work
+    :func:`worth_compiling` weighs)."""
+    global _SOLVED
+    _SOLVED += samples
 
 
 def _jit(py: Callable) -> Callable:
