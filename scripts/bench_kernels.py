@@ -2,8 +2,9 @@
 """The kernel choice, whole processes side by side: each workload under the default rule, under
 ``ILC_PIN_KERNELS=compiled`` and under ``ILC_PIN_KERNELS=numpy``.
 
-The three run in turn (default, compiled, numpy, default, ...) after one warm-up round (numba's
-cache and the OS's file cache filled); reported: the median wall time of each over ``--repeats``
+The three run in turn, in a rotating order (a process that follows numba's start-up runs
+slower: the memory it freed), after one warm-up round (numba's cache and the OS's file cache
+filled); reported: the median wall time of each over ``--repeats``
 rounds and the default's ratio to the better of the other two (the bar of issue 25: at most
 1.15). Workloads (``--only NAME,...``):
 
@@ -76,8 +77,10 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench-kernels-") as tmp:
         for name in names:
             walls: dict[str, list[float]] = {m: [] for m in MODES}
+            modes = list(MODES.items())
             for r in range(a.repeats + 1):
-                for m, env in MODES.items():
+                k = r % len(modes)  # a rotating order: each mode after each other in turn
+                for m, env in modes[k:] + modes[:k]:
                     w = _once(WORKLOADS[name], env, Path(tmp))
                     if r:  # round 0 is the warm-up
                         walls[m].append(w)
