@@ -463,39 +463,27 @@ def test_kernels_compile_on_demand_only():
 
 
 def test_the_work_decides_when_to_compile(monkeypatch):
-    """Rent or buy: trials run numpy until the samples solved one by one (counted by
-    solve_samples) reach WORK_FROM; compiled kernels or ILC_PIN_KERNELS decide at once; a
-    study's choice is a function of its work only."""
-    from ilc_pin.bundled import bundled_urdf
-    from ilc_pin.ik import IKSolver
-    from ilc_pin.ilc import solve_samples
-    from ilc_pin.robot import load_robot
-    from ilc_pin.task import PlanarTask
-    from ilc_pin.trajectory import figure_eight
-
+    """Rent or buy, by the run's own work: a trial compiles once the samples of its run's trials
+    so far and its own reach WORK_FROM (so a resumed run chooses as the uninterrupted one), or
+    within a declared workload (reproduce's sweeps); ILC_PIN_KERNELS decides at once."""
     monkeypatch.delenv("ILC_PIN_KERNELS", raising=False)
-    monkeypatch.setattr(dispatch, "_ACTIVE", False)
-    monkeypatch.setattr(dispatch, "_SOLVED", 0)
-    assert not dispatch.worth_compiling(61) and dispatch.worth_compiling(dispatch.WORK_FROM)
-    # solve_samples counts what it solves one by one (and only then)
-    solver = IKSolver(load_robot(bundled_urdf("planar_4link_nominal"), "tool"), PlanarTask())
-    ref = figure_eight()
-    solve_samples(solver, ref, None, np.full(4, 1e-3), batched=False)
-    assert dispatch._SOLVED == len(ref)
-    # the trial that brings the count to WORK_FROM is the first to compile
-    done = 1  # trials solved one by one
-    while not dispatch.worth_compiling(len(ref)):
-        dispatch.solved(len(ref))
-        done += 1
-    assert done * len(ref) < dispatch.WORK_FROM <= (done + 1) * len(ref)
+    work = dispatch.WORK_FROM
+    assert dispatch.forced() is None
+    assert not dispatch.worth_compiling(61) and dispatch.worth_compiling(work)
+    assert dispatch.worth_compiling(61, done=work - 61) and not dispatch.worth_compiling(61, done=work - 62)
+    # the 1221-sample figure-eight: trials 1-4 in numpy, trial 5 compiled
+    assert [dispatch.worth_compiling(1221, done=1221 * k) for k in range(5)] == [False] * 4 + [True]
+    with dispatch.expecting(work):
+        assert dispatch.worth_compiling(61)
+        with dispatch.expecting(10):  # a smaller declaration inside keeps the larger one
+            assert dispatch.worth_compiling(61)
+        assert dispatch.worth_compiling(61)
+    assert not dispatch.worth_compiling(61)  # the declaration ends with its block
     for mode, want in (("numpy", False), ("compiled", True)):
-        monkeypatch.setenv("ILC_PIN_KERNELS", mode)
+        monkeypatch.setenv("ILC_PIN_KERNELS", f" {mode.upper()} ")
+        assert dispatch.forced() == mode
         assert dispatch.worth_compiling(61) is want and dispatch.worth_compiling(10**6) is want
-        assert dispatch.compiles_for(61) is want and dispatch.compiles_for(10**6) is want
-    monkeypatch.delenv("ILC_PIN_KERNELS")
-    monkeypatch.setattr(dispatch, "_SOLVED", 0)
-    assert dispatch.worth_compiling(61) is False
-    monkeypatch.setattr(dispatch, "_ACTIVE", True)  # compiled already: the start-up is paid
-    assert dispatch.worth_compiling(61) is True
-    # a study's choice ignores the process's history
-    assert dispatch.compiles_for(dispatch.WORK_FROM) and not dispatch.compiles_for(dispatch.WORK_FROM - 1)
+        with dispatch.expecting(10**6):
+            assert dispatch.worth_compiling(61) is want
+    monkeypatch.setenv("ILC_PIN_KERNELS", "auto")
+    assert dispatch.forced() is None and not dispatch.worth_compiling(61)

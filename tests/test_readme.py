@@ -178,13 +178,14 @@ def test_the_papers_numbers_table_is_what_the_package_computes():
 
 def test_the_performance_table_is_the_recorded_run_its_ratios_computed_from_its_times():
     rows = README.table("| what | ilc_pin | peer |")
-    assert len(rows) == 6
+    assert len(rows) == 7
     for row in rows:
         ours, theirs = (float(row[k].split()[0]) for k in ("ilc_pin", "peer's time"))
         ratio = float(row["ratio"].split("x")[0])  # "23.4x faster": theirs / ours; "0.20x": ours / theirs
         computed = theirs / ours if row["ratio"].endswith("faster") else ours / theirs
         assert abs(computed - ratio) <= 0.051 * max(1.0, ratio / 10), (row, computed)
-    assert "2026-12-16" in README.section("Performance")  # dated
+    section = README.section("Performance")
+    assert "2026-12-16" in section and "2026-12-18" in section  # dated (the IK, the processes)
 
 
 @pytest.mark.slow

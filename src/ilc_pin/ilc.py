@@ -26,7 +26,7 @@ from . import norms as _norms
 from .calibration import apply_changes
 from .gains import AdaptiveGain, FixedGain, Gain, make_gain, paper_gain
 from .ik import IKSolver
-from .ik.kernels import solved, worth_compiling
+from .ik.kernels import worth_compiling
 from .ik.timed import solve_within_rates
 from .laws import Plan, make_law
 from .limits import RateBoxes, RateLimits, rate_violations
@@ -224,9 +224,9 @@ def solve_trial(
     """IK of every sample of one trial: ``(theta (N, nq), status counts, largest residual)``.
 
     Warm starts: from ``warm[j]`` (the same sample of the previous trial) when given, else from
-    the previous sample's solution (``theta0`` for the first sample). Where the process's work
-    repays the compiled kernels' start-up (:func:`~ilc_pin.ik.kernels.worth_compiling`:
-    :data:`~ilc_pin.ik.kernels.WORK_FROM` samples solved one by one, this trial's included),
+    the previous sample's solution (``theta0`` for the first sample). Where the work repays the
+    compiled kernels' start-up (:func:`~ilc_pin.ik.kernels.worth_compiling`: a trial of
+    :data:`~ilc_pin.ik.kernels.WORK_FROM` samples, or a process that declared that much work),
     the kernels are compiled (once per process) and an :class:`IKSolver` solves the trial at
     once (:meth:`IKSolver.solve_batch` with ``warm``, :meth:`IKSolver.solve_path` without);
     else (and for any other object with ``solve(y, theta0)``) it is solved sample by sample
@@ -245,15 +245,18 @@ def solve_samples(
     theta0: np.ndarray | None,
     progress: Progress | None = None,
     batched: bool | None = None,
+    done: int = 0,
 ) -> tuple[np.ndarray, list[str], np.ndarray]:
-    """:func:`solve_trial` sample by sample: ``(theta (N, nq), statuses (N), residuals (N,))``."""
+    """:func:`solve_trial` sample by sample: ``(theta (N, nq), statuses (N), residuals (N,))``;
+    ``done``: the samples of the run's trials before this one (the work
+    :func:`~ilc_pin.ik.kernels.worth_compiling` weighs)."""
     n = len(y_des)
     batch = getattr(solver, "solve_batch" if warm is not None else "solve_path", None)
-    if batch is not None and (worth_compiling(n) if batched is None else batched):  # compiled on first call
+    compiled = worth_compiling(n, done) if batched is None else batched  # compiled on first call
+    if batch is not None and compiled:
         out = batch(y_des, warm if warm is not None else theta0, progress=progress)
         return out.theta, list(out.status), np.asarray(out.residual, dtype=float)
     results, prev = [], theta0
-    solved(n)
     for j in range(n):
         res = solver.solve(y_des[j], warm[j] if warm is not None else prev)
         results.append(res)
@@ -285,7 +288,8 @@ class Learner:
         plateau: the plateau rule's fraction (the best error of the last 3 trials must be this
             much below the best before them), ``None`` for no plateau rule.
         batched: solve each trial with the compiled batched IK (``True``), sample by sample
-            (``False``), or by the trial's size (``None``: :func:`solve_trial`).
+            (``False``), or by the run's work (``None``: the samples of its trials so far and this
+            one's, :func:`~ilc_pin.ik.kernels.worth_compiling`).
         max_step: the trust region between trials [rad or m]: no joint of a command moves, at any
             sample, farther than this from the previous trial's (:mod:`ilc_pin.trust`, whose
             :data:`~ilc_pin.trust.DEFAULT_MAX_STEP` ``ilc-pin run`` uses); ``None``: no bound
@@ -397,7 +401,10 @@ class Learner:
         """The IK of ``y_des`` as :meth:`plan` solves it: ``(theta (N, nq), statuses, residuals)``,
         unwrapped, within ``max_step`` of the last trial's command and inside the rate limits of a
         timed run (:attr:`untimed` keeps the solution before the rates)."""
-        theta, status, residual = solve_samples(solver, y_des, warm, self.theta0, progress, self.batched)
+        done = len(self.trials) * len(y_des)  # the run's own work so far: a resumed run chooses alike
+        theta, status, residual = solve_samples(
+            solver, y_des, warm, self.theta0, progress, self.batched, done
+        )
         robot = self.solver.robot
         if robot.continuous:  # no 2 pi jump between neighbouring samples
             theta = robot.unwrap(theta)

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import TextIO
 
 from ..files import ensure_dir, to_jsonable, write_json_atomic
+from ..ik.kernels import expecting
 from ..paper import experiments as paper
 
 __all__ = ["add_arguments", "run"]
@@ -147,6 +148,8 @@ def _eq5(ctx: Context | None = None) -> tuple[object, list[str]]:
 FAST_FIG3C = (0.25, 0.5, 0.75, 0.95, 1.0, 1.25, 1.5, 1.75, 2.0)
 FAST_FIG5 = (0.5, 1.0, 1.5, 2.0)
 FAST_ARIMOTO = (0.05, 0.1, 1.0, 2.0)
+REPRODUCE_WORK = 50_000
+"""About the samples the sweeps solve (a count, not a bound): enough for the compiled IK."""
 
 
 def _fig3c(ctx: Context | None = None) -> tuple[object, list[str]]:
@@ -315,15 +318,18 @@ def run(args: argparse.Namespace) -> int:
     ctx = Context(out=out, fast=bool(getattr(args, "fast", False)))
     total = time.perf_counter()
     timings: dict[str, float] = {}
-    for k, (key, title, fn) in enumerate(EXPERIMENTS, start=1):
-        print(f"[{k}/{len(EXPERIMENTS)}] {title}", flush=True)
-        start = time.perf_counter()
-        data, lines = fn(ctx)
-        ctx.results[key] = to_jsonable(data)
-        for line in lines:
-            print("    " + line)
-        timings[key] = time.perf_counter() - start
-        print(f"    ({timings[key]:.2f} s)", flush=True)
+    # the sweeps are many small runs (Fig. 5 alone: 2 x 40 gains x 2-40 trials x 61 samples,
+    # ~5e4 samples): the compiled IK from the first trial (ilc_pin.ik.kernels.dispatch)
+    with expecting(REPRODUCE_WORK):
+        for k, (key, title, fn) in enumerate(EXPERIMENTS, start=1):
+            print(f"[{k}/{len(EXPERIMENTS)}] {title}", flush=True)
+            start = time.perf_counter()
+            data, lines = fn(ctx)
+            ctx.results[key] = to_jsonable(data)
+            for line in lines:
+                print("    " + line)
+            timings[key] = time.perf_counter() - start
+            print(f"    ({timings[key]:.2f} s)", flush=True)
     path = write_json_atomic(out / "reproduce.json", ctx.results)
     from ..paper import report
 

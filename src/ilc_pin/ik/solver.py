@@ -388,10 +388,8 @@ class IKSolver:
         """Convergence at ``p`` (``||r|| <= tol`` known) after the step from ``previous``: a step
         below ``step_tol``, or the projected Lagrangian gradient below ``kkt_tol`` with the QP's
         multipliers, or (those being the previous iterate's) with least-squares ones."""
-        # max |.| in Python: the step and the Lagrangian gradient are finite (the iterates are;
-        # ProxSuite's multipliers are those of a solved QP)
-        step_tol = self.step_tol
-        if all(abs(a - b) <= step_tol for a, b in zip(p.theta.tolist(), previous.tolist(), strict=True)):
+        # max |.| in Python: the step and the Lagrangian gradient are finite (as the iterates)
+        if max(abs(a - b) for a, b in zip(p.theta.tolist(), previous.tolist(), strict=True)) <= self.step_tol:
             return True
         grad = self._gradient(p)
         lagr = grad + p.jac.T.dot(mult)

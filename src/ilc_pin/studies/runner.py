@@ -10,10 +10,10 @@ until the stopping rule says stop: a row's result depends on its row only, not o
 worker ran before it (the test compares 1 worker, 2 workers and this process row by row).
 
 Every trial of a study runs the compiled batched IK (:meth:`~ilc_pin.ik.IKSolver.solve_path` /
-:meth:`~ilc_pin.ik.IKSolver.solve_batch`, whatever the trial's size) when the study's work, rows
-x trials x samples at most, repays numba's start-up (~0.5 s, once per worker:
-:func:`~ilc_pin.ik.kernels.compiles_for`), else every trial runs the numpy single-sample IK: one
-choice for the whole study, so a row's result never depends on the rows before it.
+:meth:`~ilc_pin.ik.IKSolver.solve_batch`, whatever the trial's size): numba's start-up (~0.7 s)
+is paid once per worker and a study runs thousands of trials. ``ILC_PIN_KERNELS=numpy`` runs
+every trial on the numpy single-sample IK instead. One choice for the whole study, so a row's
+result never depends on the rows before it.
 
 A row's result (:func:`run_row`) is a flat dict, one column each: see :data:`COLUMNS`.
 """
@@ -35,7 +35,7 @@ from ..dynamics import ServoPlant
 from ..files import to_jsonable
 from ..gains import FixedGain
 from ..ik import IKSolver
-from ..ik.kernels import activate, compiles_for
+from ..ik.kernels import activate, forced
 from ..ilc import Learner
 from ..norms import NORMS
 from ..plant import KinematicPlant, NoisyPlant
@@ -89,7 +89,7 @@ class StudyContext:
     design: StudyDesign
     parameters: list[Parameter]
     wear_model: Robot  # the nominal with the URDF's bounds (the twins are made from it)
-    batched: bool = True  # every trial on the compiled batched IK (the study's work decides)
+    batched: bool = True  # every trial on the compiled batched IK (unless ILC_PIN_KERNELS=numpy)
 
     @classmethod
     def build(cls, spec: dict[str, Any]) -> StudyContext:
@@ -105,8 +105,7 @@ class StudyContext:
         )
         with tempfile.TemporaryDirectory(prefix="ilc-pin-study-") as tmp:
             exp = build_experiment(merge(spec["settings"]), Path(tmp))
-        work = design.size * exp.max_trials * len(exp.reference)  # at most, in samples
-        return cls(exp, design, chain_parameters(exp.actual), exp.actual, compiles_for(work))
+        return cls(exp, design, chain_parameters(exp.actual), exp.actual, forced() != "numpy")
 
 
 _CONTEXTS: dict[str, StudyContext] = {}

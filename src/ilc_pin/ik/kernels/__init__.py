@@ -5,7 +5,7 @@ and :mod:`.predict` (warm-start predictors of :mod:`ilc_pin.ik.batch` and
 :mod:`ilc_pin.ik.path`). Arrays in, arrays out; see :mod:`.linalg` for why they exist and how
 numba caches them."""
 
-from .dispatch import WORK_FROM, activate, active, compiles_for, solved, worth_compiling
+from .dispatch import WORK_FROM, activate, active, expecting, forced, worth_compiling
 from .linalg import convex_on_null_space, lagrangian_hessians, ls_multipliers, ls_stationarity
 from .predict import face_step, path_step, predict_steps
 from .rounds import (
@@ -26,11 +26,12 @@ __all__ = [
     "active",
     "advance",
     "blocks_ok",
-    "compiles_for",
     "converged",
     "convex_on_null_space",
+    "expecting",
     "face_guesses",
     "face_step",
+    "forced",
     "held_blocks",
     "lagrangian_hessians",
     "ls_multipliers",
@@ -39,6 +40,5 @@ __all__ = [
     "predict_steps",
     "round_blocks",
     "round_end",
-    "solved",
     "worth_compiling",
 ]

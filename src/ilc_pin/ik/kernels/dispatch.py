@@ -11,44 +11,46 @@ sample). :func:`activate` imports numba and swaps every kernel for its ``numba.n
 to them, so that compiled kernels call compiled kernels and the solvers call them without a
 wrapper (a module imported later calls them through its :class:`Kernel`).
 
-The choice is the process's, by its work: compiling pays once per process (numba's cached
-machine code: about 0.3-0.6 s of start-up, the batched IK's scipy.sparse another 0.14 s) and
-saves on every sample after it (the compiled batched IK ~50 us a sample against ~150 us for the
-numpy single-sample IK on the planar 4-link arm, ``ilc-pin bench``). So a trial runs the
-compiled batched IK (:func:`worth_compiling`) when
+The choice is by the work: compiling pays once per process (numba's cached machine code:
+about 0.3-0.6 s of start-up, the batched IK's scipy.sparse another 0.14 s) and saves on every
+sample after it (the compiled batched IK ~50 us a sample against ~130 us for the numpy
+single-sample IK on the planar 4-link arm). So a trial runs the compiled batched IK
+(:func:`worth_compiling`) when the work reaches :data:`WORK_FROM` samples:
 
-* the kernels are compiled already (the start-up is paid), or
-* the process's work is large: the samples it solved one by one so far (:func:`solved`,
-  counted as it goes) with this trial's reach :data:`WORK_FROM`. This is the rent-or-buy rule:
-  a process compiles once the numpy IK has cost it about what compiling costs, so it never pays
-  much more than twice the better choice's start-up; a process that keeps solving small trials
-  (``ilc-pin reproduce``'s sweeps) compiles early in its work, a small run (``ilc-pin run``'s
-  default, a few hundred samples; the 1221-sample figure-eight's 4 trials) never pays numba.
+* a run's own work: the samples of its trials before this one and this trial's. This is the
+  rent-or-buy rule (compile once the numpy IK has cost about what compiling costs, so a run
+  never pays much more than twice the better choice's start-up), counted from the run's own
+  trials, not from the process's history, so a resumed run chooses as the uninterrupted one did
+  (and plans the same joints): a small run (``ilc-pin run``'s default, a few hundred samples; the
+  1221-sample figure-eight's 4 trials) never pays numba;
+* the work a process declares up front (:func:`expecting`: ``ilc-pin reproduce``'s sweeps of
+  small runs, ~5e4 samples), from its first trial on.
 
-Where the work is known up front, :func:`compiles_for` decides once for all of it (a study:
-rows x trials x samples).
+A study compiles on every worker (:mod:`ilc_pin.studies.runner`: thousands of trials).
 
 ``ILC_PIN_KERNELS=compiled`` compiles for every trial, ``ILC_PIN_KERNELS=numpy`` never
-(``ilc-pin bench --kernels`` times the three side by side). Which kernels solve a trial changes
-its optimum only within the IK's tolerances (``tests/test_numpy_ik.py``; a command file read
-back is checked by its SHA-256, not re-planned: :meth:`ilc_pin.ilc.Learner.replace_planned`).
+(:func:`forced`; ``scripts/bench_kernels.py`` times the three side by side). Which kernels
+solve a trial changes its optimum only within the IK's tolerances (``tests/test_numpy_ik.py``;
+a command file read back is checked by its SHA-256, not re-planned:
+:meth:`ilc_pin.ilc.Learner.replace_planned`).
 """
 
 from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 
-__all__ = ["WORK_FROM", "Kernel", "activate", "active", "compiles_for", "kernel", "solved", "worth_compiling"]
+__all__ = ["Kernel", "WORK_FROM", "activate", "active", "expecting", "forced", "kernel", "worth_compiling"]
 
 WORK_FROM = 6000
-"""Samples a process solves one by one before its next trial compiles: ~0.75 s of the numpy
-single-sample IK (~125 us a sample on the planar 4-link arm), about the compiled kernels'
-start-up (~0.75 s with scipy.sparse, which then save ~100 us a sample; ``scripts/bench_kernels.py``
-measured both on 2026-12-18)."""
+"""Samples of work from which a trial compiles: ~0.75 s of the numpy single-sample IK (~130 us
+a sample on the planar 4-link arm), about the compiled kernels' start-up (~0.75 s with
+scipy.sparse, which then save ~100 us a sample; ``scripts/bench_kernels.py`` measured both on
+2026-12-18)."""
 
-_SOLVED = 0  # samples this process solved with the numpy single-sample IK
+_EXPECTED = 0  # the work this process declared (expecting), in samples
 
 _KERNELS: list[Kernel] = []
 _ACTIVE = False
@@ -88,36 +90,34 @@ def active() -> bool:
     return _ACTIVE
 
 
-def _mode() -> str:
-    return os.environ.get("ILC_PIN_KERNELS", "auto").strip().lower()
+def forced() -> str | None:
+    """``"compiled"`` or ``"numpy"`` when ``ILC_PIN_KERNELS`` decides for every trial, else
+    ``None`` (the work decides)."""
+    mode = os.environ.get("ILC_PIN_KERNELS", "auto").strip().lower()
+    return mode if mode in ("compiled", "numpy") else None
 
 
-def worth_compiling(samples: int) -> bool:
-    """Whether a trial of ``samples`` samples should run the compiled batched IK in this process:
-    see the module docstring (``ILC_PIN_KERNELS=compiled`` / ``numpy`` decide for every
-    trial)."""
-    mode = _mode()
-    if mode in ("compiled", "numpy"):
+def worth_compiling(samples: int, done: int = 0) -> bool:
+    """Whether a trial of ``samples`` samples, after ``done`` samples of its run's earlier
+    trials, should run the compiled batched IK: ``done + samples`` or the work the process
+    declared (:func:`expecting`) reaches :data:`WORK_FROM`, unless ``ILC_PIN_KERNELS`` decides."""
+    mode = forced()
+    if mode is not None:
         return mode == "compiled"
-    return _ACTIVE or _SOLVED + samples >= WORK_FROM
+    return max(_EXPECTED, done + samples) >= WORK_FROM
 
 
-def compiles_for(work: int) -> bool:
-    """Whether a process that will solve ``work`` samples, known up front (a study's rows x
-    trials x samples), should compile for all of them: ``work >= WORK_FROM``, unless
-    ``ILC_PIN_KERNELS`` decides. A function of the work only, not of what the process did
-    before (a study's rows must not depend on the rows a worker ran before them)."""
-    mode = _mode()
-    if mode in ("compiled", "numpy"):
-        return mode == "compiled"
-    return work >= WORK_FROM
-
-
-def solved(samples: int) -> None:
-    """Count ``samples`` solved by the numpy single-sample IK in this process (the work
-    :func:`worth_compiling` weighs)."""
-    global _SOLVED
-    _SOLVED += samples
+@contextmanager
+def expecting(samples: int) -> Iterator[None]:
+    """Within the block, this process expects to solve about ``samples`` samples (a sweep of
+    many small runs): :func:`worth_compiling` weighs that work from the first trial on."""
+    global _EXPECTED
+    before = _EXPECTED
+    _EXPECTED = max(before, int(samples))
+    try:
+        yield
+    finally:
+        _EXPECTED = before
 
 
 def _jit(py: Callable) -> Callable:
