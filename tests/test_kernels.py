@@ -487,3 +487,56 @@ def test_the_work_decides_when_to_compile(monkeypatch):
             assert dispatch.worth_compiling(61) is want
     monkeypatch.setenv("ILC_PIN_KERNELS", "auto")
     assert dispatch.forced() is None and not dispatch.worth_compiling(61)
+
+
+def test_an_unknown_kernel_mode_is_refused_before_anything_runs(monkeypatch, tmp_path, capsys):
+    """A typo in ILC_PIN_KERNELS must not pass for a choice: the library raises, the CLI refuses
+    in one line (exit 2) before it writes anything; the modes' case does not matter."""
+    import importlib
+
+    from ilc_pin.errors import ConfigurationError
+
+    cli = importlib.import_module("ilc_pin.cli.main")
+    assert cli.KERNEL_MODES == dispatch.MODES
+    monkeypatch.setenv("ILC_PIN_KERNELS", "compield")
+    with pytest.raises(ConfigurationError, match="compield"):
+        dispatch.forced()
+    out = tmp_path / "run"
+    assert cli.main(["run", "--max-trials", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "ILC_PIN_KERNELS='compield'" in err and "auto, compiled, numpy" in err
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+    monkeypatch.setenv("ILC_PIN_KERNELS", "NumPy")
+    assert dispatch.forced() == "numpy"
+
+
+def test_reproduce_declares_its_work_and_a_study_compiles_unless_told_numpy(monkeypatch, tmp_path):
+    """What the CLI page says of `auto`: reproduce's experiments run inside a declared workload
+    (their small trials compile), which ends with it; a study's workers compile unless
+    ILC_PIN_KERNELS=numpy."""
+    import argparse
+    import importlib
+
+    from ilc_pin.paper import report
+    from ilc_pin.runs.settings import merge
+    from ilc_pin.studies.design import StudyDesign
+    from ilc_pin.studies.runner import StudyContext, make_spec
+
+    monkeypatch.delenv("ILC_PIN_KERNELS", raising=False)
+    reproduce = importlib.import_module("ilc_pin.cli.reproduce")
+    seen = []
+
+    def probe(ctx):
+        seen.append(dispatch.worth_compiling(61))
+        return {}, []
+
+    monkeypatch.setattr(reproduce, "EXPERIMENTS", [("probe", "the kernel choice inside reproduce", probe)])
+    monkeypatch.setattr(report, "write_report", lambda out, *a, **k: out / "REPORT.md")
+    parser = argparse.ArgumentParser()
+    reproduce.add_arguments(parser)
+    assert reproduce.run(parser.parse_args(["--out", str(tmp_path / "rep")])) == 0
+    assert seen == [True] and not dispatch.worth_compiling(61)
+    spec = make_spec(merge({"max_trials": 2}), StudyDesign(1, 0.005, 0.0, 7, (1.0,), ("paper",), (0.0,)))
+    assert StudyContext.build(spec).batched is True
+    monkeypatch.setenv("ILC_PIN_KERNELS", "numpy")
+    assert StudyContext.build(spec).batched is False

@@ -73,6 +73,11 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+KERNEL_MODES = ("auto", "compiled", "numpy")
+"""``ilc_pin.ik.kernels.dispatch.MODES``, checked here before any sub-command runs (importing
+the IK would cost ``--help`` Pinocchio)."""
+
+
 def _command(argv: Sequence[str]) -> str | None:
     """The sub-command ``argv`` names (its first word that is one), if any."""
     return next((word for word in argv if word in COMMANDS), None)
@@ -86,6 +91,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, usage errors
         return int(exc.code or 0)
+    kernels = os.environ.get("ILC_PIN_KERNELS")
+    if kernels is not None and kernels.strip().lower() not in KERNEL_MODES:  # before anything runs
+        expected = ", ".join(KERNEL_MODES)
+        print(f"ilc-pin: error: ILC_PIN_KERNELS={kernels!r}: expected one of {expected}", file=sys.stderr)
+        return 2
     try:
         return int(args._run(args))
     except IlcPinError as exc:

@@ -42,7 +42,17 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 
-__all__ = ["Kernel", "WORK_FROM", "activate", "active", "expecting", "forced", "kernel", "worth_compiling"]
+__all__ = [
+    "Kernel",
+    "MODES",
+    "WORK_FROM",
+    "activate",
+    "active",
+    "expecting",
+    "forced",
+    "kernel",
+    "worth_compiling",
+]
 
 WORK_FROM = 6000
 """Samples of work from which a trial compiles: ~0.75 s of the numpy single-sample IK (~130 us
@@ -90,11 +100,21 @@ def active() -> bool:
     return _ACTIVE
 
 
+MODES = ("auto", "compiled", "numpy")
+"""The values of ``ILC_PIN_KERNELS`` (any case; unset: ``auto``)."""
+
+
 def forced() -> str | None:
     """``"compiled"`` or ``"numpy"`` when ``ILC_PIN_KERNELS`` decides for every trial, else
-    ``None`` (the work decides)."""
-    mode = os.environ.get("ILC_PIN_KERNELS", "auto").strip().lower()
-    return mode if mode in ("compiled", "numpy") else None
+    ``None`` (``auto`` or unset: the work decides). Another value is a
+    :class:`~ilc_pin.errors.ConfigurationError` (a typo must not pass for a choice)."""
+    raw = os.environ.get("ILC_PIN_KERNELS", "auto")
+    mode = raw.strip().lower()
+    if mode not in MODES:
+        from ...errors import ConfigurationError
+
+        raise ConfigurationError(f"ILC_PIN_KERNELS={raw!r}: expected one of {', '.join(MODES)}")
+    return None if mode == "auto" else mode
 
 
 def worth_compiling(samples: int, done: int = 0) -> bool:
