@@ -25,13 +25,14 @@ minutes on a 2-core machine; run it on a quiet one.
 from __future__ import annotations
 
 import argparse
-import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
+
+from ilc_pin.bench.product import user_env
 
 CLI = [sys.executable, "-m", "ilc_pin.cli"]
 SERVO = ["--robot", "panda", "--task", "position", "--duration", "0.8", "--servo", "5,0.7,0.01"]
@@ -48,9 +49,8 @@ MODES = {"default": None, "compiled": "compiled", "numpy": "numpy"}
 
 
 def _once(args: list[str], mode: str | None, scratch: Path) -> float:
-    env = dict(os.environ)
+    env = user_env()  # bytecode caching on, as on a user's machine
     env.pop("ILC_PIN_KERNELS", None)
-    env.pop("PYTHONDONTWRITEBYTECODE", None)  # bytecode caching on, as on a user's machine
     if mode is not None:
         env["ILC_PIN_KERNELS"] = mode
     out = Path(tempfile.mkdtemp(dir=scratch))

@@ -316,3 +316,32 @@ def check_timed_plots(drawn: dict, trials, reference, task, robot, times, veloci
         np.testing.assert_allclose(trace[0].get_ydata(), v[:, j], rtol=1e-9, atol=1e-12)
         edges = sorted(float(ln.get_ydata()[0]) for ln in ax.get_lines() if ln not in trace)
         assert edges == ([-velocity[j], velocity[j]] if np.isfinite(velocity[j]) else [])
+
+
+def arm6_pose_trials(folder: Path) -> tuple[list, np.ndarray]:
+    """Two trials of Eq. 14 (gamma 1) of the bundled 6-joint arm, worn by 2 mm and a 3 mrad encoder
+    offset (written into ``folder``), on a pose reference of 8 samples of the nominal arm:
+    ``(trials, reference)`` for the tests of the pose task's plots."""
+    from conftest import URDF
+
+    from ilc_pin.ik import IKSolver
+    from ilc_pin.ilc import run_ilc
+    from ilc_pin.plant import KinematicPlant
+    from ilc_pin.robot import load_robot
+    from ilc_pin.task import PoseTask
+    from ilc_pin.wear import make_wear_spec, write_worn_urdf
+
+    spec = make_wear_spec([], ["joint3=0,0,0.002"], 0.0, 0, ["joint2=0.003"])
+    write_worn_urdf(URDF / "arm6_nominal.urdf", folder / "worn.urdf", spec)
+    nominal, worn = load_robot(URDF / "arm6_nominal.urdf", "tool"), load_robot(folder / "worn.urdf", "tool")
+    task = PoseTask()
+    q = np.linspace(0.2, 0.5, 6) + 0.05 * np.sin(np.linspace(0, 6, 8))[:, None]  # (8, 6)
+    ref = np.array([task.measure(nominal, qj) for qj in q])
+    plant = KinematicPlant(worn, task)
+    trials = run_ilc(IKSolver(nominal, task), plant, ref, 1.0, tol=0.0, max_trials=2, theta0=q[0]).trials
+    return trials, ref
+
+
+def log3_angle(a, b) -> float:
+    """The angle [rad] of ``R_a^T R_b`` for two poses (x, y, z, qx, qy, qz, qw), by ``pin.log3``."""
+    return float(np.linalg.norm(pin.log3(pin.XYZQUATToSE3(a).rotation.T @ pin.XYZQUATToSE3(b).rotation)))

@@ -46,6 +46,13 @@ def refused(argv: list[str], capsys, watched: Path, *needles: str, start: str = 
     err = capsys.readouterr().err
     assert code == 2, err
     one_error_line(err, *needles, start=start)
+    assert_unchanged(watched, before)
+    return err
+
+
+def assert_unchanged(watched: Path, before: dict[str, str] | None) -> None:
+    """``watched`` as :func:`snapshot` saw it in ``before``: still absent, or the same files with
+    the same bytes (the message says which differs)."""
     after = snapshot(watched)
     if before is None:
         assert after is None, f"{watched} was created: {sorted(after)}"
@@ -53,4 +60,15 @@ def refused(argv: list[str], capsys, watched: Path, *needles: str, start: str = 
         assert after is not None, f"{watched} was removed"
         assert sorted(after) == sorted(before), f"files of {watched} changed"
         assert after == before, f"contents of {watched} changed"
-    return err
+
+
+def with_flags(argv: list[str], pairs: list[str]) -> list[str]:
+    """``argv`` with each ``FLAG VALUE`` of ``pairs`` set: the value of a flag already there
+    replaced, a new flag appended."""
+    argv = list(argv)
+    for flag, value in zip(pairs[::2], pairs[1::2], strict=True):
+        if flag in argv:
+            argv[argv.index(flag) + 1] = value
+        else:
+            argv += [flag, value]
+    return argv

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from conftest import URDF
-from snapshot import one_error_line
+from snapshot import assert_unchanged, one_error_line
 from snapshot import snapshot as _snapshot
 
 from ilc_pin.cli import main
@@ -59,13 +59,7 @@ def _fails(argv, capsys, tmp_path, *needles: str) -> str:
     err = capsys.readouterr().err
     assert code == 2, err
     one_error_line(err, *needles, start="ilc-pin: error: ")
-    after = _snapshot(given)
-    if before is None:
-        assert after is None, f"{given} was created: {after}"
-    else:
-        assert after is not None, f"{given} was removed"
-        assert sorted(after) == sorted(before), f"files of {given} changed"
-        assert after == before, f"contents of {given} changed"
+    assert_unchanged(given, before)
     assert _snapshot(tmp_path) == before_all, "something was written beside it"
     return err
 

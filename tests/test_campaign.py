@@ -12,7 +12,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from conftest import URDF
-from snapshot import refused, snapshot
+from snapshot import refused, snapshot, with_flags
 
 from ilc_pin.calibration import CalibrationError, differences
 from ilc_pin.campaign import (
@@ -434,10 +434,5 @@ def test_sim_campaign_bad_input_is_one_line_exit_2_and_writes_nothing(
     monkeypatch.chdir(tmp_path)
     (tmp_path / "file.txt").write_text("a regular file")
     (tmp_path / "c.csv").write_text("x1,y1,z1\n")  # an earlier campaign there: left as it was
-    argv = ["sim-campaign", "--actual", str(ARM6), "--markers-on", LINK, "-o", "c.csv"]
-    for flag, value in zip(extra[::2], extra[1::2], strict=True):
-        if flag in argv:
-            argv[argv.index(flag) + 1] = value
-        else:
-            argv += [flag, value]
+    argv = with_flags(["sim-campaign", "--actual", str(ARM6), "--markers-on", LINK, "-o", "c.csv"], extra)
     refused(argv, capsys, tmp_path, message)

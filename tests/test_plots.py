@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 from conftest import URDF
 from PIL import Image
-from run_outputs import PLOTS, capture_plots, check_plots
+from run_outputs import PLOTS, arm6_pose_trials, capture_plots, check_plots, log3_angle
 
 from ilc_pin.errors import ConfigurationError, InvalidReference, OutputError
 from ilc_pin.ik import IKSolver
 from ilc_pin.ilc import evaluate_trial, run_ilc
 from ilc_pin.plant import KinematicPlant
 from ilc_pin.robot import load_robot
-from ilc_pin.task import PlanarTask, PositionTask
+from ilc_pin.task import PlanarTask, PoseTask, PositionTask
 from ilc_pin.trajectory import figure_eight
 from ilc_pin.viz.plots import error_figure, joints_figure, paths_figure, write_run_plots
 
@@ -62,28 +62,13 @@ def test_the_pose_task_plots_position_in_mm_and_orientation_in_mrad_apart(tmp_pa
     """A 6-joint arm with a 3 mrad encoder offset on a pose reference: two panels, the distance of
     the tool positions [mm] and the rotation angle between the orientations [mrad], from the
     samples themselves."""
-    import pinocchio as pin
-
-    from ilc_pin.task import PoseTask
-    from ilc_pin.wear import make_wear_spec, write_worn_urdf
-
-    spec = make_wear_spec([], ["joint3=0,0,0.002"], 0.0, 0, ["joint2=0.003"])
-    write_worn_urdf(URDF / "arm6_nominal.urdf", tmp_path / "worn.urdf", spec)
-    nominal, worn = load_robot(URDF / "arm6_nominal.urdf", "tool"), load_robot(tmp_path / "worn.urdf", "tool")
+    trials, ref = arm6_pose_trials(tmp_path)
     task = PoseTask()
-    q = np.linspace(0.2, 0.5, 6) + 0.05 * np.sin(np.linspace(0, 6, 8))[:, None]  # (8, 6)
-    ref = np.array([task.measure(nominal, qj) for qj in q])
-    plant = KinematicPlant(worn, task)
-    trials = run_ilc(IKSolver(nominal, task), plant, ref, 1.0, tol=0.0, max_trials=2, theta0=q[0]).trials
     position, orientation = error_figure(trials, task).axes
     assert position.get_ylabel() == "position error [mm]"
     assert orientation.get_ylabel() == "orientation error [mrad]"
     dist = np.array([np.linalg.norm(t.y[:, :3] - ref[:, :3], axis=1) for t in trials])
-
-    def angle(a, b):
-        return np.linalg.norm(pin.log3(pin.XYZQUATToSE3(a).rotation.T @ pin.XYZQUATToSE3(b).rotation))
-
-    angles = np.array([[angle(a, b) for a, b in zip(t.y, ref, strict=True)] for t in trials])
+    angles = np.array([[log3_angle(a, b) for a, b in zip(t.y, ref, strict=True)] for t in trials])
     for ax, values, unit in ((position, dist, "mm"), (orientation, angles, "mrad")):
         largest, rms = ax.get_lines()
         np.testing.assert_allclose(largest.get_ydata(), 1e3 * values.max(axis=1), rtol=1e-9, atol=1e-7)

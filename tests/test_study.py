@@ -25,7 +25,7 @@ import numpy as np
 import pinocchio as pin
 import pyarrow.parquet as pq
 import pytest
-from snapshot import refused, snapshot
+from snapshot import refused, snapshot, with_flags
 
 from ilc_pin.calibration import chain_parameters, differences
 from ilc_pin.cli import main
@@ -256,13 +256,7 @@ def test_rerun_computes_nothing_and_a_changed_setting_is_refused(two_workers, ca
         (["--max-trials", "7"], "stopping.max_trials"),
         (["--robot", "panda"], "experiment"),
     ):
-        argv = [*STUDY, "--workers", "2", "--out", str(out)]
-        for flag, value in zip(change[::2], change[1::2], strict=True):
-            if flag in argv:
-                argv[argv.index(flag) + 1] = value
-            else:
-                argv += [flag, value]
-        refused(argv, capsys, out, named)
+        refused(with_flags([*STUDY, "--workers", "2", "--out", str(out)], change), capsys, out, named)
 
 
 def _wait(predicate, proc: subprocess.Popen, what: str, log: Path) -> None:

@@ -15,7 +15,14 @@ import math
 import numpy as np
 import pytest
 from conftest import URDF
-from run_outputs import TIMED_PLOTS, capture_plots, check_timed_plots, check_timed_replay
+from run_outputs import (
+    TIMED_PLOTS,
+    arm6_pose_trials,
+    capture_plots,
+    check_timed_plots,
+    check_timed_replay,
+    log3_angle,
+)
 from test_viz import LEGEND, ROOT, clips, decode_commands, legend_parts, scene_state, server_commands
 
 from ilc_pin.ik import IKSolver
@@ -349,31 +356,14 @@ def test_the_pose_tasks_error_against_time_has_an_orientation_panel_in_mrad(tmp_
     """A 6-joint arm with a 3 mrad encoder offset on a pose reference of 8 samples at uneven times:
     a position panel [mm] and an orientation panel [mrad], each trial's values at each sample
     from the samples themselves (the distance, and the angle of ``R_y^T R_ref`` by ``pin.log3``)."""
-    import pinocchio as pin
-
-    from ilc_pin.plant import KinematicPlant
-    from ilc_pin.task import PoseTask
-    from ilc_pin.wear import make_wear_spec, write_worn_urdf
-
-    spec = make_wear_spec([], ["joint3=0,0,0.002"], 0.0, 0, ["joint2=0.003"])
-    write_worn_urdf(URDF / "arm6_nominal.urdf", tmp_path / "worn.urdf", spec)
-    nominal, worn = load_robot(URDF / "arm6_nominal.urdf", "tool"), load_robot(tmp_path / "worn.urdf", "tool")
-    task = PoseTask()
-    q = np.linspace(0.2, 0.5, 6) + 0.05 * np.sin(np.linspace(0, 6, 8))[:, None]  # (8, 6)
-    ref = np.array([task.measure(nominal, qj) for qj in q])
-    plant = KinematicPlant(worn, task)
-    trials = run_ilc(IKSolver(nominal, task), plant, ref, 1.0, tol=0.0, max_trials=2, theta0=q[0]).trials
+    trials, ref = arm6_pose_trials(tmp_path)
     times = np.array([0.0, 0.1, 0.15, 0.3, 0.32, 0.5, 0.6, 0.9])
     position, orientation = error_time_figure(trials, times).axes
     assert position.get_ylabel() == "position error [mm]"
     assert orientation.get_ylabel() == "orientation error [mrad]"
-
-    def angle(a, b):
-        return np.linalg.norm(pin.log3(pin.XYZQUATToSE3(a).rotation.T @ pin.XYZQUATToSE3(b).rotation))
-
     for k, trial in enumerate(trials):
         dist = 1e3 * np.linalg.norm(trial.y[:, :3] - ref[:, :3], axis=1)
-        angles = 1e3 * np.array([angle(a, b) for a, b in zip(trial.y, ref, strict=True)])
+        angles = 1e3 * np.array([log3_angle(a, b) for a, b in zip(trial.y, ref, strict=True)])
         for ax, values in ((position, dist), (orientation, angles)):
             line = ax.get_lines()[k]
             np.testing.assert_array_equal(line.get_xdata(), times)

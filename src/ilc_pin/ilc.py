@@ -252,8 +252,7 @@ def solve_samples(
     :func:`~ilc_pin.ik.kernels.worth_compiling` weighs)."""
     n = len(y_des)
     batch = getattr(solver, "solve_batch" if warm is not None else "solve_path", None)
-    compiled = worth_compiling(n, done) if batched is None else batched  # compiled on first call
-    if batch is not None and compiled:
+    if batch is not None and (worth_compiling(n, done) if batched is None else batched):  # compiles once
         out = batch(y_des, warm if warm is not None else theta0, progress=progress)
         return out.theta, list(out.status), np.asarray(out.residual, dtype=float)
     results, prev = [], theta0

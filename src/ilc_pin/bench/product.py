@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ROWS", "bench_product", "format_product"]
+__all__ = ["ROWS", "bench_product", "format_product", "user_env"]
 
 ROWS = (
     # (label, our command, the floor or peer, what the peer is, goal: "<=" ratio or ">=" speed-up)
@@ -66,7 +66,7 @@ def _ilc_pin() -> list[str]:
     return [str(script)] if script.is_file() else [sys.executable, "-m", "ilc_pin.cli"]
 
 
-def _user_env() -> dict[str, str]:
+def user_env() -> dict[str, str]:
     """This environment as a user's Python sees it: with bytecode caching (a machine that sets
     ``PYTHONDONTWRITEBYTECODE`` recompiles every module of every process, ~0.1 s for
     ``ilc-pin run``; the untimed first round writes the caches)."""
@@ -80,7 +80,7 @@ def _time(argv: list[str], tmp: Path) -> float:
     shutil.rmtree(out, ignore_errors=True)
     argv = [a.replace("{out}", str(out)) for a in argv]
     t0 = time.perf_counter()
-    done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=_user_env())
+    done = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=user_env())
     elapsed = time.perf_counter() - t0
     if done.returncode not in (0, 1):  # 1: a run that stopped at its trial cap, as asked
         raise RuntimeError(f"{' '.join(argv)} exited with {done.returncode}: {done.stderr.decode()[-300:]}")

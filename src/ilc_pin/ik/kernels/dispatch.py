@@ -1,5 +1,5 @@
 """When the IK's kernels are compiled: on demand, because compiling costs what it saves only on
-large trials.
+a large enough work (a long run, a sweep of many runs, a study).
 
 Every kernel of :mod:`ilc_pin.ik.kernels` is written once, as a plain Python function on numpy
 arrays (loops over samples, joints and rows), and decorated with :func:`kernel`. Until
