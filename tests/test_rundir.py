@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import importlib.metadata
 import json
 import os
 import tempfile
@@ -33,6 +34,7 @@ from ilc_pin.runs.directory import (
     trial_to_json,
     write_trial,
 )
+from ilc_pin.runs.versions import PACKAGES, installed_version
 from ilc_pin.task import make_task
 from ilc_pin.trajectory import figure_eight
 
@@ -158,6 +160,12 @@ def test_hashes_versions_and_csv(tmp_path):
     assert sha256_file(path) == hashlib.sha256(path.read_bytes()).hexdigest()
     versions = package_versions()
     assert versions["pin"] and versions["proxsuite"] and versions["python"]
+    for name in PACKAGES:  # what importlib.metadata says, without importing it in a run
+        try:
+            expected = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            expected = None
+        assert versions[name] == expected, name
     rows = np.array([[0.1, 1 / 3], [-2.5e-17, 7.0]])
     text = csv_text(["a", "b"], rows)
     np.testing.assert_array_equal(np.loadtxt(text.splitlines()[1:], delimiter=","), rows)
@@ -453,3 +461,22 @@ def test_read_trial_reads_both_layouts(tmp_path, trials):
     assert new == tmp_path / "new" / "trial_0002.json"
     _same(read_trial(new), record)
     assert read_trial(new).unmeasured == read_trial(old).unmeasured == 1
+
+
+def test_installed_version_reads_the_first_metadata_folder_on_the_path(tmp_path):
+    first, second = tmp_path / "a", tmp_path / "b"
+    for folder, version in ((first, "1.2.post3"), (second, "9.9")):
+        meta = folder / f"Foo_Bar-{version}.dist-info"
+        meta.mkdir(parents=True)
+        (meta / "METADATA").write_text(
+            f"Metadata-Version: 2.1\nName: Foo-Bar\nVersion: {version}\n\nVersion: 0\n"
+        )
+    (second / "baz.egg-info").mkdir()
+    (second / "baz.egg-info" / "PKG-INFO").write_text("Name: baz\nVersion: 0.3\n")
+    (second / "broken-1.0.dist-info").mkdir()  # no METADATA: not a version
+    path = [str(tmp_path / "missing"), str(first), str(second)]
+    assert installed_version("foo.bar", path) == "1.2.post3"  # PEP 503 names, the first folder wins
+    assert installed_version("FOO-BAR", path[2:]) == "9.9"
+    assert installed_version("baz", path) == "0.3"
+    assert installed_version("broken", path) is None
+    assert installed_version("absent", path) is None

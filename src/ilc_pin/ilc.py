@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 
 from . import norms as _norms
-from .calibration import apply_changes
 from .gains import AdaptiveGain, FixedGain, Gain, make_gain, paper_gain
 from .ik import IKSolver
 from .ik.kernels import worth_compiling
@@ -369,6 +368,8 @@ class Learner:
         """The plan a stored trial ran (its model rebuilt from the recorded parameter changes)."""
         if not record.model:
             return Plan(record.y_des, self.solver, record.law)
+        from .calibration import apply_changes  # a model law's trials only: not a default run's import
+
         robot = apply_changes(self.solver.robot, record.model)
         return Plan(record.y_des, self.solver.for_robot(robot), record.law, record.model)
 

@@ -8,7 +8,6 @@ distribution's file list and loads the arms with grippers and fingers locked.
 
 from __future__ import annotations
 
-import importlib.metadata as md
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -100,6 +99,8 @@ EXAMPLE_ROBOTS: dict[str, ExampleRobot] = {
 @lru_cache(maxsize=1)
 def example_robot_dir() -> Path:
     """The ``robots`` folder of the installed example-robot-data distribution."""
+    import importlib.metadata as md  # ~20 ms to import: only for --robot NAME
+
     try:
         dist = md.distribution("example-robot-data")
     except md.PackageNotFoundError:

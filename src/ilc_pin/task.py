@@ -362,8 +362,8 @@ def conditioning(task: Task, robot: Robot, q: np.ndarray) -> float:
     the arm's reach (dimensionless; 0 at a singularity).
 
     "The motions the arm has at all": the ``k`` largest singular values count, ``k`` the rank of
-    the Jacobian at a generic posture (the largest at 8 postures drawn inside the bounds with a
-    fixed seed, continuous joints in [-pi, pi]), so that a planar arm's missing z motion in the
+    the Jacobian at a generic posture (the largest at 8 postures spread inside the bounds,
+    :func:`_generic_postures`; continuous joints in [-pi, pi]), so that a planar arm's missing z motion in the
     ``position`` task, or a task with more dimensions than joints, is not a singularity. Compare
     with :data:`SINGULAR` and :data:`WELL_CONDITIONED`."""
     q = np.asarray(q, dtype=float)
@@ -374,16 +374,22 @@ def conditioning(task: Task, robot: Robot, q: np.ndarray) -> float:
 
 
 def _generic_postures(robot: Robot) -> list[np.ndarray]:
-    """8 postures drawn uniformly inside the bounds with a fixed seed (continuous joints in
-    [-pi, pi]; a joint bounded on one side only: 2 pi from that bound)."""
+    """8 postures spread inside the bounds (continuous joints in [-pi, pi]; a joint bounded on one
+    side only: 2 pi from that bound): the points ``u_k = frac(1/2 + k alpha)``, ``k = 1..8``, of the
+    additive recurrence with ``alpha_j = phi^-(j+1)``, ``phi`` the real root of ``x^(n+1) = x + 1``
+    (Roberts' low-discrepancy R-sequence: no two joints in step, fixed without a random draw)."""
     lo = np.where(
         np.isfinite(robot.lower),
         robot.lower,
         np.where(np.isfinite(robot.upper), robot.upper - 2 * np.pi, -np.pi),
     )
     hi = np.where(np.isfinite(robot.upper), robot.upper, lo + 2 * np.pi)
-    rng = np.random.default_rng(0)
-    return [rng.uniform(lo, hi) for _ in range(8)]
+    n = len(lo)
+    phi = 2.0 ** (1.0 / max(n, 1))  # above the root: r^n = 1 + 1/r < 2
+    for _ in range(40):  # Newton on the convex x^(n+1) - x - 1: monotone from above
+        phi -= (phi ** (n + 1) - phi - 1) / ((n + 1) * phi**n - 1)
+    alpha = phi ** -np.arange(1.0, n + 1)
+    return [lo + (hi - lo) * np.mod(0.5 + k * alpha, 1.0) for k in range(1, 9)]
 
 
 def generic_rank(task: Task, robot: Robot) -> int:
@@ -394,6 +400,9 @@ def generic_rank(task: Task, robot: Robot) -> int:
     planar arm's position (no z)."""
     reach = _reach(robot)
     moving = robot.lower < robot.upper
-    return max(
-        _rank(_scaled_singular_values(task, robot, q, reach, moving)) for q in _generic_postures(robot)
-    )
+    most, rank = min(task.dim, int(np.count_nonzero(moving))), 0
+    for q in _generic_postures(robot):
+        rank = max(rank, _rank(_scaled_singular_values(task, robot, q, reach, moving)))
+        if rank >= most:  # no posture can give more
+            break
+    return rank

@@ -26,7 +26,6 @@ from ..errors import ConfigurationError, OutputError
 from ..ilc import TrialRecord
 from ..runs.directory import THETA_FILE, UNCONVERGED_FILE
 from ..runs.experiment import Experiment
-from ..runs.external import CommandPlant, PlantError, print_next_step, send
 from ..runs.interrupts import DeferredInterrupts
 from ..runs.measurements import MeasurementError
 from ..runs.progress import TrialProgress
@@ -337,11 +336,16 @@ def run(args: argparse.Namespace) -> int:
                 session.observers.append(interrupts.check)  # a signal stops the run after a saved trial
                 progress = interrupts.progress(TrialProgress(first_trial=len(session.trials) + 1))
                 if exp.plant == "manual" and session.stop is None:
+                    from ..runs.external import print_next_step, send  # the robot's runs only
+
                     command = send(session)
                     print_next_step(session, command)
                     return 0
-                plant = None
+                plant, failures = None, (MeasurementError,)
                 if exp.plant == "cmd":
+                    from ..runs.external import CommandPlant, PlantError  # subprocess: the robot's runs only
+
+                    failures = (PlantError, MeasurementError)
                     plant = CommandPlant(
                         session,
                         exp.settings["plant_cmd"],
@@ -351,7 +355,7 @@ def run(args: argparse.Namespace) -> int:
                 try:
                     interrupts.check()
                     result = session.run(plant, progress=progress)
-                except (PlantError, MeasurementError) as exc:
+                except failures as exc:
                     session.start().mark("plant_failed", str(exc))
                     refused = isinstance(exc, MeasurementError)
                     what = "refused the measurement" if refused else "the plant failed"

@@ -58,11 +58,9 @@ import numpy as np
 
 from ..robot import Robot
 from ..task import Task
-from .batch import BatchSolver
 from .kernels import activate
 from .kernels.single import forms
 from .kinematics import make_kinematics
-from .path import PathSolver
 from .results import CONVERGED, ITERATION_CAP, UNREACHABLE, IKBatch, IKResult, statuses
 from .step import LM_MIN, SNAP, SampleSteps
 
@@ -156,8 +154,26 @@ class IKSolver:
         self.lower, self.upper = robot.lower, robot.upper  # the box of single solves (see within)
         self._bounds = (self.lower.tolist(), self.upper.tolist())  # the same box as lists
         self.steps = SampleSteps(robot.lower, robot.upper, trust, damping, task.dim)
-        self._batch = BatchSolver(self)
-        self._path = PathSolver(self, self._batch)
+        self._batch_rounds = self._path_rounds = None  # made when first asked (_batch, _path)
+
+    @property
+    def _batch(self):
+        """The batched rounds (:class:`~ilc_pin.ik.batch.BatchSolver`), made on first use: a
+        process that solves sample by sample (a small run) never imports them."""
+        if self._batch_rounds is None:
+            from .batch import BatchSolver
+
+            self._batch_rounds = BatchSolver(self)
+        return self._batch_rounds
+
+    @property
+    def _path(self):
+        """The trial-1 path solver (:class:`~ilc_pin.ik.path.PathSolver`), made on first use."""
+        if self._path_rounds is None:
+            from .path import PathSolver
+
+            self._path_rounds = PathSolver(self, self._batch)
+        return self._path_rounds
 
     # ------------------------------------------------------------------ public
     def for_robot(self, robot: Robot) -> IKSolver:

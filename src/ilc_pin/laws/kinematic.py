@@ -21,7 +21,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..calibration import CalibrationError, calibrate
 from ..ik import IKSolver
 
 __all__ = ["ModelLaw", "PaperLaw", "Plan"]
@@ -83,6 +82,8 @@ class ModelLaw:
 
         if last_plan.label == "model" and len(trials) > 1 and not last.e_norm < trials[-2].e_norm:
             return fallback("the model did not lower the error")
+        from ..calibration import CalibrationError, calibrate  # the model law's runs only
+
         try:
             cal = calibrate(nominal.robot, task, [(t.theta, t.y) for t in trials])
         except CalibrationError as exc:

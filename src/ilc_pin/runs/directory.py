@@ -43,10 +43,8 @@ from __future__ import annotations
 
 import datetime as _dt
 import hashlib
-import importlib.metadata as md
 import io
 import json
-import platform
 import re
 import shutil
 import zipfile
@@ -66,6 +64,7 @@ from ..files import (
     write_text_atomic,
 )
 from ..ilc import ILCResult, TrialRecord
+from .versions import package_versions
 
 __all__ = [
     "ACTUAL_FILE",
@@ -104,8 +103,6 @@ _ARRAYS_NAME = re.compile(r"trial_\d{4,}\.npz")
 ARRAYS = ("y_des", "theta", "y", "e", "active_mask")
 """The arrays of a trial, in its ``trial_NNNN.npz``: float64, ``active_mask`` bool."""
 
-_PACKAGES = ("ilc_pin", "pin", "proxsuite", "numpy", "numba", "example-robot-data", "meshcat", "lxml")
-
 
 def sha256_file(path: str | Path) -> str:
     """Hex SHA-256 of a file's bytes."""
@@ -114,17 +111,6 @@ def sha256_file(path: str | Path) -> str:
 
 def sha256_bytes(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
-
-
-def package_versions() -> dict[str, str | None]:
-    """Versions of Python and of the packages a run depends on (``None``: not installed)."""
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for name in _PACKAGES:
-        try:
-            out[name] = md.version(name)
-        except md.PackageNotFoundError:
-            out[name] = None
-    return out
 
 
 def _now() -> str:

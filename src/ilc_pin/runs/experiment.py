@@ -31,12 +31,11 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..bundled import bundled_urdf
-from ..dynamics import ServoSettings, parse_servo
 from ..errors import ConfigurationError
 from ..files import to_jsonable
 from ..gains import Gain, make_gain, make_schedule
@@ -56,10 +55,12 @@ from ..task import (
     motion_deficit,
 )
 from ..trust import DEFAULT_MAX_STEP, check_max_step
-from ..wear import parse_wear_spec, wear_urdf
 from .directory import sha256_bytes, sha256_file
 from .reference import centre_setting, reference_from_settings
 from .timed import timed_reference
+
+if TYPE_CHECKING:  # the simulated servo and the wear are imported by the runs that ask for them
+    from ..dynamics import ServoSettings
 
 __all__ = [
     "DEFAULTS_COMMON",
@@ -240,6 +241,8 @@ def _load_models(s: dict[str, Any], profile: str, tmp: Path) -> tuple[Robot, Rob
 
     actual_xml = None
     if s["wear"]:
+        from ..wear import parse_wear_spec, wear_urdf
+
         spec_w = parse_wear_spec(s["wear"])
         if spec_w.empty:
             raise ConfigurationError(
@@ -601,6 +604,8 @@ def _servo(s: dict[str, Any], plant: str, times) -> ServoSettings | None:
     """``--servo`` parsed, for a timed run on the simulated robot; ``None`` without it."""
     if s["servo"] is None:
         return None
+    from ..dynamics import parse_servo
+
     servo = parse_servo(s["servo"])
     if plant != "sim":
         raise ConfigurationError(

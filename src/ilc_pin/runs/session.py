@@ -27,7 +27,6 @@ from typing import Any
 
 import numpy as np
 
-from ..dynamics import ServoPlant
 from ..errors import ConfigurationError
 from ..files import to_jsonable
 from ..ik import IKSolver
@@ -270,9 +269,9 @@ class RunSession:
         the ``noise`` setting's measurement noise (seeded per trial: a resumed run measures what an
         uninterrupted one would have)."""
         exp = self.experiment
-        if (
-            exp.servo is not None
-        ):  # the actual URDF's dynamics under the joint servo, on the reference's clock
+        if exp.servo is not None:  # the actual URDF's dynamics under the joint servo, on its clock
+            from ..dynamics import ServoPlant  # imported by the runs that simulate a servo
+
             plant = ServoPlant(exp.nominal, exp.actual, exp.task, exp.times, exp.servo)
         else:
             plant = KinematicPlant(exp.actual, exp.task)
