@@ -88,16 +88,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run ``ilc-pin`` with ``argv`` (default ``sys.argv[1:]``); returns the exit code."""
     from_shell = argv is None  # the console script's call: this process is ilc-pin
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = build_parser(only=_command(argv) or "")
+    if from_shell:
+        gc.disable()  # the imports make no garbage worth 60 collections (~10 ms)
+    try:
+        parser = build_parser(only=_command(argv) or "")
+    finally:
+        if from_shell:
+            # The modules and the parser live until exit: moved out of the collector's sight, the
+            # run's collections skip them and the interpreter's last one has nothing to walk (~0.1
+            # s of a 0.45 s default run, docs/performance.md). A call from Python keeps its GC.
+            gc.freeze()
+            gc.enable()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version, usage errors
         return int(exc.code or 0)
-    if from_shell:
-        # The modules and the parser live until exit: moved out of the collector's sight, the
-        # run's collections skip them and the interpreter's last one has nothing to walk (about
-        # 0.1 s of a 0.45 s default run, docs/performance.md). A call from Python keeps its GC.
-        gc.freeze()
     kernels = os.environ.get("ILC_PIN_KERNELS")
     if kernels is not None and kernels.strip().lower() not in KERNEL_MODES:  # before anything runs
         expected = ", ".join(KERNEL_MODES)
