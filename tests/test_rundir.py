@@ -14,7 +14,7 @@ import pytest
 from conftest import URDF
 
 from ilc_pin.errors import ConfigurationError, OutputError
-from ilc_pin.files import temporary_target, write_bytes_atomic, write_json_atomic
+from ilc_pin.files import sha256_hex, temporary_target, write_bytes_atomic, write_json_atomic
 from ilc_pin.ik import IKSolver
 from ilc_pin.ilc import TrialRecord, make_gain, run_ilc
 from ilc_pin.plant import KinematicPlant
@@ -480,3 +480,9 @@ def test_installed_version_reads_the_first_metadata_folder_on_the_path(tmp_path)
     assert installed_version("baz", path) == "0.3"
     assert installed_version("broken", path) is None
     assert installed_version("absent", path) is None
+
+
+@pytest.mark.parametrize("size", [0, 1, 55, 56, 63, 64, 65, 1000, 100_003])
+def test_the_runs_sha256_is_hashlibs(size):
+    data = np.random.default_rng(size).integers(0, 256, size, dtype=np.uint8).tobytes()
+    assert sha256_hex(data) == hashlib.sha256(data).hexdigest()

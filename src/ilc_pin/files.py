@@ -16,6 +16,7 @@ from .errors import OutputError
 
 __all__ = [
     "ensure_dir",
+    "sha256_hex",
     "temporary_target",
     "to_jsonable",
     "write_bytes_atomic",
@@ -26,6 +27,30 @@ __all__ = [
 _TEMPORARY = re.compile(r"\.(?P<target>.+)\.[a-z0-9_]+\.tmp")
 """Name of :func:`write_bytes_atomic`'s temporary for ``target``: ``.{target}.{random}.tmp`` (the
 random part is :func:`tempfile.mkstemp`'s, lower-case letters, digits and ``_``)."""
+
+
+def _sha256_constructor():
+    """CPython's own SHA-256 (``_sha256`` to 3.11, ``_sha2`` from 3.12), else :mod:`hashlib`'s.
+
+    The same digest (FIPS 180-4; ``tests/test_rundir.py`` checks them against each other), but
+    :mod:`hashlib` loads OpenSSL's ``libcrypto`` to give it: 5-9 ms of a 0.3 s ``ilc-pin run`` on
+    this machine, for the few small files a run hashes."""
+    for module in ("_sha2", "_sha256"):
+        try:
+            return __import__(module).sha256
+        except (ImportError, AttributeError):
+            continue
+    import hashlib  # pragma: no cover - an interpreter without CPython's own modules
+
+    return hashlib.sha256  # pragma: no cover
+
+
+_SHA256 = _sha256_constructor()
+
+
+def sha256_hex(data: bytes) -> str:
+    """The hex SHA-256 of ``data`` (64 lower-case hex digits)."""
+    return _SHA256(data).hexdigest()
 
 
 def ensure_dir(path: str | Path) -> Path:

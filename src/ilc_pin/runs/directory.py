@@ -42,7 +42,6 @@ written before (every array inside ``trial_NNNN.json``, no ``"arrays"`` key) are
 from __future__ import annotations
 
 import datetime as _dt
-import hashlib
 import io
 import json
 import re
@@ -57,6 +56,7 @@ import numpy as np
 from ..errors import ConfigurationError, OutputError
 from ..files import (
     ensure_dir,
+    sha256_hex,
     temporary_target,
     to_jsonable,
     write_bytes_atomic,
@@ -106,11 +106,11 @@ ARRAYS = ("y_des", "theta", "y", "e", "active_mask")
 
 def sha256_file(path: str | Path) -> str:
     """Hex SHA-256 of a file's bytes."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return sha256_hex(Path(path).read_bytes())
 
 
 def sha256_bytes(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
+    return sha256_hex(data)
 
 
 def _now() -> str:

@@ -19,7 +19,6 @@ way nothing of that trial is recorded (the finished trials are kept; the trial i
 
 from __future__ import annotations
 
-import hashlib
 import os
 import shlex
 import signal
@@ -35,6 +34,7 @@ import numpy as np
 
 from ..calibration import chain_parameters
 from ..errors import IlcPinError
+from ..files import sha256_hex
 from ..ilc import TrialRecord
 from .measurements import (
     PLAUSIBLE_ANGLE,
@@ -280,7 +280,7 @@ def receive(session, measured: str | Path) -> TrialRecord:
         )
     exp = session.experiment
     command = session.out / pending["command"]
-    if hashlib.sha256(read_bytes(command)).hexdigest() != pending.get("sha256"):
+    if sha256_hex(read_bytes(command)) != pending.get("sha256"):
         raise IlcPinError(
             f"{command}: not the command ilc-pin wrote for trial {trial} (its SHA-256 is not the one "
             f"run.json recorded: the file was changed); ilc-pin run --resume {session.out} --plant manual "

@@ -25,7 +25,6 @@ the line and the column.
 from __future__ import annotations
 
 import csv
-import hashlib
 import io
 import math
 from collections.abc import Mapping, Sequence
@@ -35,6 +34,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import IlcPinError, InvalidReference
+from ..files import sha256_hex
 from ..task import Task
 from ..timing import check_times
 
@@ -141,7 +141,7 @@ def read_measurement(
     """
     path = Path(path)
     data = read_bytes(path)
-    sha = hashlib.sha256(data).hexdigest()
+    sha = sha256_hex(data)
     for trial, other in sorted((earlier or {}).items()):
         if other == sha:
             raise MeasurementError(path, f"identical to the measurement of trial {trial}: a file sent twice?")
