@@ -135,10 +135,27 @@ def reproduced(tmp_path_factory):
         drawn[Path(path).name] = fig
         return save(fig, path)
 
+    from ilc_pin.ik import IKSolver
+
+    def counted(name, size):
+        method = getattr(IKSolver, name)
+
+        def wrapper(self, y, *args, **kwargs):
+            REPRODUCED_WORK[name] += size(y)
+            return method(self, y, *args, **kwargs)
+
+        return wrapper
+
     with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(console):
         patch.setattr(paper_figures, "save", keep)
+        for name in REPRODUCED_WORK:  # the samples the IK solves, one by one or batched
+            patch.setattr(IKSolver, name, counted(name, (lambda y: 1) if name == "solve" else len))
         code = main(["reproduce", "--out", str(out), "--fast"])
     return out, code, console.getvalue(), drawn
+
+
+REPRODUCED_WORK = {"solve": 0, "solve_batch": 0, "solve_path": 0}
+"""What :func:`reproduced`'s IK solved: single samples, and the samples of batched trials."""
 
 
 @pytest.fixture

@@ -540,3 +540,18 @@ def test_reproduce_declares_its_work_and_a_study_compiles_unless_told_numpy(monk
     assert StudyContext.build(spec).batched is True
     monkeypatch.setenv("ILC_PIN_KERNELS", "numpy")
     assert StudyContext.build(spec).batched is False
+
+
+def test_reproduce_declares_the_work_it_does(reproduced):
+    """``reproduce --fast`` solves about the samples it declares (within 20 %), under
+    ``WORK_FROM``: sample by sample, no trial batched (numba's start-up would cost more than it
+    saves); the full ``reproduce`` declares more than ``WORK_FROM`` (its trials compile)."""
+    from conftest import REPRODUCED_WORK
+
+    from ilc_pin.cli.reproduce import REPRODUCE_WORK
+
+    assert reproduced[1] == 0
+    declared = REPRODUCE_WORK[True]
+    assert 0.8 <= REPRODUCED_WORK["solve"] / declared <= 1.2, REPRODUCED_WORK
+    assert REPRODUCED_WORK["solve_batch"] == REPRODUCED_WORK["solve_path"] == 0
+    assert declared < dispatch.WORK_FROM <= REPRODUCE_WORK[False]

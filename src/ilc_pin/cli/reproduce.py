@@ -148,8 +148,12 @@ def _eq5(ctx: Context | None = None) -> tuple[object, list[str]]:
 FAST_FIG3C = (0.25, 0.5, 0.75, 0.95, 1.0, 1.25, 1.5, 1.75, 2.0)
 FAST_FIG5 = (0.5, 1.0, 1.5, 2.0)
 FAST_ARIMOTO = (0.05, 0.1, 1.0, 2.0)
-REPRODUCE_WORK = 50_000
-"""About the samples the sweeps solve (a count, not a bound): enough for the compiled IK."""
+REPRODUCE_WORK = {False: 33_500, True: 4_500}
+"""The samples the IK solves in ``reproduce`` (``False``) and ``reproduce --fast`` (``True``),
+counted on 2026-12-18 (33,532 and 4,537; ``tests/test_kernels.py`` recounts the fast one): the
+work declared to the kernel choice (:func:`~ilc_pin.ik.kernels.expecting`). The full sweeps repay
+numba's start-up from their first trial; the fast ones, under
+:data:`~ilc_pin.ik.kernels.WORK_FROM`, do not (measured: 6.5 s in numpy against 7.3 s compiled)."""
 
 
 def _fig3c(ctx: Context | None = None) -> tuple[object, list[str]]:
@@ -318,9 +322,9 @@ def run(args: argparse.Namespace) -> int:
     ctx = Context(out=out, fast=bool(getattr(args, "fast", False)))
     total = time.perf_counter()
     timings: dict[str, float] = {}
-    # the sweeps are many small runs (Fig. 5 alone: 2 x 40 gains x 2-40 trials x 61 samples,
-    # ~5e4 samples): the compiled IK from the first trial (ilc_pin.ik.kernels.dispatch)
-    with expecting(REPRODUCE_WORK):
+    # the sweeps are many small runs (Fig. 5 alone: 2 x 40 gains x 2-40 trials x 61 samples): the
+    # kernels chosen by the work of them all (ilc_pin.ik.kernels.dispatch), not by each run's
+    with expecting(REPRODUCE_WORK[ctx.fast]):
         for k, (key, title, fn) in enumerate(EXPERIMENTS, start=1):
             print(f"[{k}/{len(EXPERIMENTS)}] {title}", flush=True)
             start = time.perf_counter()

@@ -66,6 +66,24 @@ from .step import LM_MIN, SNAP, SampleSteps
 
 __all__ = ["IKSolver", "warm_up"]
 
+
+def _rounds(made: dict, kind: str):
+    """A solver's batched rounds (``"batch"``: :class:`~ilc_pin.ik.batch.BatchSolver`) or trial-1
+    path solver (``"path"``: :class:`~ilc_pin.ik.path.PathSolver`), made for ``made["owner"]``
+    when first asked: a process that solves sample by sample (a small run) never imports them;
+    the views of :meth:`IKSolver.within` share the owner's."""
+    if kind not in made:
+        if kind == "batch":
+            from .batch import BatchSolver
+
+            made[kind] = BatchSolver(made["owner"])
+        else:
+            from .path import PathSolver
+
+            made[kind] = PathSolver(made["owner"], _rounds(made, "batch"))
+    return made[kind]
+
+
 _LM_MAX = 1e8  # damping at which no least-squares step lowers the residual any more
 _GRAD_TOL = 1e-11  # projected gradient of 1/2 ||r||^2 at which the residual is stationary ...
 _GRAD_TOL_REL = 1e-8  # ... or this times ||r||: the residual is then within ~1e-14 relative of
@@ -145,8 +163,7 @@ class IKSolver:
         self.max_iter = max_iter
         self.trust = trust
         self.damping = damping
-        self.sqp_switch = sqp_switch
-        self.active_tol = active_tol
+        self.sqp_switch, self.active_tol = sqp_switch, active_tol
         self.restarts = restarts
         self.kinematics = make_kinematics(robot, task)
         self._two_w = 2.0 * self.weights
@@ -154,28 +171,11 @@ class IKSolver:
         self.lower, self.upper = robot.lower, robot.upper  # the box of single solves (see within)
         self._bounds = (self.lower.tolist(), self.upper.tolist())  # the same box as lists
         self.steps = SampleSteps(robot.lower, robot.upper, trust, damping, task.dim)
-        self._batch_rounds = self._path_rounds = None  # made when first asked (_batch, _path)
-
-    @property
-    def _batch(self):
-        """The batched rounds (:class:`~ilc_pin.ik.batch.BatchSolver`), made on first use: a
-        process that solves sample by sample (a small run) never imports them."""
-        if self._batch_rounds is None:
-            from .batch import BatchSolver
-
-            self._batch_rounds = BatchSolver(self)
-        return self._batch_rounds
-
-    @property
-    def _path(self):
-        """The trial-1 path solver (:class:`~ilc_pin.ik.path.PathSolver`), made on first use."""
-        if self._path_rounds is None:
-            from .path import PathSolver
-
-            self._path_rounds = PathSolver(self, self._batch)
-        return self._path_rounds
+        self._made = {"owner": self}  # the batched solvers, made when first asked (_rounds)
 
     # ------------------------------------------------------------------ public
+    _batch = property(lambda self: _rounds(self._made, "batch"), doc="The batched rounds.")
+
     def for_robot(self, robot: Robot) -> IKSolver:
         """A solver with this one's task and settings on another model of the same joints (a
         calibrated one, say)."""
@@ -250,7 +250,7 @@ class IKSolver:
         rounds (:class:`~ilc_pin.ik.path.PathSolver`), compiled as :meth:`solve_batch`.
         ``progress(done, N)`` as samples finish."""
         activate()
-        return self._path.solve(y_des, theta0, progress)
+        return _rounds(self._made, "path").solve(y_des, theta0, progress)
 
     @property
     def restart_seeds(self) -> list[np.ndarray]:

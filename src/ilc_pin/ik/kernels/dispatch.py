@@ -24,7 +24,8 @@ single-sample IK on the planar 4-link arm). So a trial runs the compiled batched
   (and plans the same joints): a small run (``ilc-pin run``'s default, a few hundred samples; the
   1221-sample figure-eight's 4 trials) never pays numba;
 * the work a process declares up front (:func:`expecting`: ``ilc-pin reproduce``'s sweeps of
-  small runs, ~5e4 samples), from its first trial on.
+  small runs, ~3.4e4 samples, compile from their first trial on; ``reproduce --fast``'s ~4.5e3
+  do not).
 
 A study compiles on every worker (:mod:`ilc_pin.studies.runner`: thousands of trials).
 
