@@ -55,18 +55,19 @@ def test_info_and_wear_import_no_heavy_library(argv, code, tmp_path):
     _check(argv, code, HEAVY, tmp_path)
 
 
+def _fresh(script: str, *args: str) -> dict:
+    """What ``script`` prints (one JSON object) run by a fresh interpreter in the checkout."""
+    done = subprocess.run(
+        [sys.executable, "-c", script, *args], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
 def _check(argv, code, banned, tmp_path) -> None:
     """``ilc-pin ARGV`` in a fresh interpreter exits with ``code`` and loads none of ``banned``."""
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
-    done = subprocess.run(
-        [sys.executable, "-c", SCRIPT, json.dumps(argv), json.dumps(list(banned))],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stderr
-    result = json.loads(done.stdout)
+    result = _fresh(SCRIPT, json.dumps(argv), json.dumps(list(banned)))
     assert result["code"] == code, argv
     assert result["heavy"] == [], f"ilc-pin {' '.join(argv)} imported {result['heavy']}"
 
@@ -110,15 +111,7 @@ def test_the_shell_process_freezes_its_imports_and_keeps_collecting(from_python,
     made out of the collector's sight and runs with the GC on; ``main(argv)`` from Python (a test,
     a notebook) leaves the caller's GC as it was."""
     argv = ["run", "--max-trials", "1", "--out", str(tmp_path / "run")]
-    done = subprocess.run(
-        [sys.executable, "-c", GC_SCRIPT, json.dumps(argv), "python" if from_python else "shell"],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert done.returncode == 0, done.stderr
-    result = json.loads(done.stdout)
+    result = _fresh(GC_SCRIPT, json.dumps(argv), "python" if from_python else "shell")
     assert result["code"] == 1 and result["enabled"]  # one trial: not converged, the GC back on
     if from_python:
         assert result["frozen"] == 0
