@@ -109,8 +109,7 @@ def sha256_file(path: str | Path) -> str:
     return sha256_hex(Path(path).read_bytes())
 
 
-def sha256_bytes(data: bytes) -> str:
-    return sha256_hex(data)
+sha256_bytes = sha256_hex  # the run directory's name for it (hex SHA-256 of bytes)
 
 
 def _now() -> str:
